@@ -1,13 +1,14 @@
 """Denoising time at about 10k, 30k and 100k faces: a zoo model next to the classical BNF and GNF in the same run.
 
-Run: ``python benchmarks/bench_denoise.py [--model NAME] [--repeats N] [--device D]``.
+Run: ``python benchmarks/bench_denoise.py [--model NAME] [--repeats N] [--device D] [--batch-sizes B ...]``.
 Meshes: ``test/noisy/twelve.obj`` (9k faces), a procedurally generated CAD
 part of about 30k faces with Gaussian noise 0.3, and ``test/clean/lucy.obj``
 (100k faces) with Gaussian noise 0.3, from ``$HYPERMD_MESHES`` (default
 ``../shared/meshes``); a synthetic shape replaces any that is missing.
 Prints the median seconds, seconds per iteration, the time split by phase
 (angles, patch extraction, network, vertex update) and E_a where a ground
-truth exists.
+truth exists. ``--batch-sizes`` runs the model once per batch size (patches
+per forward pass; default: the device's :func:`hypermd.denoise.default_batch_size`).
 """
 
 from __future__ import annotations
@@ -46,11 +47,13 @@ def main() -> None:
     parser.add_argument("--model", default=None, help="zoo name or model file (default: the zoo's default)")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--device", default=None)
+    parser.add_argument("--batch-sizes", type=int, nargs="+", default=[None], help="patches per forward pass of the model")
     args = parser.parse_args()
     root = Path(os.environ.get("HYPERMD_MESHES", Path(__file__).resolve().parents[1] / ".." / "shared" / "meshes"))
     name = args.model or zoo.default_name()
     net = zoo.load(name)
-    methods = [(name, net), ("bnf (reference)", create_baseline("bnf")), ("gnf (reference)", create_baseline("gnf"))]
+    methods = [(name if b is None else f"{name} batch {b}", (net, b)) for b in args.batch_sizes]
+    methods += [("bnf (reference)", create_baseline("bnf")), ("gnf (reference)", create_baseline("gnf"))]
     print(f"model {name}: {net.denoise_defaults}; medians of {args.repeats} runs")
     print(f"{'mesh':36s} {'faces':>7s} {'method':26s} {'s':>7s} {'s/it':>6s} {'E_a':>6s}  phases (s)")
     for label, v, f, gt in meshes(root):
@@ -59,7 +62,8 @@ def main() -> None:
             times, report, out = [], None, None
             for _ in range(args.repeats):
                 start = time.perf_counter()
-                (out, _), report = denoise((v, f), method, device=args.device, return_report=True)
+                model, batch = method if isinstance(method, tuple) else (method, None)
+                (out, _), report = denoise((v, f), model, device=args.device, batch_size=batch, return_report=True)
                 times.append(time.perf_counter() - start)
             median = statistics.median(times)
             phases = ", ".join(f"{k} {x:.1f}" for k, x in report.phases.items())

@@ -15,7 +15,7 @@ Each outer iteration (paper section 3.4; GCN-Denoiser and Hyper-MD alike):
    facet its alpha^n, alpha^g and Table 1 category (:func:`hypermd.geometry.facet_angles`);
 2. the patch of every facet is extracted by the one extractor training used
    (:func:`hypermd.data.patches.iter_patches`), in chunks of bounded memory;
-3. the net predicts every facet's normal in its patch frame, in large batches,
+3. the net predicts every facet's normal in its patch frame, batch by batch,
    which is decoded and rotated back to the mesh frame;
 4. the vertices follow the predicted normals by ``vertex_iterations`` steps of eq. 5.
 
@@ -56,6 +56,8 @@ from .models import HyperMD, decode_normal
 
 #: A patch with fewer real facets than this keeps the facet's current normal.
 MIN_PATCH_NODES = 3
+#: Patches per forward pass by device type (:func:`default_batch_size`).
+BATCH_SIZES = {"cpu": 256, "cuda": 8192}
 #: Iteration defaults of a net that carries none (the paper: about 20 for Hyper-MD, 15 for GCN).
 DEFAULT_ITERATIONS = 10
 DEFAULT_VERTEX_ITERATIONS = 10
@@ -74,6 +76,19 @@ class DenoiseReport:
 
     def add(self, phase: str, seconds: float) -> None:
         self.phases[phase] = self.phases.get(phase, 0.0) + seconds
+
+
+def default_batch_size(device: torch.device) -> int:
+    """Patches per forward pass on ``device``: small on a CPU, large on a GPU.
+
+    On a CPU the inference of a 32-node patch is bound by the neighbour gathers
+    and maxima of the EdgeConv layers, whose (batch * N, O) operands must stay
+    in cache: ``benchmarks/bench_denoise.py --batch-sizes 256 8192`` measured
+    the network phase of the default model on lucy (100k faces, 4 iterations,
+    2 threads) at 24.6 s with 256 patches per pass against 49.5 s with 8192
+    (512: 27.6 s). A GPU needs large batches to fill it.
+    """
+    return BATCH_SIZES.get(device.type, BATCH_SIZES["cuda"])
 
 
 def pick_device(device: str | torch.device | None = None) -> torch.device:
@@ -96,7 +111,7 @@ class MeshDenoiser:
     device
         Where the net runs.
     batch_size
-        Patches per forward pass.
+        Patches per forward pass (default: :func:`default_batch_size` of ``device``).
     nodes, ring
         Patch size and ring radius; must be those the net was trained with
         (exported models store them in ``denoise_defaults``).
@@ -108,14 +123,16 @@ class MeshDenoiser:
         faces: np.ndarray,
         n_vertices: int,
         device: torch.device,
-        batch_size: int = 8192,
+        batch_size: int | None = None,
         nodes: int = PATCH_NODES,
         ring: int = PATCH_RING,
     ) -> None:
         self.net = net.to(device).eval()
         self.faces = np.asarray(faces, dtype=np.int64)
         self.device = device
-        self.batch_size = batch_size
+        self.batch_size = int(batch_size) if batch_size is not None else default_batch_size(device)
+        if self.batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         self.topology = PatchTopology(self.faces, n_vertices, nodes=nodes, ring=ring)
         self.updater = VertexUpdater(self.faces, n_vertices)
         self.needs_angles = net.uses_candidates or net.uses_offsets
@@ -200,7 +217,7 @@ def denoise(
     iterations: int | None = None,
     vertex_iterations: int | None = None,
     device: str | torch.device | None = None,
-    batch_size: int = 8192,
+    batch_size: int | None = None,
     callback: Callable[[int, np.ndarray], None] | None = None,
     return_report: bool = False,
 ) -> Any:
@@ -220,7 +237,7 @@ def denoise(
     device
         ``"cpu"``, ``"cuda"``, ...; default CUDA when available.
     batch_size
-        Patches per forward pass.
+        Patches per forward pass; default 256 on a CPU, 8192 on a GPU (:func:`default_batch_size`).
     callback
         Called as ``callback(i, vertices)`` after outer iteration i (1-based), e.g. for a progress bar.
     return_report

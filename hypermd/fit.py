@@ -43,6 +43,7 @@ import lightning as L
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from .denoise import default_batch_size
 from .export import load_net_weights, save_model
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
 from .models import create_model
@@ -141,9 +142,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         else:
             if features is None:
                 cap = cfg.features.max_patches
+                batch = default_batch_size(next(module.net.parameters()).device)
                 features = (
-                    extract_features(module.net, patch_batches(datamodule.train_dataset, 1024, cap, cfg.seed), "M_FE features (train)"),
-                    extract_features(module.net, patch_batches(datamodule.val_dataset, 1024, cap and cap // 4, cfg.seed), "M_FE features (val)"),
+                    extract_features(module.net, patch_batches(datamodule.train_dataset, batch, cap, cfg.seed), "M_FE features (train)"),
+                    extract_features(module.net, patch_batches(datamodule.val_dataset, batch, cap and cap // 4, cfg.seed), "M_FE features (val)"),
                 )
             data = FeatureDataModule(*features, batch_size=int(settings.batch_size), seed=cfg.seed)
         trainer = _trainer(cfg, run_dir, stage, int(settings.epochs))

@@ -4,7 +4,7 @@ import torch
 import trimesh
 
 from conftest import random_rotation, shared_mesh
-from hypermd.denoise import denoise, main as denoise_main
+from hypermd.denoise import default_batch_size, denoise, main as denoise_main
 from hypermd.export import save_model
 from hypermd.geometry import add_gaussian_noise, load_mesh, save_mesh
 from hypermd.metrics import angular_error
@@ -49,6 +49,18 @@ def test_denoise_trimesh_in_trimesh_out_and_input_untouched(sphere):
     np.testing.assert_array_equal(mesh.vertices, before)
     assert report.iterations == 1 and report.faces == len(f) and report.seconds > 0
     assert set(report.phases) >= {"setup", "patches", "network", "vertex update"}
+
+
+def test_batch_size_changes_speed_not_result(box):
+    v, f = box
+    noisy = add_gaussian_noise(v, f, 0.2, seed=5)
+    net = untrained("hyper_md")
+    whole, _ = denoise((noisy, f), net, device="cpu", batch_size=len(f))
+    parts, _ = denoise((noisy, f), net, device="cpu", batch_size=37)  # not a divisor: a ragged last batch
+    np.testing.assert_allclose(parts, whole, atol=1e-6)
+    assert default_batch_size(torch.device("cpu")) == 256 and default_batch_size(torch.device("cuda")) == 8192
+    with pytest.raises(ValueError, match="batch_size must be >= 1, got 0"):
+        denoise((noisy, f), net, device="cpu", batch_size=0)
 
 
 def test_iteration_defaults_come_from_the_model(sphere):
