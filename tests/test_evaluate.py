@@ -17,7 +17,7 @@ from hydra import compose, initialize_config_dir
 from hypermd import zoo
 from hypermd.baselines import create_baseline, list_baselines
 from hypermd.evaluate import evaluate
-from hypermd.evaluation import ORACLE_MARK, Table, default_methods, resolve_methods, sharp_crease_kind, testsets
+from hypermd.evaluation import ORACLE_MARK, Table, default_methods, resolve_methods, sharp_crease_kind, testsets, write_report
 from hypermd.evaluation.tables import level_average
 from hypermd.export import save_model
 from hypermd.geometry import add_gaussian_noise, facet_angles, load_mesh, normalize_scale, save_mesh
@@ -221,6 +221,9 @@ def test_max_faces_mesh_filter_and_scans(folder, tmp_path):
     assert [(r["mesh"], r["method"]) for r in summary["scans"]] == [("box", "taubin")]  # no ground truth: no noisy row, no metrics
     assert "E_a" not in summary["scans"][0] and summary["scans"][0]["seconds"] > 0
     assert (tmp_path / "run" / "tables" / "scans.md").exists() and (tmp_path / "run" / "pictures" / "scans" / "box_shaded.png").exists()
+    page = write_report(tmp_path / "run", tmp_path / "docs" / "results.md")
+    assert "![scans_box_shaded.png](results_pictures/scans_box_shaded.png)" in page.read_text(encoding="utf-8")
+    assert (tmp_path / "docs" / "results_pictures" / "scans_box_shaded.png").is_file()
     assert (tmp_path / "run" / "pictures" / "synthetic" / "box_0.1_shaded.png").exists()  # picture_levels=null: every level
     only = testsets.testset_entries("synthetic", {"clean": str(folder / "clean")}, LEVELS, meshes=["b?x"])
     assert [e.name for e in only] == ["box"] and only[0].levels == LEVELS

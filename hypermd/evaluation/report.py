@@ -24,18 +24,18 @@ SECTIONS = {
 }
 
 
-def _pictures(run_dir: Path, count: int) -> list[Path]:
-    """The summary chart, then the heatmap and render of the first ``count`` cases (published pairs first)."""
+def _pictures(run_dir: Path, count: int, scans: int) -> list[Path]:
+    """The summary chart, the heatmap and render of the first ``count`` cases (published pairs first), the first ``scans`` scan renders."""
     folder = run_dir / "pictures"
     chosen = [folder / "summary_E_a.png"] if (folder / "summary_E_a.png").exists() else []
     heatmaps = sorted(folder.glob("*/*_errors.png"), key=lambda p: (p.parent.name != "published", str(p)))
     for heat in heatmaps[:count]:
         shaded = heat.with_name(heat.name.replace("_errors.png", "_shaded.png"))
         chosen += [p for p in (shaded, heat) if p.exists()]
-    return chosen
+    return chosen + sorted((folder / "scans").glob("*_shaded.png"))[:scans]
 
 
-def write_report(run_dir: str | os.PathLike, out_path: str | os.PathLike, pictures: int = 3) -> Path:
+def write_report(run_dir: str | os.PathLike, out_path: str | os.PathLike, pictures: int = 3, scans: int = 3) -> Path:
     """Write the results page of an evaluation run.
 
     Parameters
@@ -45,7 +45,9 @@ def write_report(run_dir: str | os.PathLike, out_path: str | os.PathLike, pictur
     out_path
         The Markdown file to write, e.g. ``docs/results.md``.
     pictures
-        Cases whose pictures are copied and shown (besides the summary chart).
+        Cases with ground truth whose pictures are copied and shown (besides the summary chart).
+    scans
+        Real scans whose side-by-side renders are shown (in name order).
 
     Returns
     -------
@@ -77,7 +79,7 @@ def write_report(run_dir: str | os.PathLike, out_path: str | os.PathLike, pictur
         table = run_dir / "tables" / f"{layout}.md"
         if table.exists():
             lines += [f"## {title}", "", table.read_text(encoding="utf-8").strip(), ""]
-    chosen = _pictures(run_dir, pictures)
+    chosen = _pictures(run_dir, pictures, scans)
     if chosen:
         folder = out_path.parent / f"{out_path.stem}_pictures"
         folder.mkdir(parents=True, exist_ok=True)
