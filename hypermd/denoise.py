@@ -78,7 +78,7 @@ class DenoiseReport:
         self.phases[phase] = self.phases.get(phase, 0.0) + seconds
 
 
-def default_batch_size(device: torch.device) -> int:
+def default_batch_size(device: torch.device | str) -> int:
     """Patches per forward pass on ``device``: small on a CPU, large on a GPU.
 
     On a CPU the inference of a 32-node patch is bound by the neighbour gathers
@@ -88,7 +88,7 @@ def default_batch_size(device: torch.device) -> int:
     2 threads) at 24.6 s with 256 patches per pass against 49.5 s with 8192
     (512: 27.6 s). A GPU needs large batches to fill it.
     """
-    return BATCH_SIZES.get(device.type, BATCH_SIZES["cuda"])
+    return BATCH_SIZES.get(torch.device(device).type, BATCH_SIZES["cuda"])
 
 
 def pick_device(device: str | torch.device | None = None) -> torch.device:

@@ -3,16 +3,23 @@
 Usage::
 
     python -m hypermd.publish RUN_DIR --tag shared_cpu [--default] [--test ../shared/meshes/test] [--iterations N | --no-tune]
+    python -m hypermd.publish --remeasure NAME [NAME ...] --test ../shared/meshes/test
 
 Copies ``RUN_DIR/model.pt`` to ``zoo/<model>.<tag>.pt``, records its sha256,
 the exact ``fit`` command and resolved config (from Hydra's ``.hydra/``
 folder of the run), the training data and noise protocol, the denoising
 defaults, and E_a / E_v per mesh and on average over the published noisy/clean
 pairs of the test folder (``test/noisy/NAME`` against ``test/clean/NAME``).
+
+``--remeasure`` measures zoo models again (after a change to ``denoise``,
+e.g. of its batch size, which moves the seconds but not the errors) and
+replaces only their test metrics; file, sha256, command and training record
+stay as they were.
 """
 
 from __future__ import annotations
 
+import datetime
 import json
 import shutil
 import time
@@ -23,7 +30,9 @@ import yaml
 
 from . import zoo
 from ._cli import Parser, fail
-from .denoise import denoise
+import torch
+
+from .denoise import default_batch_size, denoise
 from .export import read_model_file, write_model_file
 from .evaluation.testsets import load_cases, testset_entries
 from .metrics import mesh_errors
@@ -45,8 +54,15 @@ def measure(net: Any, test_dir: Path) -> dict[str, Any]:
         errors = mesh_errors(out, case.faces, case.clean, surface=False)
         per_mesh[case.mesh] = {"E_a": round(errors.E_a, 4), "E_v": float(f"{errors.E_v:.4e}"), "seconds": round(time.perf_counter() - start, 2)}
     n = max(len(per_mesh), 1)
+    device = str(next(net.parameters()).device)
     return {
         "test_set": str(test_dir),
+        "measured": {
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "device": device,
+            "torch_threads": torch.get_num_threads(),
+            "batch_size": default_batch_size(device),
+        },
         "mean_E_a": round(sum(m["E_a"] for m in per_mesh.values()) / n, 4),
         "mean_E_v": float(f"{sum(m['E_v'] for m in per_mesh.values()) / n:.4e}"),
         "per_mesh": per_mesh,
@@ -138,22 +154,46 @@ def publish(
     return entry
 
 
+def remeasure(name: str, test_dir: Path, zoo_dir: Path | None = None) -> zoo.ZooEntry:
+    """Measure the zoo model ``name`` again on ``test_dir``; only its test metrics change in the index."""
+    root = zoo_dir or zoo.ZOO_DIR
+    net = zoo.load(name, root)  # unknown name, bad file or sha256 mismatch: a clear error here
+    entry = zoo.entries(root)[name]
+    updated = zoo.ZooEntry(**{**entry.__dict__, "metrics": {**entry.metrics, **measure(net, test_dir)}})
+    zoo.add_entry(updated, root)
+    return updated
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = Parser(prog="python -m hypermd.publish", description="Add a finished fit run to the zoo, measured on the test pairs.")
-    parser.add_argument("run_dir", help="run directory of `python -m hypermd.fit` (holds model.pt and .hydra/)")
-    parser.add_argument("--tag", required=True, help="zoo tag: the model is named ARCH.TAG")
+    parser.add_argument("run_dir", nargs="?", help="run directory of `python -m hypermd.fit` (holds model.pt and .hydra/)")
+    parser.add_argument("--tag", help="zoo tag: the model is named ARCH.TAG (required with RUN_DIR)")
+    parser.add_argument("--remeasure", nargs="+", metavar="NAME", help="measure these zoo models again on --test instead of adding a run")
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")
     parser.add_argument("--no-tune", action="store_true", help="keep the iteration count of the run instead of validating it")
     parser.add_argument("--iterations", type=int, help="set the iteration count instead of validating it (e.g. an ablation takes its full model's)")
     args = parser.parse_args(argv)
-    run_dir = Path(args.run_dir)
-    if not (run_dir / "model.pt").exists():
-        fail(f"{run_dir}: no model.pt (is it a finished fit run?)")
     test_dir = Path(args.test) if args.test else None
     if test_dir is not None and not (test_dir / "noisy").is_dir():
         fail(f"{test_dir}: no noisy/ folder")
+    if args.remeasure:
+        if args.run_dir is not None or test_dir is None:
+            fail("--remeasure takes zoo names and --test, not a run directory")
+        for name in args.remeasure:
+            if name not in zoo.entries():
+                fail(f"{name}: not in the zoo (known: {', '.join(zoo.list())})")
+        for name in args.remeasure:
+            entry = remeasure(name, test_dir)
+            seconds = {mesh: m["seconds"] for mesh, m in entry.metrics["per_mesh"].items()}
+            print(f"{entry.name}: mean E_a {entry.metrics['mean_E_a']}, seconds {seconds}")
+        return 0
+    if args.run_dir is None or args.tag is None:
+        fail("give RUN_DIR and --tag (or --remeasure NAME ... --test DIR)")
+    run_dir = Path(args.run_dir)
+    if not (run_dir / "model.pt").exists():
+        fail(f"{run_dir}: no model.pt (is it a finished fit run?)")
     if args.iterations is not None and args.iterations < 1:
         fail(f"--iterations must be >= 1, got {args.iterations}")
     tune_on = None if args.no_tune or args.iterations is not None else validation_meshes(run_dir)

@@ -2,10 +2,16 @@ import json
 
 import pytest
 import torch
+import trimesh
 
 from hypermd import zoo
+from hypermd.denoise import denoise
 from hypermd.export import ModelFileError, load_model, save_model
+from hypermd.geometry import add_gaussian_noise, load_mesh, save_mesh
+from hypermd.metrics import mesh_errors
 from hypermd.models import create_model
+from hypermd.publish import main as publish_main
+from hypermd.publish import remeasure
 from hypermd.tune import choose_iterations
 
 
@@ -91,3 +97,29 @@ def test_committed_zoo_index_is_complete():
         assert entry.command.startswith("python -m hypermd.fit")
         assert entry.denoise["iterations"] >= 1
         assert "mean_E_a" in entry.metrics
+
+
+def test_remeasure_replaces_only_the_test_metrics(tiny_zoo, tmp_path, capsys):
+    root, net = tiny_zoo
+    box = trimesh.creation.box(extents=(1.0, 0.8, 0.6))
+    v, f = trimesh.remesh.subdivide(*trimesh.remesh.subdivide(box.vertices, box.faces))
+    test = tmp_path / "test"
+    for part in ("clean", "noisy"):
+        (test / part).mkdir(parents=True)
+    save_mesh(test / "clean" / "box.obj", v, f)
+    save_mesh(test / "noisy" / "box.obj", add_gaussian_noise(v, f, 0.3, seed=1), f)
+    before = zoo.entries(root)["hyper_md.test"]
+    entry = remeasure("hyper_md.test", test, root)
+    noisy, faces = load_mesh(test / "noisy" / "box.obj")
+    expected = mesh_errors(denoise((noisy, faces), zoo.load("hyper_md.test", root))[0], faces, load_mesh(test / "clean" / "box.obj")[0])
+    assert entry.metrics["per_mesh"]["box"]["E_a"] == pytest.approx(expected.E_a, abs=1e-4)
+    assert entry.metrics["mean_E_a"] == entry.metrics["per_mesh"]["box"]["E_a"] and entry.metrics["measured"]["batch_size"] == 256
+    stored = zoo.entries(root)["hyper_md.test"]
+    assert stored.metrics == entry.metrics
+    assert {k: v for k, v in stored.__dict__.items() if k != "metrics"} == {k: v for k, v in before.__dict__.items() if k != "metrics"}
+    with pytest.raises(zoo.ZooError, match="unknown zoo model 'nope'"):
+        remeasure("nope", test, root)
+    for argv, message in [(["--remeasure", "nope", "--test", str(test)], "nope: not in the zoo"), ([], "give RUN_DIR and --tag")]:
+        with pytest.raises(SystemExit) as info:
+            publish_main(argv)
+        assert info.value.code == 2 and message in capsys.readouterr().err
