@@ -45,6 +45,8 @@ pictures: true
 picture_levels: [0.2]
 # Meshes above this many faces are drawn as a crop of this many faces (matplotlib: ~1 s per 10k faces).
 picture_faces: 20000
+# Draw every picture again, even of cases without new results (after a change to the drawing code).
+redraw_pictures: false
 # Top of the error heatmaps' colour scale, degrees.
 error_max: 30.0
 # Also denoise and draw the real scans (no ground truth; times only).

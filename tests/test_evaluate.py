@@ -18,6 +18,7 @@ from hypermd import zoo
 from hypermd.baselines import create_baseline, list_baselines
 from hypermd.evaluate import evaluate
 from hypermd.evaluation import ORACLE_MARK, Table, default_methods, resolve_methods, sharp_crease_kind, testsets, write_report
+from hypermd.evaluation.pictures import wrap_title
 from hypermd.evaluation.tables import level_average
 from hypermd.export import save_model
 from hypermd.geometry import add_gaussian_noise, facet_angles, load_mesh, normalize_scale, save_mesh
@@ -183,6 +184,11 @@ def test_pairs_categories_ablations_and_times(folder, run):
     assert float(rows[LABELS["laplacian+grid"]]["tuning s / mesh"]) > 0
 
 
+def test_long_panel_titles_break_before_the_tag():
+    assert wrap_title("hyper_md_no_hypernet.shared_cpu\nE_a 5.61") == "hyper_md_no_hypernet\n.shared_cpu\nE_a 5.61"
+    assert wrap_title("bnf†") == "bnf†" and wrap_title("my_checkpoint_without_a_dot_in_it") == "my_checkpoint_without_a_dot_in_it"
+
+
 def test_pictures_and_report(run):
     run_dir, summary, report = run
     pictures = run_dir / "pictures"
@@ -224,7 +230,12 @@ def test_max_faces_mesh_filter_and_scans(folder, tmp_path):
     page = write_report(tmp_path / "run", tmp_path / "docs" / "results.md")
     assert "![scans_box_shaded.png](results_pictures/scans_box_shaded.png)" in page.read_text(encoding="utf-8")
     assert (tmp_path / "docs" / "results_pictures" / "scans_box_shaded.png").is_file()
-    assert (tmp_path / "run" / "pictures" / "synthetic" / "box_0.1_shaded.png").exists()  # picture_levels=null: every level
+    picture = tmp_path / "run" / "pictures" / "synthetic" / "box_0.1_shaded.png"
+    assert picture.exists()  # picture_levels=null: every level
+    stamp = picture.stat().st_mtime_ns
+    assert evaluate(eval_cfg(folder, tmp_path / "run", *overrides))["computed"] == 0 and picture.stat().st_mtime_ns == stamp
+    assert evaluate(eval_cfg(folder, tmp_path / "run", *overrides, "redraw_pictures=true"))["computed"] == 0
+    assert picture.stat().st_mtime_ns > stamp
     only = testsets.testset_entries("synthetic", {"clean": str(folder / "clean")}, LEVELS, meshes=["b?x"])
     assert [e.name for e in only] == ["box"] and only[0].levels == LEVELS
 

@@ -49,6 +49,15 @@ def _stack(rows: Sequence[Path], path: Path) -> None:
     plt.imsave(path, np.vstack([np.pad(i, ((0, 0), (0, width - i.shape[1]), (0, 0)), constant_values=1.0) for i in images]))
 
 
+def wrap_title(title: str, width: int = 22) -> str:
+    """Break each line of a panel title longer than ``width`` before its last dot (``hyper_md.shared_cpu`` -> two lines)."""
+    lines = []
+    for line in title.split("\n"):
+        cut = line.rfind(".")
+        lines += [line[:cut], line[cut:]] if len(line) > width and cut > 0 else [line]
+    return "\n".join(lines)
+
+
 def render_panels(
     path: Path,
     faces: np.ndarray,
@@ -63,7 +72,7 @@ def render_panels(
     """
     path.parent.mkdir(parents=True, exist_ok=True)
     meshes = [submesh(v, faces, keep) for _, v in panels]
-    titles = [title for title, _ in panels]
+    titles = [wrap_title(title) for title, _ in panels]
     if len(keep) < len(faces):
         titles[0] += f"\n(crop: {len(keep):,} of {len(faces):,} faces)"
     colours = None if values is None else [x[keep] for x in values]
