@@ -19,7 +19,7 @@ from hypermd.baselines import create_baseline, list_baselines
 from hypermd.evaluate import evaluate
 from hypermd.evaluation import ORACLE_MARK, Table, default_methods, resolve_methods, sharp_crease_kind, testsets, write_report
 from hypermd.evaluation.pictures import wrap_title
-from hypermd.evaluation.tables import level_average
+from hypermd.evaluation.tables import grid_edges, level_average
 from hypermd.export import save_model
 from hypermd.geometry import add_gaussian_noise, facet_angles, load_mesh, normalize_scale, save_mesh
 from hypermd.metrics import angular_error, face_angle_errors, mesh_errors
@@ -182,6 +182,22 @@ def test_pairs_categories_ablations_and_times(folder, run):
     assert all(int(r["meshes"]) == 2 * len(LEVELS) + 2 and float(r["s / mesh"]) > 0 for r in rows.values())
     assert float(rows["gcn"]["iterations"]) == 1 and rows["bnf"]["tuning s / mesh"] == ""
     assert float(rows[LABELS["laplacian+grid"]]["tuning s / mesh"]) > 0
+
+
+def test_grid_edges_flag_choices_at_an_axis_extreme(run):
+    trace = [{"params": {"a": a, "b": 0.5, "mode": m}} for a in (1, 2, 3) for m in ("x", "y")]
+    assert grid_edges({"tuning": trace, "params": {"a": 1, "b": 0.5, "mode": "y"}}) == [("a", 1, "lowest")]
+    assert grid_edges({"tuning": trace, "params": {"a": 2, "b": 0.5, "mode": "x"}}) == []  # one-value and text axes never count
+    assert grid_edges({"tuning": trace, "params": {"a": 3, "b": 0.5, "mode": "x"}}) == [("a", 3, "highest")]
+    assert grid_edges({"tuning": [], "params": {"a": 1}}) == []
+    run_dir, summary, report = run
+    tuned = [r for r in summary["records"] if r["method"] == "laplacian+grid"]
+    _, rows = read_csv(run_dir / "tables" / "grid_edges.csv")
+    assert int(rows[LABELS["laplacian+grid"]]["tuned cases"]) == len(tuned)
+    assert int(rows[LABELS["laplacian+grid"]]["at an edge"]) == sum(bool(grid_edges(r)) for r in tuned)
+    with open(run_dir / "tables" / "grid_edges_detail.csv", newline="", encoding="utf-8") as fh:
+        assert len(list(csv.reader(fh))) == 1 + sum(len(grid_edges(r)) for r in tuned)
+    assert "## Oracle tuning at the edge of its grid" in report.read_text(encoding="utf-8")
 
 
 def test_long_panel_titles_break_before_the_tag():

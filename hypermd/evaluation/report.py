@@ -21,6 +21,7 @@ SECTIONS = {
     "pairs": "Published noisy/clean pairs",
     "categories": "E_a per facet category (Table 1)",
     "scans": "Real scans",
+    "grid_edges": "Oracle tuning at the edge of its grid",
 }
 
 

@@ -9,6 +9,9 @@ meshes of a kind at one noise level; ``ave`` is the mean of the level means.
 * Table 4: seconds per mesh and per iteration of every method.
 * Categories: E_a of the denoised facets per Table 1 category of the noisy input (facets pooled).
 * Pairs (published noisy/clean pairs): E_a and E_v per mesh.
+* Grid edges: oracle-tuned choices that sit at the smallest or largest value
+  of a grid axis, where a wider grid might have done better (the row
+  understates the method there).
 """
 
 from __future__ import annotations
@@ -221,6 +224,46 @@ def scan_table(records: Sequence[Mapping], methods: Sequence[Method]) -> Table:
     return Table("scans", "Real scans: denoising time", columns, rows, [note])
 
 
+def grid_edges(record: Mapping) -> list[tuple[str, Any, str]]:
+    """``(parameter, chosen value, "lowest"|"highest")`` of every grid axis whose extreme the oracle picked.
+
+    Read from the record's tuning trace: axes with one value, or non-numeric values, are never edges.
+    """
+    trace, chosen = record.get("tuning") or [], record.get("params") or {}
+    edges = []
+    for name in trace[0]["params"] if trace else ():
+        values = sorted({t["params"][name] for t in trace if isinstance(t["params"][name], (int, float))})
+        if len(values) > 1 and chosen.get(name) in (values[0], values[-1]):
+            edges.append((name, chosen[name], "lowest" if chosen[name] == values[0] else "highest"))
+    return edges
+
+
+def grid_edge_tables(records: Sequence[Mapping], methods: Sequence[Method]) -> tuple[Table, Table]:
+    """Oracle-tuned results whose chosen setting lies at the edge of its grid: a per-method summary and every case."""
+    order = {m.key: i for i, m in enumerate(methods)}
+    labels = {m.key: m.label for m in methods}
+    tuned = sorted((r for r in records if r.get("tuning")), key=lambda r: (order.get(r["method"], len(order)), r["testset"], r["mesh"], r["level"] or 0.0))
+    detail, summary = [], {}
+    for r in tuned:
+        label = labels.get(r["method"], r["method"])
+        edges = grid_edges(r)
+        cases, hits, counts = summary.setdefault(label, [0, 0, {}])
+        summary[label][:2] = [cases + 1, hits + bool(edges)]
+        for name, value, side in edges:
+            counts[f"{name}={value} ({side})"] = counts.get(f"{name}={value} ({side})", 0) + 1
+            case = r["mesh"] if r["level"] is None else f"{r['mesh']} {r['level']:g}"
+            detail.append([label, r["testset"], case, name, value, side, r["E_a"]])
+    rows = [[label, cases, hits, ", ".join(f"{k}: {n}" for k, n in sorted(counts.items()))] for label, (cases, hits, counts) in summary.items()]
+    note = (
+        "A choice at the smallest or largest value of a grid axis may not be the method's best (with three values an axis, two are edges): "
+        "widen the grid with `grids={METHOD: {PARAM: [...]}}`. Every case is listed in grid_edges_detail.csv."
+    )
+    return (
+        Table("grid_edges", "Oracle choices at the edge of their grid", ["method", "tuned cases", "at an edge", "chosen edge values (cases)"], rows, [note]),
+        Table("grid_edges_detail", "Oracle choices at the edge of their grid, per case", ["method", "test set", "case", "parameter", "chosen", "edge", "E_a"], detail),
+    )
+
+
 def write_tables(
     folder: Path,
     records: Sequence[Mapping],
@@ -244,6 +287,10 @@ def write_tables(
         "pairs": [table for t in pairs for table in pair_tables(records, methods, t)],
         "scans": [scan_table(scans, methods)] if scans else [],
     }
+    edges = grid_edge_tables(records, methods) if any(r.get("tuning") for r in records) else None
+    if edges is not None:
+        layouts["grid_edges"] = [edges[0]]
+        (folder / f"{edges[1].key}.csv").write_text(edges[1].csv(), encoding="utf-8")
     written = {}
     for layout, tables in layouts.items():
         if not tables:
