@@ -12,7 +12,8 @@ defaults, and E_a / E_v per mesh and on average over the published noisy/clean
 pairs of the test folder (``test/noisy/NAME`` against ``test/clean/NAME``).
 
 ``--remeasure`` measures zoo models again (after a change to ``denoise``,
-e.g. of its batch size, which moves the seconds but not the errors) and
+e.g. of its batch size, which moves the seconds, and the errors only by
+float32 rounding) and
 replaces only their test metrics; file, sha256, command and training record
 stay as they were.
 """
@@ -26,12 +27,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import torch
 import yaml
 
 from . import zoo
 from ._cli import Parser, fail
-import torch
-
 from .denoise import default_batch_size, denoise
 from .export import read_model_file, write_model_file
 from .evaluation.testsets import load_cases, testset_entries

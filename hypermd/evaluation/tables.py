@@ -243,17 +243,20 @@ def grid_edge_tables(records: Sequence[Mapping], methods: Sequence[Method]) -> t
     order = {m.key: i for i, m in enumerate(methods)}
     labels = {m.key: m.label for m in methods}
     tuned = sorted((r for r in records if r.get("tuning")), key=lambda r: (order.get(r["method"], len(order)), r["testset"], r["mesh"], r["level"] or 0.0))
-    detail, summary = [], {}
+    detail: list[list[Any]] = []
+    summary: dict[str, dict[str, Any]] = {}
     for r in tuned:
         label = labels.get(r["method"], r["method"])
         edges = grid_edges(r)
-        cases, hits, counts = summary.setdefault(label, [0, 0, {}])
-        summary[label][:2] = [cases + 1, hits + bool(edges)]
+        row = summary.setdefault(label, {"cases": 0, "hits": 0, "values": {}})
+        row["cases"] += 1
+        row["hits"] += bool(edges)
         for name, value, side in edges:
-            counts[f"{name}={value} ({side})"] = counts.get(f"{name}={value} ({side})", 0) + 1
+            key = f"{name}={value} ({side})"
+            row["values"][key] = row["values"].get(key, 0) + 1
             case = r["mesh"] if r["level"] is None else f"{r['mesh']} {r['level']:g}"
             detail.append([label, r["testset"], case, name, value, side, r["E_a"]])
-    rows = [[label, cases, hits, ", ".join(f"{k}: {n}" for k, n in sorted(counts.items()))] for label, (cases, hits, counts) in summary.items()]
+    rows = [[label, s["cases"], s["hits"], ", ".join(f"{k}: {n}" for k, n in sorted(s["values"].items()))] for label, s in summary.items()]
     note = (
         "A choice at the smallest or largest value of a grid axis may not be the method's best (with three values an axis, two are edges): "
         "widen the grid with `grids={METHOD: {PARAM: [...]}}`. Every case is listed in grid_edges_detail.csv."
