@@ -259,7 +259,7 @@ def denoise(
             callback(1, out)
     else:
         defaults = getattr(resolved, "denoise_defaults", {})
-        iterations = int(iterations if iterations is not None else defaults.get("iterations", DEFAULT_ITERATIONS))
+        iterations = planned_iterations(resolved, iterations)
         vertex_iterations = int(
             vertex_iterations if vertex_iterations is not None else defaults.get("vertex_iterations", DEFAULT_VERTEX_ITERATIONS)
         )
@@ -285,6 +285,13 @@ def denoise(
     report.seconds = time.perf_counter() - start
     result = trimesh.Trimesh(out, faces, process=False) if isinstance(mesh, trimesh.Trimesh) else (out, faces)
     return (result, report) if return_report else result
+
+
+def planned_iterations(model: Any, iterations: int | None = None) -> int:
+    """The outer iterations ``denoise`` will run with ``model`` (a resolved net or baseline): 1 for a baseline."""
+    if not isinstance(model, HyperMD):
+        return 1
+    return int(iterations if iterations is not None else getattr(model, "denoise_defaults", {}).get("iterations", DEFAULT_ITERATIONS))
 
 
 def _default_model() -> Any:
@@ -334,10 +341,9 @@ def main(argv: list[str] | None = None) -> int:
     except (zoo.ZooError, KeyError, ValueError) as exc:
         fail(str(exc).strip("'\""))
     label = args.model or getattr(model, "zoo_name", "default")
-    bar = tqdm(total=None, desc=f"denoising with {label}", unit="it")
+    bar = tqdm(total=planned_iterations(model, args.iterations), desc=f"denoising with {label}", unit="it")
 
     def advance(i: int, _: np.ndarray) -> None:
-        bar.total = max(bar.total or 0, i)
         bar.update(1)
 
     (out, _), report = denoise(

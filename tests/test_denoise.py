@@ -4,7 +4,9 @@ import torch
 import trimesh
 
 from conftest import random_rotation, shared_mesh
-from hypermd.denoise import default_batch_size, denoise, main as denoise_main
+from hypermd.baselines import create_baseline
+from hypermd.denoise import default_batch_size, denoise, planned_iterations
+from hypermd.denoise import main as denoise_main
 from hypermd.export import save_model
 from hypermd.geometry import add_gaussian_noise, load_mesh, save_mesh
 from hypermd.metrics import angular_error
@@ -69,7 +71,8 @@ def test_iteration_defaults_come_from_the_model(sphere):
     net.denoise_defaults = {"iterations": 3, "vertex_iterations": 4, "nodes": 32, "ring": 2}
     calls = []
     denoise((v, f), net, callback=lambda i, _: calls.append(i))
-    assert calls == [1, 2, 3]
+    assert calls == [1, 2, 3] and planned_iterations(net) == 3 and planned_iterations(net, 5) == 5
+    assert planned_iterations(create_baseline("bnf"), 5) == 1
 
 
 def test_baseline_by_name_lowers_error(box):
@@ -84,8 +87,9 @@ def test_cli_runs_model_file_and_refuses_bad_input(tmp_path, sphere, capsys):
     save_mesh(tmp_path / "in.obj", add_gaussian_noise(v, f, 0.2, seed=1), f)
     net = untrained("hyper_md")
     save_model(tmp_path / "model.pt", net, "hyper_md", {}, net.denoise_defaults)
-    assert denoise_main([str(tmp_path / "in.obj"), "-o", str(tmp_path / "out.ply"), "--model", str(tmp_path / "model.pt"), "--iterations", "1"]) == 0
-    assert "1 iterations" in capsys.readouterr().out
+    assert denoise_main([str(tmp_path / "in.obj"), "-o", str(tmp_path / "out.ply"), "--model", str(tmp_path / "model.pt"), "--iterations", "2"]) == 0
+    printed = capsys.readouterr()
+    assert "2 iterations" in printed.out and "0/2" in printed.err and "2/2" in printed.err  # the bar knows its length from the start
     out, faces = load_mesh(tmp_path / "out.ply")
     np.testing.assert_array_equal(faces, f)
     for argv, message in [
