@@ -52,17 +52,16 @@ def main() -> None:
     root = Path(os.environ.get("HYPERMD_MESHES", Path(__file__).resolve().parents[1] / ".." / "shared" / "meshes"))
     name = args.model or zoo.default_name()
     net = zoo.load(name)
-    methods = [(name if b is None else f"{name} batch {b}", (net, b)) for b in args.batch_sizes]
-    methods += [("bnf (reference)", create_baseline("bnf")), ("gnf (reference)", create_baseline("gnf"))]
+    methods = [(name if b is None else f"{name} batch {b}", net, b) for b in args.batch_sizes]
+    methods += [("bnf (reference)", create_baseline("bnf"), None), ("gnf (reference)", create_baseline("gnf"), None)]
     print(f"model {name}: {net.denoise_defaults}; medians of {args.repeats} runs")
     print(f"{'mesh':36s} {'faces':>7s} {'method':26s} {'s':>7s} {'s/it':>6s} {'E_a':>6s}  phases (s)")
     for label, v, f, gt in meshes(root):
         print(f"{label:36s} {len(f):7d} {'noisy input':26s} {'':>7s} {'':>6s} {angular_error(v, f, gt):6.2f}")
-        for method_name, method in methods:
+        for method_name, model, batch in methods:
             times, report, out = [], None, None
             for _ in range(args.repeats):
                 start = time.perf_counter()
-                model, batch = method if isinstance(method, tuple) else (method, None)
                 (out, _), report = denoise((v, f), model, device=args.device, batch_size=batch, return_report=True)
                 times.append(time.perf_counter() - start)
             median = statistics.median(times)

@@ -5,7 +5,7 @@ import torch
 import trimesh
 
 from hypermd import zoo
-from hypermd.denoise import denoise
+from hypermd.denoise import default_batch_size, denoise, pick_device
 from hypermd.export import ModelFileError, load_model, save_model
 from hypermd.geometry import add_gaussian_noise, load_mesh, save_mesh
 from hypermd.metrics import mesh_errors
@@ -113,7 +113,8 @@ def test_remeasure_replaces_only_the_test_metrics(tiny_zoo, tmp_path, capsys):
     noisy, faces = load_mesh(test / "noisy" / "box.obj")
     expected = mesh_errors(denoise((noisy, faces), zoo.load("hyper_md.test", root))[0], faces, load_mesh(test / "clean" / "box.obj")[0])
     assert entry.metrics["per_mesh"]["box"]["E_a"] == pytest.approx(expected.E_a, abs=1e-4)
-    assert entry.metrics["mean_E_a"] == entry.metrics["per_mesh"]["box"]["E_a"] and entry.metrics["measured"]["batch_size"] == 256
+    assert entry.metrics["mean_E_a"] == entry.metrics["per_mesh"]["box"]["E_a"] and entry.metrics["measured"]["device"] == str(pick_device())
+    assert entry.metrics["measured"]["batch_size"] == default_batch_size(pick_device())
     stored = zoo.entries(root)["hyper_md.test"]
     assert stored.metrics == entry.metrics
     assert {k: v for k, v in stored.__dict__.items() if k != "metrics"} == {k: v for k, v in before.__dict__.items() if k != "metrics"}

@@ -61,6 +61,8 @@ class Table:
     rows: list[list[Any]]
     notes: list[str] = field(default_factory=list)
     digits: int = 2
+    #: False: written as CSV only (a long per-case listing), left out of its layout's Markdown.
+    in_markdown: bool = True
 
     def _cell(self, value: Any, markdown: bool) -> str:
         if value is None:
@@ -263,7 +265,8 @@ def grid_edge_tables(records: Sequence[Mapping], methods: Sequence[Method]) -> t
     )
     return (
         Table("grid_edges", "Oracle choices at the edge of their grid", ["method", "tuned cases", "at an edge", "chosen edge values (cases)"], rows, [note]),
-        Table("grid_edges_detail", "Oracle choices at the edge of their grid, per case", ["method", "test set", "case", "parameter", "chosen", "edge", "E_a"], detail),
+        Table("grid_edges_detail", "Oracle choices at the edge of their grid, per case", ["method", "test set", "case", "parameter", "chosen", "edge", "E_a"], detail,
+              in_markdown=False),
     )
 
 
@@ -289,11 +292,8 @@ def write_tables(
         "categories": [category_table(records, methods, t) for t in testsets],
         "pairs": [table for t in pairs for table in pair_tables(records, methods, t)],
         "scans": [scan_table(scans, methods)] if scans else [],
+        "grid_edges": list(grid_edge_tables(records, methods)) if any(r.get("tuning") for r in records) else [],
     }
-    edges = grid_edge_tables(records, methods) if any(r.get("tuning") for r in records) else None
-    if edges is not None:
-        layouts["grid_edges"] = [edges[0]]
-        (folder / f"{edges[1].key}.csv").write_text(edges[1].csv(), encoding="utf-8")
     written = {}
     for layout, tables in layouts.items():
         if not tables:
@@ -301,7 +301,7 @@ def write_tables(
         for table in tables:
             (folder / f"{table.key}.csv").write_text(table.csv(), encoding="utf-8")
         path = folder / f"{layout}.md"
-        path.write_text("\n".join(t.markdown() for t in tables), encoding="utf-8")
+        path.write_text("\n".join(t.markdown() for t in tables if t.in_markdown), encoding="utf-8")
         written[layout] = path
     return written
 
