@@ -3,6 +3,7 @@ defaults:
   - _self_                  # first, so that an experiment's values override these
   - model: hyper_md
   - data: synthetic
+  - noise: paper
   - trainer: cpu
   - logger: tensorboard
   - callbacks: default

@@ -2,6 +2,7 @@
 # Builds the patch cache of the data configuration, or reports that it is reused.
 defaults:
   - data: synthetic
+  - noise: paper
   - override hydra/job_logging: stdout
   - _self_
 

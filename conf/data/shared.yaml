@@ -1,7 +1,5 @@
 # The 14 shared training meshes (../shared/meshes/train, or $HYPERMD_MESHES/train).
 defaults:
-  - folder
+  - common
+  - source: shared
   - _self_
-
-source:
-  path: ${oc.env:HYPERMD_MESHES,'../shared/meshes'}/train

@@ -115,6 +115,10 @@ class PatchDataModule(L.LightningDataModule):
         ``"none"`` or ``"category"`` (uniform over the categories present).
     samples_per_epoch
         Training patches drawn per epoch; default all training patches.
+    val_max_patches
+        Cap on the validation patches: a fixed seeded random subset of them,
+        the same every epoch (validating on all of them every epoch can cost
+        more than the epoch when many noise levels are held out); ``None`` keeps all.
     num_workers
         DataLoader worker processes.
     build_workers
@@ -138,6 +142,7 @@ class PatchDataModule(L.LightningDataModule):
         val_fraction: float = 0.2,
         balance: str = "category",
         samples_per_epoch: int | None = None,
+        val_max_patches: int | None = None,
         num_workers: int = 0,
         build_workers: int = 2,
         seed: int = 0,
@@ -162,6 +167,9 @@ class PatchDataModule(L.LightningDataModule):
         self.val_fraction = float(val_fraction)
         self.balance = balance
         self.samples_per_epoch = samples_per_epoch
+        if val_max_patches is not None and val_max_patches < 1:
+            raise ValueError(f"val_max_patches must be None or >= 1, got {val_max_patches}")
+        self.val_max_patches = val_max_patches
         self.num_workers = int(num_workers)
         self.build_workers = int(build_workers)
         self.seed = int(seed)
@@ -191,7 +199,11 @@ class PatchDataModule(L.LightningDataModule):
         self.train_dataset = PatchDataset(
             self.arrays, np.flatnonzero(keep & ~is_val), [n for k, n in enumerate(names) if k not in val]
         )
-        self.val_dataset = PatchDataset(self.arrays, np.flatnonzero(keep & is_val), [names[k] for k in sorted(val)])
+        val_rows = np.flatnonzero(keep & is_val)
+        if self.val_max_patches is not None and len(val_rows) > self.val_max_patches:
+            rng = np.random.default_rng([self.seed, len(val_rows)])
+            val_rows = np.sort(rng.choice(val_rows, self.val_max_patches, replace=False))
+        self.val_dataset = PatchDataset(self.arrays, val_rows, [names[k] for k in sorted(val)])
         if len(self.train_dataset) == 0:
             what = "" if self.category is None else f" of category {self.category}"
             raise ValueError(f"no training patches{what} in the cache {path}")

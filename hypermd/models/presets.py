@@ -78,6 +78,17 @@ class ModelConfig:
 
 PRESETS: dict[str, ModelConfig] = {
     "cpu": ModelConfig(),
+    # About 3x the cpu preset's FLOP per patch (wider EdgeConvs and fusion, a 256-wide head):
+    # the second point of the learning-curve benchmark (benchmarks/learning_curve.py).
+    "mid": ModelConfig(
+        static_widths=(64, 64, 64),
+        dynamic_widths=(64, 64, 64),
+        fusion_width=128,
+        head_widths=(256, 128, 64),
+        head_dropout=(0.1, 0.1, 0.0),
+        hyper_width=64,
+        hyper_rank=16,
+    ),
     "paper": ModelConfig(
         static_widths=(64, 64, 128),
         dynamic_widths=(256, 256, 256),

@@ -1,0 +1,17 @@
+# Settings every data configuration shares (not a choice on its own: data=synthetic, shared, folder or mixed
+# pick a source and include this). The noise protocol comes from the `noise` group (noise=paper | wide).
+_target_: hypermd.data.datamodule.PatchDataModule
+cache_dir: ${oc.env:HYPERMD_CACHE,'~/.cache/hypermd'}
+faces_per_mesh: 4096   # patches kept per noisy mesh, spread over the 12 categories; null keeps all
+nodes: 32             # N, facets per patch (GCN-Denoiser: 64; 32 runs 2.5x faster on a CPU)
+ring: 2              # r of the vertex-sharing ring the nodes are chosen from (median 37-41 facets)
+category: null         # 1..12 keeps one Table 1 category
+batch_size: 256
+val_fraction: 0.2      # share of meshes held out
+balance: category      # none | category
+samples_per_epoch: null
+val_max_patches: null # a fixed random subset of the validation patches; null keeps all
+num_workers: 0
+build_workers: 2
+seed: 0
+progress: true
