@@ -42,7 +42,7 @@ import hydra
 import lightning as L
 from omegaconf import DictConfig, OmegaConf
 
-from .denoise import default_batch_size
+from .inference import default_batch_size
 from .export import load_net_weights, save_model
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
 from .models import create_model
@@ -89,6 +89,7 @@ def _module(cfg: DictConfig, stage: int) -> StageModule:
         model_kwargs=_container(cfg.model.kwargs),
         lr=float(settings.lr),
         weight_decay=float(settings.get("weight_decay", 0.0)),
+        patch={"nodes": int(cfg.data.nodes), "ring": int(cfg.data.ring)},
     )
 
 

@@ -32,9 +32,9 @@ import yaml
 
 from . import zoo
 from ._cli import Parser, fail
-from .denoise import default_batch_size, denoise, pick_device
-from .export import read_model_file, write_model_file
 from .evaluation.testsets import load_cases, testset_entries
+from .export import read_model_file, write_model_file
+from .inference import default_batch_size, pick_device
 from .metrics import mesh_errors
 from .tune import choose_iterations, iteration_curve
 
@@ -47,11 +47,12 @@ def measure(net: Any, test_dir: Path) -> dict[str, Any]:
     and ``python -m hypermd.evaluate``'s pairs table score the same inputs.
     """
     device = pick_device()  # recorded as used: zoo.load gives a CPU net that denoise would move to CUDA when present
+    runner = zoo.resolve(net)
     per_mesh: dict[str, dict[str, float]] = {}
     for entry in testset_entries("published", {"clean": test_dir / "clean", "noisy": test_dir / "noisy"}, levels=()):
         (case,) = load_cases(entry)
         start = time.perf_counter()
-        out, _ = denoise((case.vertices, case.faces), net, device=device)
+        out, _ = runner.run(case.vertices, case.faces, device=device)
         errors = mesh_errors(out, case.faces, case.clean, surface=False)
         per_mesh[case.mesh] = {"E_a": round(errors.E_a, 4), "E_v": float(f"{errors.E_v:.4e}"), "seconds": round(time.perf_counter() - start, 2)}
     n = max(len(per_mesh), 1)

@@ -1,24 +1,62 @@
-"""Choose a model's denoising iteration count on held-out *training* meshes (never the test set).
+"""Choose a model's denoising schedule on held-out *training* meshes (never the test set).
 
-A zoo model stores the outer iteration count it was validated with. The
-validation meshes are the training source's meshes held out by the data
-split (``PatchDataModule.val_dataset.meshes``); each gets seeded Gaussian noise
-at the given levels (on the scale-normalized mesh, as in training), is
-denoised for ``max_iterations`` and scored after every iteration (one run
-gives the whole curve). The choice is the smallest count whose mean E_a is
-within ``tolerance`` (relative) of the best: later iterations cost time and
-buy nothing.
+A zoo model stores the :class:`~hypermd.inference.Schedule` it was validated
+with. The validation meshes are the training source's meshes held out by the
+data split (``PatchDataModule.val_dataset.meshes``); each gets seeded noise
+(on the scale-normalized mesh, as in training) and is scored against its clean
+version.
+
+* :func:`iteration_curve` / :func:`choose_iterations`: the network iteration
+  count alone: one run of ``max_iterations`` gives the whole curve, and the
+  choice is the smallest count whose mean E_a is within ``tolerance``
+  (relative) of the best: later iterations cost time and buy nothing.
+* :func:`schedule_search` / :func:`choose_schedule`: network iterations and
+  the guided refinement together. The network runs once per noisy case up to
+  the largest iteration count of the grid; every refinement setting is then
+  tried on the output of every iteration count, so the grid costs one network
+  run per case plus cheap filtering. The choice minimizes the mean E_a, and
+  among the settings within ``tolerance`` of the best takes the cheapest
+  (fewest network iterations, then fewest refinement steps).
+
+Noisy copies follow the one seed rule of training and evaluation
+(:func:`hypermd.data.sources.noise_seed`: seed, mesh name, kind and level), so
+a case is the same whatever other meshes or levels are tuned on.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from .denoise import denoise
-from .geometry import add_gaussian_noise, normalize_scale
+from . import zoo
+from .baselines.guided_normal import GuidedFiltering
+from .data.sources import noise_seed, noisy_copy
+from .geometry import normalize_scale
+from .inference import LearnedDenoiser, Schedule, refine
 from .metrics import angular_error
+
+#: The noise cases of schedule tuning: the field's range (Gaussian sigma in mean edge lengths, impulsive share).
+TUNING_NOISE = (("gaussian", 0.1), ("gaussian", 0.3), ("gaussian", 0.5), ("impulsive", 0.3))
+#: Refinement settings tried by :func:`schedule_search` (product of the value lists).
+REFINE_GRID = {"refine_iterations": (0, 3, 6, 12), "refine_sigma_r": (0.2, 0.3, 0.45)}
+
+
+def noisy_cases(
+    meshes: Sequence[tuple[str, np.ndarray, np.ndarray]], noise: Sequence[tuple[str, float]], seed: int = 1234
+) -> list[dict[str, Any]]:
+    """Scale-normalized clean meshes with seeded noise: ``{"mesh", "kind", "level", "clean", "noisy", "faces"}``."""
+    cases = []
+    for name, vertices, faces in meshes:
+        clean, _ = normalize_scale(vertices)
+        faces = np.asarray(faces, dtype=np.int64)
+        for kind, level in noise:
+            noisy = noisy_copy(clean, faces, kind, level, noise_seed(seed, name, kind, level))
+            cases.append({"mesh": name, "kind": kind, "level": float(level), "clean": clean, "noisy": noisy, "faces": faces})
+    return cases
 
 
 def iteration_curve(
@@ -28,15 +66,17 @@ def iteration_curve(
     max_iterations: int = 12,
     seed: int = 1234,
 ) -> dict[str, Any]:
-    """Mean E_a after each outer iteration 0..max_iterations over ``meshes`` x ``levels``."""
+    """Mean E_a after each network iteration 0..max_iterations over ``meshes`` x Gaussian ``levels`` (no refinement)."""
+    runner = zoo.resolve(net)
     curves = []
-    for k, (_, vertices, faces) in enumerate(meshes):
-        clean, _ = normalize_scale(vertices)
-        for j, level in enumerate(levels):
-            noisy = add_gaussian_noise(clean, faces, level, seed=seed + 100 * k + j)
-            curve = [angular_error(noisy, faces, clean)]
-            denoise((noisy, faces), net, iterations=max_iterations, callback=lambda i, v: curve.append(angular_error(v, faces, clean)))
-            curves.append(curve)
+    for case in noisy_cases(meshes, [("gaussian", x) for x in levels], seed):
+        faces, clean = case["faces"], case["clean"]
+        curve = [angular_error(case["noisy"], faces, clean)]
+        runner.run(
+            case["noisy"], faces, iterations=max_iterations, refine_iterations=0,
+            callback=lambda i, v: curve.append(angular_error(v, faces, clean)),
+        )
+        curves.append(curve)
     mean = np.mean(np.asarray(curves), axis=0)
     return {"levels": list(levels), "meshes": [m[0] for m in meshes], "mean_E_a": [round(float(x), 4) for x in mean]}
 
@@ -46,3 +86,87 @@ def choose_iterations(mean_e_a: list[float], tolerance: float = 0.01) -> int:
     curve = np.asarray(mean_e_a[1:], dtype=float)
     best = curve.min()
     return int(np.flatnonzero(curve <= best * (1.0 + tolerance))[0]) + 1
+
+
+def schedule_search(
+    model: Any,
+    meshes: Sequence[tuple[str, np.ndarray, np.ndarray]],
+    iterations: Sequence[int] = (1, 2, 3, 4),
+    grid: Mapping[str, Sequence[Any]] | None = None,
+    noise: Sequence[tuple[str, float]] = TUNING_NOISE,
+    seed: int = 1234,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """E_a of every (network iterations x refinement setting) on every noisy case.
+
+    Parameters
+    ----------
+    model
+        Anything :func:`hypermd.zoo.resolve` takes that is a learned model.
+    meshes
+        Held-out training meshes ``(name, vertices, faces)``.
+    iterations
+        Network iteration counts to try (>= 1).
+    grid
+        Refinement settings, :class:`~hypermd.inference.Schedule` field -> values
+        (default :data:`REFINE_GRID`); fields not named keep the model's values.
+    noise
+        ``(kind, level)`` cases per mesh.
+
+    Returns
+    -------
+    ``{"meshes", "noise", "settings": [{"schedule": {...}, "mean_E_a", "per_case": [...]}, ...]}``
+    """
+    runner = zoo.resolve(model)
+    if not isinstance(runner, LearnedDenoiser):
+        raise ValueError(f"schedule tuning needs a learned model, got {runner.label!r}")
+    grid = dict(REFINE_GRID if grid is None else grid)
+    counts = sorted({int(i) for i in iterations})
+    if not counts or counts[0] < 1:
+        raise ValueError(f"iterations must be counts >= 1, got {list(iterations)}")
+    keys = list(grid)
+    settings = [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
+    base = dataclasses.replace(runner.schedule, iterations=counts[-1])
+    scores: dict[tuple, list[float]] = {}
+    cases = noisy_cases(meshes, noise, seed)
+    for n_case, case in enumerate(cases):
+        faces, clean = case["faces"], case["clean"]
+        steps = runner.network_steps(case["noisy"], faces, base)
+        refiners: dict[float, GuidedFiltering] = {}
+        for count, (vertices, guidance, _) in enumerate(steps, start=1):
+            if count not in counts:
+                continue
+            for setting in settings:
+                schedule = Schedule.from_mapping(base.asdict(), **{**setting, "iterations": count})
+                if schedule.refine_iterations:
+                    # One neighbourhood per radius and iteration count (it is built on the mesh the refinement starts from).
+                    refiner = refiners.setdefault((count, schedule.refine_radius), GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius))
+                    out = refine(vertices, faces, guidance, schedule, refiner)
+                else:
+                    out = vertices
+                key = tuple(sorted(schedule.asdict().items()))
+                scores.setdefault(key, []).append(angular_error(out, faces, clean))
+        if progress:
+            print(f"tuning case {n_case + 1}/{len(cases)}: {case['mesh']} {case['kind']} {case['level']:g}", flush=True)
+    rows = [
+        {"schedule": dict(key), "mean_E_a": round(float(np.mean(errors)), 4), "per_case": [round(float(e), 4) for e in errors]}
+        for key, errors in scores.items()
+    ]
+    return {
+        "meshes": [m[0] for m in meshes],
+        "noise": [list(x) for x in noise],
+        "settings": sorted(rows, key=lambda r: r["mean_E_a"]),
+    }
+
+
+def choose_schedule(search: Mapping[str, Any], tolerance: float = 0.005) -> dict[str, Any]:
+    """The cheapest schedule of a :func:`schedule_search` within ``tolerance`` (relative) of the best mean E_a.
+
+    Cost order: network iterations, then refinement steps (a network iteration
+    costs far more than a filtering step).
+    """
+    rows = search["settings"]
+    best = min(r["mean_E_a"] for r in rows)
+    near = [r for r in rows if r["mean_E_a"] <= best * (1.0 + tolerance)]
+    chosen = min(near, key=lambda r: (r["schedule"]["iterations"], r["schedule"]["refine_iterations"], r["mean_E_a"]))
+    return dict(chosen["schedule"])

@@ -18,10 +18,14 @@ import json
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from .data.facets import PatchSettings
 from .export import ModelFileError, load_model
 from .models import HyperMD
+
+if TYPE_CHECKING:
+    from .inference import Denoiser
 
 ZOO_DIR = Path(os.environ.get("HYPERMD_ZOO", Path(__file__).resolve().parents[1] / "zoo"))
 INDEX = "index.json"
@@ -94,9 +98,10 @@ def sha256_of(path: str | os.PathLike) -> str:
     return digest.hexdigest()
 
 
-def _attach(net: HyperMD, payload: dict[str, Any], name: str) -> HyperMD:
+def _attach(net: HyperMD, payload: dict[str, Any], name: str, index_defaults: dict[str, Any] | None = None) -> HyperMD:
     net.arch = payload["model"]
-    net.denoise_defaults = dict(payload.get("denoise", {}))
+    # The index is the zoo's record: a schedule validated after export lives there.
+    net.denoise_defaults = {**payload.get("denoise", {}), **(index_defaults or {})}
     net.zoo_name = name
     net.meta = dict(payload.get("meta", {}))
     return net
@@ -123,7 +128,7 @@ def load(name_or_path: str | os.PathLike, zoo_dir: str | os.PathLike | None = No
             raise ZooError(f"zoo model {key!r}: {exc}") from None
         if payload["model"] != entry.arch:
             raise ZooError(f"zoo model {key!r}: file holds architecture {payload['model']!r}, the index says {entry.arch!r}")
-        return _attach(net, payload, key)
+        return _attach(net, payload, key, entry.denoise)
     path = Path(key)
     if path.suffix in (".pt", ".ckpt") or path.exists():
         try:
@@ -156,10 +161,48 @@ def _from_checkpoint(path: Path) -> tuple[HyperMD, dict[str, Any]]:
         arch = "gcn_denoiser" if int(payload.get("hypermd_stage", 3)) == 1 else hparams["model"]
         net = create_model(arch, **dict(hparams.get("model_kwargs") or {}))
         load_net_weights(net, path)
+        # Checkpoints written before patch settings were recorded used the defaults, as every config did.
+        patch = PatchSettings.from_mapping(hparams.get("patch")).asdict()
     except Exception as exc:
         raise ModelFileError(f"{path}: not a usable hypermd checkpoint ({type(exc).__name__}: {exc})") from None
     net.eval()
-    return net, {"model": arch, "denoise": {}, "meta": {"checkpoint": str(path)}}
+    return net, {"model": arch, "denoise": patch, "meta": {"checkpoint": str(path)}}
+
+
+def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Denoiser:
+    """The :class:`~hypermd.inference.Denoiser` for anything a user may name.
+
+    Parameters
+    ----------
+    model
+        ``None`` (the zoo's default model), a zoo name, an exported model file
+        (``.pt``), a stage checkpoint (``.ckpt``), a baseline name (``"gnf"``),
+        a net from :func:`load` or :func:`~hypermd.models.create_model`, a
+        :class:`~hypermd.baselines.Baseline` or any callable
+        ``(vertices, faces) -> vertices``, or a denoiser already.
+
+    Raises
+    ------
+    ZooError
+        A name that is neither a baseline nor a zoo model nor a usable file.
+    """
+    from .baselines import create_baseline, list_baselines
+    from .inference import BaselineDenoiser, Denoiser, LearnedDenoiser
+
+    if model is None:
+        model = default_name(zoo_dir)
+    if isinstance(model, Denoiser):
+        return model
+    if isinstance(model, HyperMD):
+        return LearnedDenoiser(model, getattr(model, "denoise_defaults", {}), getattr(model, "zoo_name", "model"))
+    if isinstance(model, (str, os.PathLike)):
+        if isinstance(model, str) and model in list_baselines():
+            return BaselineDenoiser(create_baseline(model))
+        net = load(model, zoo_dir)
+        return LearnedDenoiser(net, net.denoise_defaults, net.zoo_name)
+    if callable(model):
+        return BaselineDenoiser(model)
+    raise ZooError(f"cannot denoise with a {type(model).__name__}: give a zoo name, a model file, a baseline name or a net")
 
 
 def add_entry(entry: ZooEntry, zoo_dir: str | os.PathLike | None = None) -> None:

@@ -78,7 +78,7 @@ def test_key_changes_with_mesh_content_and_config(tmp_path):
     assert cache_key(FolderSource(folder), _settings()) == key
     assert cache_key(source, _settings(faces_per_mesh=50)) != key
     assert cache_key(source, _settings(noise=NoiseProtocol(gaussian_levels=(0.3,), impulsive_fractions=()))) != key
-    assert cache_key(source, _settings(ring=2)) != key
+    assert cache_key(source, _settings(ring=3)) != key
 
     path, _ = build_cache(source, _settings(), tmp_path / "cache", workers=1, progress=False)
     v = trimesh.creation.icosphere(2).vertices * 1.5  # same file name, new content

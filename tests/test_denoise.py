@@ -5,8 +5,10 @@ import trimesh
 
 from conftest import random_rotation, shared_mesh
 from hypermd.baselines import create_baseline
-from hypermd.denoise import default_batch_size, denoise, planned_iterations
+from hypermd import zoo
+from hypermd.denoise import denoise
 from hypermd.denoise import main as denoise_main
+from hypermd.inference import Schedule, default_batch_size, refine
 from hypermd.export import save_model
 from hypermd.geometry import add_gaussian_noise, load_mesh, save_mesh
 from hypermd.metrics import angular_error
@@ -71,8 +73,53 @@ def test_iteration_defaults_come_from_the_model(sphere):
     net.denoise_defaults = {"iterations": 3, "vertex_iterations": 4, "nodes": 32, "ring": 2}
     calls = []
     denoise((v, f), net, callback=lambda i, _: calls.append(i))
-    assert calls == [1, 2, 3] and planned_iterations(net) == 3 and planned_iterations(net, 5) == 5
-    assert planned_iterations(create_baseline("bnf"), 5) == 1
+    assert calls == [1, 2, 3] and zoo.resolve(net).planned_steps() == 3
+    assert zoo.resolve(net).planned_steps(iterations=5, refine_iterations=2) == 7
+    assert zoo.resolve(create_baseline("bnf")).planned_steps() == 1
+    with pytest.raises(ValueError, match="apply to learned models only"):
+        denoise((v, f), "bnf", iterations=5)
+
+
+def test_refinement_is_off_by_default_and_counts_its_steps(sphere):
+    v, f = sphere
+    noisy = add_gaussian_noise(v, f, 0.3, seed=4)
+    net = untrained("hyper_md")
+    (plain, _), report = denoise((noisy, f), net, return_report=True)
+    again, _ = denoise((noisy, f), net, refine_iterations=0)
+    np.testing.assert_array_equal(plain, again)
+    assert "refinement" not in report.phases and report.schedule["refine_iterations"] == 0
+    calls = []
+    (refined, _), report = denoise((noisy, f), net, refine_iterations=3, callback=lambda i, _: calls.append(i), return_report=True)
+    assert calls == [1, 2, 3, 4, 5] and "refinement" in report.phases
+    assert not np.allclose(refined, plain) and np.isfinite(refined).all()
+
+
+def test_refinement_follows_its_guidance(box):
+    # With the clean normals as guidance (a perfect network) the refinement recovers the box's flat faces
+    # and sharp edges from strong noise; with the noisy normals themselves it is only a bilateral filter.
+    v, f = box
+    noisy = add_gaussian_noise(v, f, 0.4, seed=6)
+    schedule = Schedule(refine_iterations=10, refine_sigma_r=0.3)
+    from hypermd.geometry import face_normals
+
+    guided = refine(noisy, f, face_normals(v, f), schedule)
+    self_guided = refine(noisy, f, face_normals(noisy, f), schedule)
+    e_noisy, e_guided, e_self = (angular_error(x, f, v) for x in (noisy, guided, self_guided))
+    assert e_guided < 0.2 * e_noisy and e_guided < 0.5 * e_self
+
+
+def test_schedule_is_range_checked_with_the_valid_range():
+    for kwargs, message in [
+        ({"iterations": -1}, "iterations must be an integer >= 0, got -1"),
+        ({"refine_iterations": 1.5}, "refine_iterations must be an integer >= 0"),
+        ({"refine_sigma_r": 0.0}, "refine_sigma_r must lie in \\(0, 2\\]"),
+        ({"refine_radius": float("nan")}, "refine_radius must lie in"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            Schedule(**kwargs)
+    with pytest.raises(ValueError, match="unknown schedule settings \\['sigma'\\]"):
+        Schedule.from_mapping({}, sigma=0.3)
+    assert Schedule.from_mapping({"iterations": 3, "nodes": 32}, iterations=None).iterations == 3
 
 
 def test_baseline_by_name_lowers_error(box):
@@ -97,6 +144,9 @@ def test_cli_runs_model_file_and_refuses_bad_input(tmp_path, sphere, capsys):
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--model", "no_such_model"], "unknown zoo model"),
         ([str(tmp_path / "missing.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf"], "no such file"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf", "--device", "cuda:7"], "CUDA"),
+        ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--refine-sigma-r", "3"], "--refine-sigma-r must lie in (0, 2], got 3.0"),
+        ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--vertex-iterations", "-1"], "--vertex-iterations must be an integer >= 0, got -1"),
+        ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf", "--iterations", "3"], "apply to learned models only"),
     ]:
         with pytest.raises(SystemExit) as info:
             denoise_main(argv)

@@ -16,6 +16,7 @@ from hydra import compose, initialize_config_dir
 
 from hypermd import zoo
 from hypermd.baselines import create_baseline, list_baselines
+from hypermd.data.sources import noise_seed
 from hypermd.evaluate import evaluate
 from hypermd.evaluation import ORACLE_MARK, Table, default_methods, resolve_methods, sharp_crease_kind, testsets, write_report
 from hypermd.evaluation.pictures import wrap_title
@@ -87,7 +88,7 @@ def synthetic_truth(folder: Path, name: str, level: float) -> tuple[np.ndarray, 
     """(noisy, clean, faces) of the paper's protocol, rebuilt here: normalized clean mesh, seeded Gaussian noise."""
     v, f = load_mesh(folder / "clean" / f"{name}.obj")
     clean, _ = normalize_scale(v)
-    return add_gaussian_noise(clean, f, level, seed=testsets.noise_seed(0, name, level)), clean, f
+    return add_gaussian_noise(clean, f, level, seed=noise_seed(0, name, "gaussian", level)), clean, f
 
 
 LABELS = {"noisy": "noisy", "laplacian+grid": f"laplacian{ORACLE_MARK}", "bnf": "bnf", "gcn": "gcn", "ablation": "ablation"}

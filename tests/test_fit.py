@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
+
+import numpy as np
 
 import pytest
 import torch
 import trimesh
 from hydra import compose, initialize_config_dir
 
+from hypermd import zoo
+from hypermd.data.facets import PatchSettings
 from hypermd.export import load_model
 from hypermd.fit import stage1_key, train
-from hypermd.geometry import save_mesh
+from hypermd.geometry import add_gaussian_noise, save_mesh
 from hypermd.models import list_models
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
@@ -59,25 +64,61 @@ def fit_cfg(tmp_path: Path, mesh_folder: Path, *overrides: str):
         )
 
 
-@pytest.mark.parametrize("group, options", [
-    ("model", ["gcn_denoiser", "hyper_md", "hyper_md_no_hypernet", "hyper_md_no_coarse", "hyper_md_no_fine", "hyper_md_no_alpha_n", "hyper_md_no_alpha_g"]),
-    ("data", ["synthetic", "shared"]),
-    ("trainer", ["cpu", "gpu", "ddp", "smoke"]),
-    ("stages", ["default", "paper"]),
-])
-def test_every_config_group_composes(group, options):
+def _options(group: str) -> list[str]:
+    """The choices of a config group, read from conf/ (``data/common.yaml`` is shared settings, not a choice)."""
+    return sorted(p.stem for p in (Path(CONF) / group).glob("*.yaml") if p.stem != "common")
+
+
+@pytest.mark.parametrize("group", ["model", "data", "noise", "trainer", "stages", "experiment"])
+def test_every_config_group_composes(group):
+    options = _options(group)
+    assert options
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         for option in options:
             cfg = compose("fit", overrides=[f"{group}={option}", "run_dir=/tmp/x"])
-            assert cfg[group] is not None
+            if group in ("data", "noise"):
+                datamodule_settings = cfg.data
+                assert datamodule_settings.noise.gaussian_levels and datamodule_settings.source._target_.startswith("hypermd.data.sources.")
+            elif group != "experiment":
+                assert cfg[group] is not None
             if group == "model":
                 assert cfg.model.name == option and option in list_models()
                 assert cfg.model.denoise.iterations > 0
 
 
 def test_every_registered_model_has_a_config():
-    names = {p.stem for p in (Path(CONF) / "model").glob("*.yaml")}
-    assert set(list_models()) <= names
+    assert set(list_models()) == set(_options("model"))
+
+
+def test_patch_defaults_of_code_and_configs_agree():
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose("fit", overrides=["run_dir=/tmp/x"])
+    assert PatchSettings(int(cfg.data.nodes), int(cfg.data.ring)) == PatchSettings()
+
+
+def test_checkpoint_model_file_and_zoo_name_denoise_alike(tmp_path, mesh_folder):
+    # Trained on patch settings other than the defaults: every way of naming the model must cut those patches.
+    train(fit_cfg(tmp_path, mesh_folder, "model=hyper_md", "reuse_stage1=false", "data.nodes=20", "data.ring=1"))
+    run = tmp_path / "run"
+    zoo_dir = tmp_path / "zoo"
+    zoo_dir.mkdir()
+    shutil.copyfile(run / "model.pt", zoo_dir / "hyper_md.t.pt")
+    zoo.add_entry(
+        zoo.ZooEntry(
+            name="hyper_md.t", arch="hyper_md", kwargs={}, file="hyper_md.t.pt", sha256=zoo.sha256_of(zoo_dir / "hyper_md.t.pt"),
+            data="test", noise="test", command="test",
+        ),
+        zoo_dir,
+    )
+    mesh = trimesh.load(mesh_folder / "box.obj", process=False)
+    noisy = add_gaussian_noise(mesh.vertices, mesh.faces, 0.3, seed=2)
+    outputs = []
+    for name in (run / "stage3" / "final.ckpt", run / "model.pt", "hyper_md.t"):
+        runner = zoo.resolve(zoo.load(name, zoo_dir))
+        assert runner.patch == PatchSettings(20, 1), name
+        outputs.append(runner.run(noisy, mesh.faces, iterations=2, device="cpu")[0])
+    for out in outputs[1:]:
+        np.testing.assert_array_equal(out, outputs[0])
 
 
 @pytest.mark.parametrize("model", list_models())

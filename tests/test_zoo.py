@@ -5,7 +5,8 @@ import torch
 import trimesh
 
 from hypermd import zoo
-from hypermd.denoise import default_batch_size, denoise, pick_device
+from hypermd.denoise import denoise
+from hypermd.inference import default_batch_size, pick_device
 from hypermd.export import ModelFileError, load_model, save_model
 from hypermd.geometry import add_gaussian_noise, load_mesh, save_mesh
 from hypermd.metrics import mesh_errors

@@ -23,6 +23,8 @@ from the current mesh each time.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -163,18 +165,70 @@ def guided_normal_filtering(
     (V, 3) float64
     """
     v = np.array(vertices, dtype=np.float64, copy=True)
-    edge_adjacency = face_edge_adjacency(faces)
     patches = sp.csr_matrix(vertex_adjacency_faces(faces, len(v)), dtype=np.float64)
     pairs = interior_face_pairs(faces)
     inner = inner_edge_indicator(patches, pairs)
-    reach = radius * mean_adjacent_centroid_distance(v, faces, edge_adjacency)
-    neighbourhood = grow_within_radius(face_centroids(v, faces), patches, reach)
-    updater = VertexUpdater(faces, len(v))
-    for _ in range(iterations):
-        n = face_normals(v, faces)
-        c, a = face_centroids(v, faces), face_areas(v, faces)
-        guidance = guidance_normals(n, a, patches, inner, pairs)
-        spatial = sigma_s * mean_adjacent_centroid_distance(v, faces, edge_adjacency)
-        n = joint_bilateral_normals(n, guidance, c, a, neighbourhood, spatial, sigma_r)
-        v = updater(v, n, vertex_iterations)
-    return v
+
+    def consistent_patches(n: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return guidance_normals(n, face_areas(v, faces), patches, inner, pairs)
+
+    filtering = GuidedFiltering(faces, len(v), radius=radius, sigma_s=sigma_s, patches=patches)
+    return filtering(v, consistent_patches, sigma_r, iterations, vertex_iterations)
+
+
+Guidance = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""``guidance(normals (F, 3), vertices (V, 3)) -> (F, 3)`` unit guidance normals of the current mesh."""
+
+
+class GuidedFiltering:
+    """The outer loop of guided normal filtering, for any guidance (one implementation).
+
+    Each of ``iterations`` steps: the current face normals n, the guidance g
+    of the current mesh, one :func:`~.bilateral_normal.joint_bilateral_normals`
+    step of n with range weights on |g_i - g_j|, then ``vertex_iterations``
+    steps of eq. 5. GNF recomputes g from its most consistent patches every
+    step; the learned models' refinement (:mod:`hypermd.inference`) passes the
+    network's predicted normals as a fixed g, as GCN-Denoiser does.
+
+    Parameters
+    ----------
+    faces : (F, 3) int
+    n_vertices
+        V.
+    radius
+        Neighbourhood radius in mean adjacent-centroid distances of the mesh
+        the first call starts from (grown through vertex-sharing faces,
+        :func:`~.neighbourhood.grow_within_radius`); the neighbourhood is
+        built on that first call and reused.
+    sigma_s
+        Spatial sigma in mean adjacent-centroid distances of the current mesh.
+    patches : (F, F) CSR, optional
+        Vertex-sharing 1-rings, if already built.
+    """
+
+    def __init__(
+        self, faces: np.ndarray, n_vertices: int, radius: float = 2.0, sigma_s: float = 1.0, patches: sp.csr_matrix | None = None
+    ) -> None:
+        self.faces = np.asarray(faces, dtype=np.int64)
+        self.radius = float(radius)
+        self.sigma_s = float(sigma_s)
+        self.edge_adjacency = face_edge_adjacency(self.faces)
+        self.patches = patches if patches is not None else sp.csr_matrix(vertex_adjacency_faces(self.faces, n_vertices), dtype=np.float64)
+        self.updater = VertexUpdater(self.faces, n_vertices)
+        self.neighbourhood: sp.csr_matrix | None = None
+
+    def __call__(
+        self, vertices: np.ndarray, guidance: Guidance, sigma_r: float, iterations: int, vertex_iterations: int
+    ) -> np.ndarray:
+        """Filtered vertices (V, 3) float64 after ``iterations`` guided steps."""
+        v = np.array(vertices, dtype=np.float64, copy=True)
+        if self.neighbourhood is None:
+            reach = self.radius * mean_adjacent_centroid_distance(v, self.faces, self.edge_adjacency)
+            self.neighbourhood = grow_within_radius(face_centroids(v, self.faces), self.patches, reach)
+        for _ in range(iterations):
+            n = face_normals(v, self.faces)
+            c, a = face_centroids(v, self.faces), face_areas(v, self.faces)
+            spatial = self.sigma_s * mean_adjacent_centroid_distance(v, self.faces, self.edge_adjacency)
+            n = joint_bilateral_normals(n, guidance(n, v), c, a, self.neighbourhood, spatial, sigma_r)
+            v = self.updater(v, n, vertex_iterations)
+        return v

@@ -33,23 +33,15 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..geometry import (
-    MeshError,
-    VertexUpdater,
-    face_edge_adjacency,
-    face_normals,
-    facet_angles,
-    facet_rings,
-    normalize_scale,
-)
+from ..geometry import MeshError, face_normals, normalize_scale
 from ..geometry.agent import N_CATEGORIES
 from . import frame, patches
-from .patches import PatchTopology, iter_patches
+from .facets import FacetContext, PatchSettings, alpha_tensor
 from .sampling import stratified_subset
 from .sources import NoiseProtocol
 
-#: Bump when the meaning of stored arrays changes.
-CACHE_FORMAT = 1
+#: Bump when the meaning of stored arrays changes (2: noisy copies seeded by ``noise_seed``).
+CACHE_FORMAT = 2
 #: name -> (dtype, trailing shape given N)
 FIELDS = {
     "features": (np.float16, lambda n: (n, patches.NODE_FEATURES)),
@@ -158,28 +150,24 @@ def build_mesh_patches(source: object, index: int, settings: CacheSettings, part
         noisy = [(label, normalization.apply(v)) for label, v in sample.noisy]
     else:
         noisy = settings.noise.apply(sample.name, vertices, faces)
-    topology = PatchTopology(faces, n_vertices, settings.nodes, settings.ring)
-    connectivity = {
-        "rings2": facet_rings(faces, n_vertices, 2),
-        "adjacency": face_edge_adjacency(faces),
-        "updater": VertexUpdater(faces, n_vertices),
-    }
+    context = FacetContext(faces, n_vertices, PatchSettings(settings.nodes, settings.ring))
     truth = face_normals(vertices, faces)
     count = 0
     histogram = np.zeros(N_CATEGORIES, dtype=np.int64)  # of all facets, before the cap
     for copy, (_, noisy_vertices) in enumerate(noisy):
-        angles = facet_angles(noisy_vertices, faces, **connectivity)
+        angles = context.angles(noisy_vertices)
         histogram += np.bincount(angles.category, minlength=N_CATEGORIES + 1)[1:]
         rng = _seed_for(settings.seed, sample.name, copy)
         chosen = stratified_subset(angles.category, settings.faces_per_mesh, rng)
+        alpha = alpha_tensor(angles).numpy()
         parts: dict[str, list[np.ndarray]] = {name: [] for name in FIELDS}
-        for batch in iter_patches(topology, noisy_vertices, chosen):
+        for batch in context.patches(noisy_vertices, chosen):
             f = batch.facets.numpy()
             parts["features"].append(batch.features.numpy().astype(np.float16))
             parts["neighbors"].append(batch.neighbors.numpy().astype(np.uint8))
             parts["size"].append(batch.mask.sum(dim=1).numpy().astype(np.uint8))
             parts["target"].append(batch.to_patch(truth[f]).numpy())
-            parts["alpha"].append(np.stack([angles.alpha_n[f], angles.alpha_g[f]], axis=1).astype(np.float32))
+            parts["alpha"].append(alpha[f])
             parts["category"].append(angles.category[f].astype(np.uint8))
             parts["facet"].append(f.astype(np.int32))
         n = len(chosen)

@@ -1,12 +1,13 @@
 """The one facet patch extractor, shared by training and denoising.
 
 A patch of facet i holds the ``N = PATCH_NODES`` facets of its vertex-sharing
-``r``-ring (``PATCH_RING = 3``) whose centroids lie nearest to the centroid of
+``r``-ring (``PATCH_RING``) whose centroids lie nearest to the centroid of
 facet i, in order of distance, the centre first; smaller rings are zero-padded
-(masked). On the 14 shared training meshes the 3-ring has a median of 74-86
-facets and fewer than 64 for 0.1-6 % of them, while the 2-ring (median
-37-41) would leave 40 % of every patch empty; so r = 3 fills almost every
-patch with the nearest 64 and keeps it a compact disc.
+(masked). The defaults, N = 32 from the 2-ring, are what every zoo model was
+trained with: on the 14 shared training meshes the 2-ring has a median of
+37-41 facets, so almost every patch is full, and a 32-node patch runs about
+2.5x faster on a CPU than GCN-Denoiser's 64 (which would need the 3-ring,
+median 74-86). ``nodes=64, ring=3`` gives GCN-Denoiser's size.
 
 Distances are compared after rounding the squared distance to ``2**-20`` of
 the patch's largest candidate distance, ties going to the lower facet index:
@@ -43,9 +44,9 @@ import torch
 from ..geometry import face_areas, face_edge_adjacency, face_normals, facet_rings, padded_rows
 from .frame import patch_frames, tie_direction
 
-PATCH_NODES = 64
+PATCH_NODES = 32
 NODE_FEATURES = 16
-PATCH_RING = 3
+PATCH_RING = 2
 #: Squared distances are rounded to this fraction of the patch's largest one.
 DISTANCE_QUANTUM = 2.0**-20
 #: Candidates (facets x ring width) handled per chunk; bounds the chunk's memory.
@@ -136,9 +137,9 @@ class PatchBatch:
         v = torch.as_tensor(vectors, dtype=torch.float64)
         return torch.einsum("bij,bj->bi", self.rotation, v).float()
 
-    def to_world(self, vectors: torch.Tensor) -> torch.Tensor:
-        """Patch-frame vectors (predictions) back to world: (B, 3) -> (B, 3), by R^T."""
-        return torch.einsum("bji,bj->bi", self.rotation.to(vectors.dtype), vectors)
+    def to_world(self, vectors: torch.Tensor, rows: slice = slice(None)) -> torch.Tensor:
+        """Patch-frame vectors (predictions) of the patches ``rows`` back to world: (b, 3) -> (b, 3), by R^T."""
+        return torch.einsum("bji,bj->bi", self.rotation[rows].to(vectors.dtype), vectors)
 
 
 def _chunks(lengths: np.ndarray, facets: np.ndarray, nodes: int) -> Iterator[np.ndarray]:

@@ -25,7 +25,6 @@ import numpy as np
 from .. import zoo
 from ..baselines import create_baseline, list_baselines
 from ..data.sources import resolve_path
-from ..denoise import denoise
 from ..export import read_model_file
 from ..metrics import angular_error
 
@@ -192,14 +191,14 @@ def run_method(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: n
     if method.kind == "noisy":
         return Outcome(np.asarray(vertices, dtype=np.float64), 0.0, 0, "none")
     if method.kind == "model":
-        (out, _), report = denoise((vertices, faces), method.runner, iterations=method.identity["iterations"], device=device, return_report=True)
+        out, report = zoo.resolve(method.runner).run(vertices, faces, iterations=method.identity["iterations"], device=device)
         return Outcome(out, report.seconds, report.iterations, report.device)
     if method.grid is None or clean is None:
-        (out, _), report = denoise((vertices, faces), method.runner, return_report=True)
+        out, report = zoo.resolve(method.runner).run(vertices, faces)
         return Outcome(out, report.seconds, report.iterations, report.device, params=dict(method.runner.params))
     best, best_e_a, trace = None, np.inf, []
     for setting in method.grid:
-        (out, _), report = denoise((vertices, faces), create_baseline(method.spec, **setting), return_report=True)
+        out, report = zoo.resolve(create_baseline(method.spec, **setting)).run(vertices, faces)
         e_a = angular_error(out, faces, clean)
         trace.append({"params": setting, "E_a": e_a, "seconds": report.seconds})
         if e_a < best_e_a:

@@ -5,7 +5,7 @@ optionally, ``noisy`` (a folder of published noisy partners):
 
 * without ``noisy`` (the paper's protocol): every clean mesh is scale-normalized
   (bounding-box diagonal 1) and given Gaussian noise at every level, in mean
-  edge lengths, seeded by :func:`noise_seed` (the seed, the mesh name and the
+  edge lengths, seeded by :func:`~hypermd.data.sources.noise_seed` (the seed, the mesh name and the
   level, so a mesh gets the same noise whatever else is in the folder);
 * with ``noisy``: each noisy file is scored against the clean file of the same
   stem (or ``NAME`` for the CNR names ``NAME_n1``, ``NAME_noisy``), both as
@@ -26,14 +26,13 @@ from __future__ import annotations
 import csv
 import fnmatch
 import functools
-import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..data.sources import NOISY_NAME, resolve_path
+from ..data.sources import NOISY_NAME, noise_seed, resolve_path
 from ..geometry import SUPPORTED_SUFFIXES, MeshError, add_gaussian_noise, edge_faces, face_edge_adjacency, face_normals, load_mesh, normal_angles, normalize_scale
 from ..metrics import check_pair
 
@@ -87,11 +86,6 @@ class Case:
     def name(self) -> str:
         """File-name id of the case: ``MESH_LEVEL`` or ``MESH``."""
         return self.mesh if self.level is None else f"{self.mesh}_{self.level:g}"
-
-
-def noise_seed(seed: int, mesh: str, level: float) -> int:
-    """Seed of the synthetic noise of one mesh at one level (stable across runs and folder contents)."""
-    return zlib.crc32(f"{seed}:{mesh}:{level:g}".encode())
 
 
 def _mesh_files(folder: Path) -> list[Path]:
@@ -203,7 +197,7 @@ def load_cases(
     clean, _ = normalize_scale(vertices, source=entry.clean)
     cases = []
     for level in entry.levels:
-        s = noise_seed(seed, entry.name, level)
+        s = noise_seed(seed, entry.name, "gaussian", level)
         noisy = add_gaussian_noise(clean, faces, level, direction=direction, seed=s)
         identity = {"clean": str(entry.clean), "level": level, "seed": s, "direction": direction}
         cases.append(Case(entry.testset, entry.name, level, kind, noisy, faces, clean, identity))

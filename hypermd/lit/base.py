@@ -38,6 +38,10 @@ class StageModule(L.LightningModule):
         Keyword arguments of the registry factory (preset and width overrides).
     lr, weight_decay, betas
         Adam settings; the learning rate follows a cosine schedule to 1 % over the run.
+    patch
+        Patch settings of the training data (``{"nodes": N, "ring": r}``), kept in
+        the checkpoint's hyperparameters so that denoising from a ``.ckpt`` cuts
+        the patches the net was trained on.
     """
 
     def __init__(
@@ -47,6 +51,7 @@ class StageModule(L.LightningModule):
         lr: float = 1e-3,
         weight_decay: float = 0.0,
         betas: tuple[float, float] = (0.9, 0.999),
+        patch: Mapping[str, int] | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()

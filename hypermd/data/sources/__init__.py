@@ -89,7 +89,7 @@ def file_digest(path: str | os.PathLike) -> str:
 
 from .folder import NOISY_NAME, FolderSource  # noqa: E402
 from .mixed import MixedSource  # noqa: E402
-from .noise import NoiseProtocol  # noqa: E402
+from .noise import NoiseProtocol, noise_seed, noisy_copy  # noqa: E402
 from .synthetic import SyntheticSource  # noqa: E402
 
 __all__ = [
@@ -101,5 +101,7 @@ __all__ = [
     "NoiseProtocol",
     "SyntheticSource",
     "file_digest",
+    "noise_seed",
+    "noisy_copy",
     "resolve_path",
 ]

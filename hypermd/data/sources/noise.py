@@ -10,6 +10,32 @@ import numpy as np
 
 from ...geometry import add_gaussian_noise, add_impulsive_noise
 
+NOISE_KINDS = ("gaussian", "impulsive")
+
+
+def noise_seed(seed: int, mesh: str, kind: str, level: float, copy: int = 0) -> int:
+    """The one seed rule of every synthetic noisy copy: training, schedule tuning and evaluation.
+
+    It depends on the base seed, the mesh name, the noise kind and level and
+    the copy number only, so adding meshes or levels never changes the others'
+    noise. (The first Gaussian copy keeps the evaluation's original rule,
+    ``crc32("seed:mesh:level")``, so its test cases are the ones already reported.)
+    """
+    if kind not in NOISE_KINDS:
+        raise ValueError(f"noise kind must be one of {NOISE_KINDS}, got {kind!r}")
+    if kind == "gaussian" and copy == 0:
+        return zlib.crc32(f"{seed}:{mesh}:{level:g}".encode())
+    return zlib.crc32(f"{seed}:{mesh}:{kind}{level:g}#{copy}".encode())
+
+
+def noisy_copy(vertices: np.ndarray, faces: np.ndarray, kind: str, level: float, seed: int, direction: str = "normal") -> np.ndarray:
+    """One noisy copy (V, 3) float64: Gaussian sigma ``level`` mean edge lengths, or impulsive noise on a ``level`` share of the vertices."""
+    if kind == "gaussian":
+        return add_gaussian_noise(vertices, faces, level, direction, seed)
+    if kind == "impulsive":
+        return add_impulsive_noise(vertices, faces, level, direction=direction, seed=seed)
+    raise ValueError(f"noise kind must be one of {NOISE_KINDS}, got {kind!r}")
+
 
 @dataclass(frozen=True)
 class NoiseProtocol:
@@ -27,8 +53,9 @@ class NoiseProtocol:
     direction
         ``"normal"`` or ``"random"`` (see :mod:`hypermd.geometry.noise`).
     seed
-        Base seed; each copy's seed also depends on the mesh name, the level
-        and the copy number, so adding meshes never changes the others' noise.
+        Base seed; each copy's seed also depends on the mesh name, the kind,
+        the level and the copy number (:func:`noise_seed`), so adding meshes
+        or levels never changes the others' noise.
     """
 
     gaussian_levels: Sequence[float] = (0.1, 0.2, 0.3)
@@ -53,13 +80,8 @@ class NoiseProtocol:
     def apply(self, name: str, vertices: np.ndarray, faces: np.ndarray) -> list[tuple[str, np.ndarray]]:
         """Noisy copies ``(label, (V, 3) float64)`` of a (scale-normalized) mesh."""
         out = []
-        for k, (kind, level) in enumerate(self._levels):
+        for kind, level in self._levels:
             for copy in range(self.copies):
-                seq = np.random.SeedSequence([self.seed, zlib.crc32(name.encode()), k, copy])
-                seed = int(seq.generate_state(1)[0])
-                if kind == "gaussian":
-                    noisy = add_gaussian_noise(vertices, faces, level, self.direction, seed)
-                else:
-                    noisy = add_impulsive_noise(vertices, faces, level, direction=self.direction, seed=seed)
-                out.append((f"{kind}{level:g}#{copy}", noisy))
+                seed = noise_seed(self.seed, name, kind, level, copy)
+                out.append((f"{kind}{level:g}#{copy}", noisy_copy(vertices, faces, kind, level, seed, self.direction)))
         return out

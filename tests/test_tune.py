@@ -1,0 +1,65 @@
+"""Schedule tuning on held-out meshes, and the one seed rule of synthetic noise."""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+import pytest
+import torch
+
+from hypermd import zoo
+from hypermd.data.sources import NoiseProtocol, noise_seed
+from hypermd.geometry import normalize_scale
+from hypermd.metrics import angular_error
+from hypermd.models import create_model
+from hypermd.tune import choose_iterations, choose_schedule, noisy_cases, schedule_search
+
+
+def test_schedule_search_scores_what_denoise_would_produce(box):
+    v, f = box
+    torch.manual_seed(0)
+    net = create_model("hyper_md").eval()
+    net.denoise_defaults = {"iterations": 3, "vertex_iterations": 5}
+    grid = {"refine_iterations": (0, 2), "refine_sigma_r": (0.3,)}
+    search = schedule_search(net, [("box", v, f)], iterations=(1, 2), grid=grid, noise=[("gaussian", 0.3)])
+    rows = {(r["schedule"]["iterations"], r["schedule"]["refine_iterations"]): r for r in search["settings"]}
+    assert sorted(rows) == [(1, 0), (1, 2), (2, 0), (2, 2)]
+    assert [r["mean_E_a"] for r in search["settings"]] == sorted(r["mean_E_a"] for r in search["settings"])
+    (case,) = noisy_cases([("box", v, f)], [("gaussian", 0.3)])
+    runner = zoo.resolve(net)
+    for (iterations, refine_iterations), row in rows.items():
+        out, _ = runner.run(case["noisy"], f, iterations=iterations, refine_iterations=refine_iterations, refine_sigma_r=0.3)
+        assert row["schedule"]["vertex_iterations"] == 5
+        assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
+    with pytest.raises(ValueError, match="needs a learned model"):
+        schedule_search("bnf", [("box", v, f)])
+
+
+def test_choose_schedule_takes_the_cheapest_near_the_best():
+    def row(iterations, refine, e_a):
+        return {"schedule": {"iterations": iterations, "refine_iterations": refine}, "mean_E_a": e_a}
+
+    search = {"settings": [row(4, 6, 3.000), row(2, 12, 3.010), row(2, 3, 3.012), row(1, 0, 3.5), row(4, 0, 3.2)]}
+    assert choose_schedule(search, tolerance=0.005) == {"iterations": 2, "refine_iterations": 3}
+    assert choose_schedule(search, tolerance=0.0) == {"iterations": 4, "refine_iterations": 6}
+    assert choose_iterations([10.0, 5.0, 4.02, 4.0, 4.1], tolerance=0.01) == 2
+
+
+def test_one_seed_rule_for_training_tuning_and_evaluation(box):
+    v, f = box
+    # the first Gaussian copy keeps the evaluation's original rule, so reported test cases stay the same
+    assert noise_seed(0, "block", "gaussian", 0.2) == zlib.crc32(b"0:block:0.2")
+    seeds = {noise_seed(0, "m", kind, level, copy) for kind in ("gaussian", "impulsive") for level in (0.1, 0.2) for copy in (0, 1)}
+    assert len(seeds) == 8
+    with pytest.raises(ValueError, match="noise kind"):
+        noise_seed(0, "m", "uniform", 0.1)
+    # adding levels never changes the copies of the others
+    few = dict(NoiseProtocol(gaussian_levels=(0.3,), impulsive_fractions=(0.2,)).apply("m", v, f))
+    many = dict(NoiseProtocol(gaussian_levels=(0.1, 0.3, 0.7), impulsive_fractions=(0.2, 0.6)).apply("m", v, f))
+    for label, noisy in few.items():
+        np.testing.assert_array_equal(many[label], noisy)
+    # tuning cases are the training copies of the (scale-normalized) mesh
+    (case,) = noisy_cases([("m", v, f)], [("impulsive", 0.2)], seed=0)
+    normalized, _ = normalize_scale(v)
+    np.testing.assert_array_equal(case["noisy"], dict(NoiseProtocol(seed=0).apply("m", normalized, f))["impulsive0.2#0"])
