@@ -21,6 +21,7 @@ from typing import Any
 import torch
 
 from .models import HyperMD, create_model
+from .models.hyper_md import trained_modules
 
 FORMAT = "hypermd-model/1"
 
@@ -97,8 +98,6 @@ def load_model(path: str | os.PathLike) -> tuple[HyperMD, dict[str, Any]]:
     return net, {k: v for k, v in payload.items() if k != "state_dict"}
 
 
-#: Modules of the net each stage has trained (and so that its checkpoint holds meaningful weights of).
-TRAINED_MODULES = {1: ("denoiser.",), 2: ("denoiser.", "candidates."), 3: ("denoiser.", "candidates.", "hypernet.")}
 
 
 def load_net_weights(net: torch.nn.Module, checkpoint: str | Path) -> int:
@@ -112,12 +111,12 @@ def load_net_weights(net: torch.nn.Module, checkpoint: str | Path) -> int:
     state = {
         k[len("net.") :]: v
         for k, v in payload["state_dict"].items()
-        if k.startswith("net.") and k[len("net.") :].startswith(TRAINED_MODULES[stage])
+        if k.startswith("net.") and k[len("net.") :].startswith(trained_modules(stage))
     }
     result = net.load_state_dict(state, strict=False)
     if result.unexpected_keys:
         raise ValueError(f"{checkpoint}: weights {result.unexpected_keys[:3]} do not belong to model {type(net).__name__}")
-    missing = [k for k in result.missing_keys if k.startswith(TRAINED_MODULES[stage])]
+    missing = [k for k in result.missing_keys if k.startswith(trained_modules(stage))]
     if missing:
         raise ValueError(f"{checkpoint}: lacks the weights {missing[:3]} that its stage {stage} trains")
     return stage

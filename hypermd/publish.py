@@ -32,11 +32,12 @@ import yaml
 
 from . import zoo
 from ._cli import Parser, fail
+from .data.datamodule import held_out_meshes
 from .evaluation.testsets import load_cases, testset_entries
 from .export import read_model_file, write_model_file
-from .inference import default_batch_size, pick_device
+from .inference import Schedule, default_batch_size, pick_device
 from .metrics import mesh_errors
-from .tune import choose_iterations, iteration_curve
+from .tune import choose_iterations, choose_schedule, iteration_curve, schedule_search
 
 
 def measure(net: Any, test_dir: Path) -> dict[str, Any]:
@@ -78,21 +79,53 @@ def fit_command(run_dir: Path) -> tuple[str, dict[str, Any]]:
     return " ".join(["python -m hypermd.fit", *overrides]), config
 
 
-def validation_meshes(run_dir: Path) -> list[tuple[str, Any, Any]]:
-    """The clean meshes the run's data split held out for validation: (name, vertices, faces)."""
+def validation_meshes(config: Any) -> list[tuple[str, Any, Any]]:
+    """The clean meshes a run's data split held out for validation: (name, vertices, faces).
+
+    ``config`` is the run's resolved config (``.hydra/config.yaml``, or the
+    ``config`` a zoo entry records); no patch cache is built.
+    """
     import hydra
     from omegaconf import OmegaConf
 
-    config = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
-    datamodule = hydra.utils.instantiate(config.data)
-    datamodule.setup("fit")
-    held_out = set(datamodule.val_dataset.meshes)
-    out = []
-    for index in range(len(datamodule.source)):
-        sample = datamodule.source.load(index)
-        if sample.name in held_out:
-            out.append((sample.name, sample.vertices, sample.faces))
-    return out
+    data = OmegaConf.create(config)["data"]
+    source = hydra.utils.instantiate(data.source)
+    return held_out_meshes(source, float(data.val_fraction), int(data.seed))
+
+
+def retune(name: str, zoo_dir: Path | None = None, schedule_from: str | None = None, progress: bool = True) -> zoo.ZooEntry:
+    """Choose the zoo model ``name``'s schedule (network iterations + guided refinement) on its held-out training meshes.
+
+    With ``schedule_from``, take that zoo model's schedule instead (the
+    ablations take their full model's, so that Table 3 compares networks, not
+    schedules). Only the entry's ``denoise`` defaults and its
+    ``schedule_validation`` record change; the model file is untouched.
+    """
+    root = zoo_dir or zoo.ZOO_DIR
+    net = zoo.load(name, root)
+    entry = zoo.entries(root)[name]
+    if schedule_from is not None:
+        source = zoo.entries(root)[schedule_from]
+        chosen = {k: v for k, v in source.denoise.items() if k in Schedule.fields()}
+        validation: dict[str, Any] = {"how": f"taken from {schedule_from}", "chosen": chosen}
+    else:
+        meshes = validation_meshes(entry.config)
+        start = time.perf_counter()
+        search = schedule_search(net, meshes, progress=progress)
+        chosen = choose_schedule(search)
+        validation = {
+            "how": "hypermd.tune.schedule_search on the held-out training meshes",
+            "meshes": search["meshes"],
+            "noise": search["noise"],
+            "chosen": chosen,
+            "best": [{k: v for k, v in row.items() if k != "per_case"} for row in search["settings"][:8]],
+            "seconds": round(time.perf_counter() - start, 1),
+        }
+    updated = zoo.ZooEntry(
+        **{**entry.__dict__, "denoise": {**entry.denoise, **chosen}, "metrics": {**entry.metrics, "schedule_validation": validation}}
+    )
+    zoo.add_entry(updated, root)
+    return updated
 
 
 def publish(
@@ -170,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("run_dir", nargs="?", help="run directory of `python -m hypermd.fit` (holds model.pt and .hydra/)")
     parser.add_argument("--tag", help="zoo tag: the model is named ARCH.TAG (required with RUN_DIR)")
     parser.add_argument("--remeasure", nargs="+", metavar="NAME", help="measure these zoo models again on --test instead of adding a run")
+    parser.add_argument("--retune", nargs="+", metavar="NAME", help="choose these zoo models' schedules (network iterations + refinement) on their held-out training meshes")
+    parser.add_argument("--schedule-from", metavar="NAME", help="with --retune: take this zoo model's schedule instead of searching (ablations)")
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")
@@ -179,6 +214,19 @@ def main(argv: list[str] | None = None) -> int:
     test_dir = Path(args.test) if args.test else None
     if test_dir is not None and not (test_dir / "noisy").is_dir():
         fail(f"{test_dir}: no noisy/ folder")
+    if args.retune:
+        if args.run_dir is not None:
+            fail("--retune takes zoo names, not a run directory")
+        for name in [*args.retune, *([args.schedule_from] if args.schedule_from else [])]:
+            if name not in zoo.entries():
+                fail(f"{name}: not in the zoo (known: {', '.join(zoo.list())})")
+        for name in args.retune:
+            entry = retune(name, schedule_from=args.schedule_from)
+            print(f"{entry.name}: schedule {entry.metrics['schedule_validation']['chosen']}")
+            if test_dir is not None:
+                entry = remeasure(name, test_dir)
+                print(f"{entry.name}: mean E_a {entry.metrics['mean_E_a']}")
+        return 0
     if args.remeasure:
         if args.run_dir is not None or test_dir is None:
             fail("--remeasure takes zoo names and --test, not a run directory")
@@ -197,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         fail(f"{run_dir}: no model.pt (is it a finished fit run?)")
     if args.iterations is not None and args.iterations < 1:
         fail(f"--iterations must be >= 1, got {args.iterations}")
-    tune_on = None if args.no_tune or args.iterations is not None else validation_meshes(run_dir)
+    tune_on = None if args.no_tune or args.iterations is not None else validation_meshes(fit_command(run_dir)[1])
     entry = publish(run_dir, args.tag, test_dir, args.default, args.notes, tune_on=tune_on, iterations=args.iterations)
     print(f"{entry.name}: {entry.file} sha256 {entry.sha256[:16]}... mean E_a {entry.metrics.get('mean_E_a')}")
     return 0

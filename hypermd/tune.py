@@ -124,28 +124,36 @@ def schedule_search(
     counts = sorted({int(i) for i in iterations})
     if not counts or counts[0] < 1:
         raise ValueError(f"iterations must be counts >= 1, got {list(iterations)}")
+    # Refinement step counts are nested: one run of the largest gives every smaller one on the way.
+    steps_wanted = sorted({int(k) for k in grid.pop("refine_iterations", (runner.schedule.refine_iterations,))})
     keys = list(grid)
     settings = [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
     base = dataclasses.replace(runner.schedule, iterations=counts[-1])
     scores: dict[tuple, list[float]] = {}
+
+    def record(schedule: Schedule, vertices: np.ndarray, clean: np.ndarray, faces: np.ndarray) -> None:
+        key = tuple(sorted(schedule.asdict().items()))
+        scores.setdefault(key, []).append(angular_error(vertices, faces, clean))
+
     cases = noisy_cases(meshes, noise, seed)
     for n_case, case in enumerate(cases):
         faces, clean = case["faces"], case["clean"]
         steps = runner.network_steps(case["noisy"], faces, base)
-        refiners: dict[float, GuidedFiltering] = {}
         for count, (vertices, guidance, _) in enumerate(steps, start=1):
             if count not in counts:
                 continue
+            refiners: dict[float, GuidedFiltering] = {}  # one neighbourhood per radius, on the mesh the refinement starts from
             for setting in settings:
-                schedule = Schedule.from_mapping(base.asdict(), **{**setting, "iterations": count})
-                if schedule.refine_iterations:
-                    # One neighbourhood per radius and iteration count (it is built on the mesh the refinement starts from).
-                    refiner = refiners.setdefault((count, schedule.refine_radius), GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius))
-                    out = refine(vertices, faces, guidance, schedule, refiner)
-                else:
-                    out = vertices
-                key = tuple(sorted(schedule.asdict().items()))
-                scores.setdefault(key, []).append(angular_error(out, faces, clean))
+                schedule = Schedule.from_mapping(base.asdict(), **{**setting, "iterations": count, "refine_iterations": 0})
+                work, done = vertices, 0
+                for target in steps_wanted:
+                    if target > done:
+                        refiner = refiners.setdefault(
+                            schedule.refine_radius, GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
+                        )
+                        work = refine(work, faces, guidance, dataclasses.replace(schedule, refine_iterations=target - done), refiner)
+                        done = target
+                    record(dataclasses.replace(schedule, refine_iterations=target), work, clean, faces)
         if progress:
             print(f"tuning case {n_case + 1}/{len(cases)}: {case['mesh']} {case['kind']} {case['level']:g}", flush=True)
     rows = [

@@ -1,35 +1,44 @@
 import pytest
 import torch
 
-from hypermd.models import HyperMD, create_model, list_models, model_config, register_model
+from hypermd.models import HyperMD, create_model, list_models, model_config, model_info, register_model, table3_rows
+from hypermd.models.hyper_md import STAGE_MODULES, trained_modules
+from hypermd.models.hypernet import ANGLES
 from hypermd.models.presets import PRESETS
 
-ZOO = {
-    # name: (uses_candidates, uses_offsets, needs_stages)
-    "gcn_denoiser": (False, False, (1,)),
-    "hyper_md": (True, True, (1, 2, 3)),
-    "hyper_md_no_hypernet": (False, False, (1,)),
-    "hyper_md_no_coarse": (False, True, (1, 3)),
-    "hyper_md_no_fine": (True, False, (1, 2)),
-    "hyper_md_no_alpha_n": (True, True, (1, 2, 3)),
-    "hyper_md_no_alpha_g": (True, True, (1, 2, 3)),
+# The paper's Table 3 semantics of each row label: (uses_candidates, uses_offsets, needs_stages, N_M's angles).
+TABLE3 = {
+    "Hyper-MD": (True, True, (1, 2, 3), ("n", "g")),
+    "w/o N_M": (False, False, (1,), None),
+    "w/o coarse-grained": (False, True, (1, 3), ("n", "g")),
+    "w/o fine-grained": (True, False, (1, 2), None),
+    "w/o alpha^n": (True, True, (1, 2, 3), ("g",)),
+    "w/o alpha^g": (True, True, (1, 2, 3), ("n",)),
 }
 TINY = dict(static_widths=(4, 4, 4), dynamic_widths=(4, 4, 4), fusion_width=4, head_widths=(4, 4, 4), hyper_width=4, hyper_rank=2)
 
 
-def test_list_models_is_the_zoo_and_filters():
-    assert list_models() == sorted(ZOO)
-    assert list_models("hyper_md_no_*") == sorted(n for n in ZOO if n.startswith("hyper_md_no_"))
+def test_list_models_filters_and_every_table3_row_is_registered_once():
+    names = list_models()
+    assert names == sorted(names) and "gcn_denoiser" in names
+    assert list_models("hyper_md_no_*") == [n for n in names if n.startswith("hyper_md_no_")]
     assert list_models("nothing*") == []
+    rows = table3_rows()
+    assert sorted(rows.values()) == sorted(TABLE3) and list(rows.values())[-1] == "Hyper-MD"
+    assert model_info("gcn_denoiser").table3 is None and model_info("hyper_md").summary.startswith("Hyper-MD")
 
 
 def test_duplicate_name_is_an_error():
+    before = list_models()
+
     def hyper_md(preset="cpu", **overrides):
         raise AssertionError("never built")
 
     with pytest.raises(ValueError, match="'hyper_md' is already registered"):
         register_model(hyper_md)
-    assert list_models() == sorted(ZOO)
+    with pytest.raises(ValueError, match="'hyper_md' is already registered"):
+        register_model(table3="again")(hyper_md)
+    assert list_models() == before
 
 
 def test_unknown_name_lists_the_known_ones():
@@ -37,17 +46,24 @@ def test_unknown_name_lists_the_known_ones():
         create_model("hyper_mdx")
 
 
-@pytest.mark.parametrize("name", sorted(ZOO))
+@pytest.mark.parametrize("name", list_models())
 def test_factories_configure_one_class(name):
     model = create_model(name, **TINY)
-    uses_candidates, uses_offsets, stages = ZOO[name]
+    label = model_info(name).table3
+    uses_candidates, uses_offsets, stages, angles = TABLE3[label] if label else (False, False, (1,), None)
     assert type(model) is HyperMD
     assert (model.uses_candidates, model.uses_offsets, model.needs_stages) == (uses_candidates, uses_offsets, stages)
     assert (model.candidates is not None) == (uses_candidates or uses_offsets)
     assert (model.hypernet is not None) == uses_offsets
+    if model.hypernet is not None:
+        assert tuple(ANGLES[c] for c in model.hypernet.columns) == angles
     if model.candidates is not None:
         assert model.candidates.n == (12 if uses_candidates else 1)
     assert model.config == model_config("cpu", **TINY)
+    # the modules a stage trains are those STAGE_MODULES names, cumulatively
+    for stage in model.needs_stages:
+        assert {p for p in trained_modules(stage)} >= {f"{STAGE_MODULES[stage]}."}
+        assert all(p.data_ptr() in {q.data_ptr() for q in getattr(model, STAGE_MODULES[stage]).parameters()} for p in model.stage_parameters(stage))
 
 
 def test_no_hypernet_is_gcn_denoiser_architecturally():

@@ -17,11 +17,12 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
+from ..geometry import MeshError, normalize_scale
 from ..geometry.agent import N_CATEGORIES
 from . import patches
 from .cache import CacheSettings, PatchArrays, build_cache
 from .sampling import BALANCE_MODES, PatchBatchSampler
-from .sources import NoiseProtocol
+from .sources import MeshSource, NoiseProtocol
 
 
 class PatchDataset:
@@ -88,6 +89,24 @@ def split_meshes(n_meshes: int, val_fraction: float, seed: int) -> np.ndarray:
         n_val = max(n_val, 1)
     n_val = min(n_val, n_meshes - 1)
     return np.sort(np.random.default_rng(seed).permutation(n_meshes)[:n_val])
+
+
+def held_out_meshes(source: MeshSource, val_fraction: float, seed: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """The clean meshes a data split holds out for validation, ``(name, vertices, faces)``, without building a cache.
+
+    The same split as :meth:`PatchDataModule.setup`: the meshes the cache
+    builder can use (those that load and normalize), split by
+    :func:`split_meshes`. Schedule tuning (:mod:`hypermd.tune`) runs on these.
+    """
+    usable = []
+    for index in range(len(source)):
+        try:
+            sample = source.load(index)
+            normalize_scale(sample.vertices, source=source.describe(index))
+        except MeshError:
+            continue
+        usable.append((sample.name, sample.vertices, sample.faces))
+    return [usable[k] for k in split_meshes(len(usable), val_fraction, seed)]
 
 
 class PatchDataModule(L.LightningDataModule):
@@ -213,6 +232,10 @@ class PatchDataModule(L.LightningDataModule):
             self.train_dataset.categories, self.batch_size, self.balance, self.samples_per_epoch, self.seed
         )
         return self._loader(self.train_dataset, sampler)
+
+    def held_out_meshes(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """The validation split's clean meshes (:func:`held_out_meshes`)."""
+        return held_out_meshes(self.source, self.val_fraction, self.seed)
 
     def val_dataloader(self) -> DataLoader:
         return self.ordered_dataloader("val")

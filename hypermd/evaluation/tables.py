@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..geometry.agent import N_CATEGORIES
+from ..models import table3_rows
 from .methods import ORACLE_NOTE, Method
 from .testsets import KINDS
 
@@ -33,14 +34,6 @@ from .testsets import KINDS
 E_V_SCALE = {"simple": 1e3, "complex": 1e4}
 E_V_UNIT = {"simple": "x1e-3", "complex": "x1e-4"}
 #: Table 3's rows: architecture -> the paper's variant name, in the paper's order.
-ABLATIONS = {
-    "hyper_md_no_hypernet": "w/o N_M",
-    "hyper_md_no_coarse": "w/o coarse-grained",
-    "hyper_md_no_fine": "w/o fine-grained",
-    "hyper_md_no_alpha_n": "w/o alpha^n",
-    "hyper_md_no_alpha_g": "w/o alpha^g",
-    "hyper_md": "Hyper-MD",
-}
 NOISE_NAMES = ("weak", "medium", "strong")
 GEOMETRY_NAMES = ("smooth", "curved", "small edge", "large edge")
 
@@ -142,13 +135,14 @@ def table3(records: Sequence[Mapping], methods: Sequence[Method], testset: str, 
     mine = _of(records, testset=testset)
     kinds = _kinds(mine)
     columns = ["variant", "method"] + [c for k in kinds for c in (f"{k} E_a", f"{k} E_v {E_V_UNIT[k]}")]
-    family = sorted((m for m in methods if m.arch in ABLATIONS), key=lambda m: list(ABLATIONS).index(m.arch))
+    ablations = table3_rows()  # registry name -> row label, declared with each model
+    family = sorted((m for m in methods if m.arch in ablations), key=lambda m: list(ablations).index(m.arch))
     rows = []
     for m in family:
         rec = _of(mine, method=m.key)
         if rec:
             cells = [level_average(_of(rec, kind=k), metric, levels, scale) for k in kinds for metric, scale in (("E_a", 1.0), ("E_v", E_V_SCALE[k]))]
-            rows.append([ABLATIONS[m.arch], m.label, *cells])
+            rows.append([ablations[m.arch], m.label, *cells])
     note = "Rows: the methods whose architecture is Hyper-MD or one of its ablations (zoo models and .pt files)."
     return Table(f"table3_{testset}", f"Table 3 layout (ablations): {testset}", columns, rows, [note])
 

@@ -11,7 +11,7 @@ from .edgeconv import EdgeConv, fold_batch_norm, knn_indices, masked_batch_norm,
 from .hyper_md import HyperMD
 from .hypernet import ANGLES, CandidateBank, HyperNet
 from .presets import PRESETS, ModelConfig, model_config
-from .registry import create_model, list_models, register_model
+from .registry import ModelInfo, create_model, list_models, model_info, register_model, table3_rows
 
 __all__ = [
     "ANGLES",

@@ -40,6 +40,17 @@ from .hypernet import ANGLES, CandidateBank, HyperNet
 from .presets import ModelConfig
 
 
+#: The module each training stage trains (paper section 3.3): 1 N_D, 2 the candidates, 3 N_M.
+STAGE_MODULES = {1: "denoiser", 2: "candidates", 3: "hypernet"}
+
+
+def trained_modules(stage: int) -> tuple[str, ...]:
+    """State-dict prefixes of the modules trained by the end of ``stage`` (stages run in order)."""
+    if stage not in STAGE_MODULES:
+        raise ValueError(f"stage must be one of {sorted(STAGE_MODULES)}, got {stage}")
+    return tuple(f"{STAGE_MODULES[s]}." for s in sorted(STAGE_MODULES) if s <= stage)
+
+
 class HyperMD(nn.Module):
     """N_D with the customized M_NI of Hyper-MD; outputs in (0, 1) space.
 
@@ -135,7 +146,7 @@ class HyperMD(nn.Module):
     def _stage_module(self, stage: int) -> nn.Module:
         if stage not in self.needs_stages:
             raise ValueError(f"stage {stage} is not one of this model's stages {self.needs_stages}")
-        return {1: self.denoiser, 2: self.candidates, 3: self.hypernet}[stage]
+        return getattr(self, STAGE_MODULES[stage])
 
     def stage_parameters(self, stage: int) -> list[nn.Parameter]:
         """Parameters trained in ``stage`` (1: N_D, 2: the candidates, 3: N_M)."""
