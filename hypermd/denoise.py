@@ -301,19 +301,25 @@ def _default_model() -> Any:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from ._cli import guarded
+
+    return guarded(_main)(argv)
+
+
+def _main(argv: list[str]) -> int:
     from tqdm.auto import tqdm
 
     from . import zoo
-    from ._cli import Parser, check_output, fail, read_mesh
+    from ._cli import Parser, check_device, check_output, fail, number_in_range, read_mesh
     from .baselines import list_baselines
-    from .geometry import save_mesh
+    from .geometry import MeshError, fit_normalization, save_mesh
 
     parser = Parser(prog="python -m hypermd.denoise", description="Denoise a triangle mesh (vertex and face order kept).")
     parser.add_argument("input", nargs="?", help="noisy mesh (obj, off, ply, stl)")
     parser.add_argument("-o", "--output", help="denoised mesh; never the input")
     parser.add_argument("--model", help="zoo name, model file (.pt), checkpoint (.ckpt) or baseline name (default: the zoo's best)")
-    parser.add_argument("--iterations", type=int, help="outer iterations (default: the model's validated value)")
-    parser.add_argument("--vertex-iterations", type=int, help="vertex updates per iteration (default: the model's)")
+    parser.add_argument("--iterations", type=int, help="outer iterations, 0..1000 (default: the model's validated value)")
+    parser.add_argument("--vertex-iterations", type=int, help="vertex updates per iteration, 0..1000 (default: the model's)")
     parser.add_argument("--device", help="cpu, cuda, cuda:1, ... (default: cuda when available)")
     parser.add_argument("--list", action="store_true", help="list zoo models and baselines, then exit")
     args = parser.parse_args(argv)
@@ -325,31 +331,27 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.input is None or args.output is None:
         fail("give INPUT and -o OUTPUT (or --list)")
-    if args.iterations is not None and args.iterations < 0:
-        fail(f"--iterations must be >= 0, got {args.iterations}")
-    if args.device is not None:
-        try:
-            dev = torch.device(args.device)
-        except RuntimeError as exc:
-            fail(f"--device {args.device!r}: {exc}")
-        if dev.type == "cuda" and not torch.cuda.is_available():
-            fail(f"--device {args.device}: CUDA is not available on this machine")
+    number_in_range("--iterations", args.iterations, 0, MAX_CLI_ITERATIONS)
+    number_in_range("--vertex-iterations", args.vertex_iterations, 0, MAX_CLI_ITERATIONS)
+    check_device(args.device)
     check_output(args.input, args.output)
     vertices, faces = read_mesh(args.input)
-    try:
-        model = _resolve_model(args.model if args.model is not None else zoo.default_name())
-    except (zoo.ZooError, KeyError, ValueError) as exc:
-        fail(str(exc).strip("'\""))
+    fit_normalization(vertices, source=args.input)  # all vertices coincide: nothing to denoise, for a net or a baseline
+    model = _resolve_model(args.model if args.model is not None else zoo.default_name())
     label = args.model or getattr(model, "zoo_name", "default")
     bar = tqdm(total=planned_iterations(model, args.iterations), desc=f"denoising with {label}", unit="it")
 
     def advance(i: int, _: np.ndarray) -> None:
         bar.update(1)
 
-    (out, _), report = denoise(
-        (vertices, faces), model, args.iterations, args.vertex_iterations, args.device, callback=advance, return_report=True
-    )
-    bar.close()
+    try:
+        (out, _), report = denoise(
+            (vertices, faces), model, args.iterations, args.vertex_iterations, args.device, callback=advance, return_report=True
+        )
+    except MeshError as exc:  # the arrays have no file name; the input has
+        raise MeshError(args.input, exc.problem) from None
+    finally:
+        bar.close()
     save_mesh(args.output, out, faces)
     per_iteration = report.seconds / max(report.iterations, 1)
     print(
@@ -357,6 +359,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{report.vertex_iterations} vertex updates, {report.seconds:.2f} s ({per_iteration:.2f} s per iteration) on {report.device}"
     )
     return 0
+
+
+#: Largest ``--iterations`` / ``--vertex-iterations`` the CLI takes (the paper uses about 20 and 10).
+MAX_CLI_ITERATIONS = 1000
 
 
 if __name__ == "__main__":

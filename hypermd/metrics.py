@@ -44,18 +44,27 @@ def angular_error(vertices: np.ndarray, faces: np.ndarray, gt_vertices: np.ndarr
     return float(face_angle_errors(vertices, faces, gt_vertices).mean())
 
 
+def _gt_diagonal(gt_vertices: np.ndarray) -> float:
+    """The ground truth's bounding-box diagonal, the unit of E_v; a reference without extent is a :class:`MeshError`."""
+    diagonal = bbox_diagonal(gt_vertices)
+    if not diagonal > 0:
+        raise MeshError("<ground truth>", "all vertices coincide: the bounding box has zero diagonal, so E_v has no unit")
+    return diagonal
+
+
 def vertex_error(vertices: np.ndarray, gt_vertices: np.ndarray) -> float:
     """E_v (eq. 7): mean nearest-ground-truth-vertex distance, in ground-truth bbox diagonals."""
-    diagonal = bbox_diagonal(gt_vertices)
+    diagonal = _gt_diagonal(gt_vertices)
     distance, _ = cKDTree(np.asarray(gt_vertices, dtype=np.float64)).query(np.asarray(vertices, dtype=np.float64))
     return float(distance.mean() / diagonal)
 
 
 def surface_error(vertices: np.ndarray, gt_vertices: np.ndarray, gt_faces: np.ndarray) -> float:
     """Mean distance of the vertices to the ground-truth surface, in ground-truth bbox diagonals."""
+    diagonal = _gt_diagonal(gt_vertices)
     gt = trimesh.Trimesh(np.asarray(gt_vertices, dtype=np.float64), np.asarray(gt_faces), process=False)
     _, distance, _ = trimesh.proximity.closest_point(gt, np.asarray(vertices, dtype=np.float64))
-    return float(np.mean(distance) / bbox_diagonal(gt_vertices))
+    return float(np.mean(distance) / diagonal)
 
 
 @dataclass(frozen=True)

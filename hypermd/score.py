@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import json
 
-from ._cli import Parser, fail, read_mesh
-from .geometry import MeshError
+from ._cli import Parser, fail, guarded, read_mesh
+from .geometry import MeshError, fit_normalization
 from .metrics import check_pair, mesh_errors
 
 
+@guarded
 def main(argv: list[str] | None = None) -> int:
     parser = Parser(prog="python -m hypermd.score", description="Score a mesh against its ground truth (same vertex and face order).")
     parser.add_argument("mesh", help="denoised or noisy mesh")
@@ -32,6 +33,8 @@ def main(argv: list[str] | None = None) -> int:
         check_pair(vertices, faces, gt_vertices, gt_faces, source=args.mesh)
     except MeshError as exc:
         fail(f"{exc} ({args.ground_truth})")
+    # E_v and E_surface are in ground-truth bounding-box diagonals: a reference without extent has none
+    fit_normalization(gt_vertices, source=args.ground_truth)
     errors = mesh_errors(vertices, faces, gt_vertices)
     if args.json:
         print(json.dumps(errors.as_dict()))

@@ -36,7 +36,7 @@ def test_noise_cli_impulsive(tmp_path, sphere):
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--gaussian", "-1"], ">= 0"),
+        (["--gaussian", "-1"], "must lie in [0, 10]"),
         (["--impulsive", "2"], "[0, 1]"),
         (["--gaussian", "0.1", "--sigma", "0.3"], "--sigma needs --impulsive"),
         ([], "one of the arguments"),

@@ -3,7 +3,8 @@
 What is an error and what is a documented behaviour:
 
 * error (``MeshError``): no faces, vertices not ``(V, 3)`` / faces not
-  ``(F, 3)``, NaN or Inf coordinates, face indices out of range, a face that
+  ``(F, 3)``, NaN or Inf coordinates, coordinates beyond +-1e150
+  (:data:`COORDINATE_LIMIT`: squared lengths would overflow), face indices out of range, a face that
   repeats a vertex index.
 * documented behaviour (see :func:`mesh_report`): zero-area faces (their
   normal falls back to the mean vertex normal, see ``face_normals``), duplicate
@@ -20,6 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MeshError
+
+
+#: Largest accepted coordinate magnitude: squares of lengths (edge lengths, diagonals) stay finite in float64.
+COORDINATE_LIMIT = 1e150
 
 
 def check_mesh(vertices: np.ndarray, faces: np.ndarray, source: object = "<array>") -> None:
@@ -45,6 +50,14 @@ def check_mesh(vertices: np.ndarray, faces: np.ndarray, source: object = "<array
     bad = ~np.isfinite(vertices).all(axis=1)
     if bad.any():
         raise MeshError(source, f"{int(bad.sum())} vertices have NaN or Inf coordinates (first: vertex {int(np.flatnonzero(bad)[0])})")
+    huge = (np.abs(vertices) > COORDINATE_LIMIT).any(axis=1)
+    if huge.any():
+        first = int(np.flatnonzero(huge)[0])
+        raise MeshError(
+            source,
+            f"{int(huge.sum())} vertices have coordinates beyond +-{COORDINATE_LIMIT:g} (first: vertex {first}, "
+            f"{np.abs(vertices[first]).max():g}); squared lengths would overflow float64, rescale the mesh",
+        )
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise MeshError(source, f"face indices must lie in [0, {len(vertices) - 1}], found [{faces.min()}, {faces.max()}]")
     repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
