@@ -9,6 +9,14 @@ and dicts only, so loading a model never runs code from the file::
      "state_dict": net weights,
      "denoise": {"iterations": ..., "vertex_iterations": ...},
      "meta": {free-form provenance: data, command, metrics, ...}}
+
+Every file is written sealed and atomically (:func:`hypermd.atomic.save_torch`):
+the sha256 of all its bytes is stored in the file itself (the zip comment),
+and :func:`read_model_file` checks it before anything is unpickled, so a
+byte flipped anywhere or a truncated file is refused however the file is
+named. A file without a seal (written by an older hypermd) is refused unless
+the caller has verified it another way (``trusted=True``: the zoo checks its
+files against the sha256 in its index).
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ from typing import Any
 
 import torch
 
+from .atomic import IntegrityError, load_torch, load_torch_bytes, read_sealed, save_torch
 from .models import HyperMD, create_model
 
 FORMAT = "hypermd-model/1"
@@ -52,22 +61,24 @@ def save_model(
 
 
 def write_model_file(path: str | os.PathLike, payload: Mapping[str, Any]) -> None:
-    """Write a model payload atomically (temporary file, then rename); also used to update a read payload."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    torch.save(payload, tmp)
-    os.replace(tmp, path)
+    """Write a model payload sealed and atomically (temporary file, verified, renamed); also used to update a read payload."""
+    save_torch(dict(payload), path)
 
 
-def read_model_file(path: str | os.PathLike) -> dict[str, Any]:
-    """The payload of an exported model file, checked for the keys :func:`save_model` writes."""
+def read_model_file(path: str | os.PathLike, trusted: bool = False) -> dict[str, Any]:
+    """The payload of an exported model file, its seal verified, checked for the keys :func:`save_model` writes.
+
+    ``trusted``: the caller verified the file's bytes already (the zoo, by
+    sha256), so a file without a seal is accepted.
+    """
     path = Path(path)
     if not path.is_file():
         raise ModelFileError(f"{path}: no such model file")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # truncated zip, not a torch file, pickled code refused by weights_only
-        raise ModelFileError(f"{path}: not a readable hypermd model file ({type(exc).__name__}: {exc})") from None
+        payload = load_torch_bytes(read_sealed(path, allow_unsealed=trusted), path)
+    except IntegrityError as exc:  # truncated, flipped bytes, no seal, pickled code refused by weights_only
+        reason = str(exc).removeprefix(f"{path}: ")
+        raise ModelFileError(f"{path}: not a readable hypermd model file ({reason})") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ModelFileError(f"{path}: not a hypermd model file (expected format {FORMAT!r})")
     missing = [k for k in ("model", "kwargs", "state_dict", "denoise") if k not in payload]
@@ -76,15 +87,17 @@ def read_model_file(path: str | os.PathLike) -> dict[str, Any]:
     return payload
 
 
-def load_model(path: str | os.PathLike) -> tuple[HyperMD, dict[str, Any]]:
+def load_model(path: str | os.PathLike, trusted: bool = False) -> tuple[HyperMD, dict[str, Any]]:
     """Rebuild the net of an exported file in eval mode; returns ``(net, payload without state_dict)``.
+
+    ``trusted`` as in :func:`read_model_file`.
 
     Raises
     ------
     ModelFileError
         Unreadable file, unknown architecture, or weights that do not fit the architecture.
     """
-    payload = read_model_file(path)
+    payload = read_model_file(path, trusted)
     try:
         net = create_model(payload["model"], **payload["kwargs"])
     except (KeyError, ValueError, TypeError) as exc:
@@ -106,8 +119,11 @@ def load_net_weights(net: torch.nn.Module, checkpoint: str | Path) -> int:
 
     A stage-1 checkpoint of ``hyper_md`` also holds the untrained initial
     candidates and N_M; only N_D is taken from it, so it can start any model.
+    The file's seal is verified (:func:`hypermd.atomic.load_torch`); an
+    unsealed checkpoint of an older hypermd is accepted if it loads with
+    ``weights_only``.
     """
-    payload = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    payload = load_torch(checkpoint, allow_unsealed=True)
     stage = int(payload.get("hypermd_stage", 3))
     state = {
         k[len("net.") :]: v

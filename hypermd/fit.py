@@ -19,6 +19,19 @@ Resuming: a stage with ``final.ckpt`` is done and skipped; a stage with only
 ``last.ckpt`` continues from it (Lightning restores weights, optimizer and
 loop state).
 
+Integrity: every checkpoint (``last.ckpt``, ``best-*.ckpt``, ``final.ckpt``)
+is written sealed and atomically by :class:`hypermd.atomic.SealedCheckpointIO`
+(sha256 of the whole file inside the file, temporary name, verified, renamed),
+and so are the stage-1 store entries and ``model.pt``. Before a file is
+trusted it is verified (:func:`hypermd.atomic.check_torch_file`: the seal,
+then a ``weights_only`` load; a file without a seal, from an older hypermd, is
+accepted when it loads): a truncated or corrupted ``final.ckpt`` or store
+entry is reported (a warning naming the file and the problem), moved aside as
+``<name>.corrupt`` and the stage is trained again (the store entry is rebuilt
+from it); a ``last.ckpt`` that fails the same check (also one refused by
+``weights_only``) is moved aside the same way and that stage **restarts from
+its beginning** rather than resuming, since nothing in it can be trusted.
+
 Sharing stage 1: every registered model trains the same N_D in stage 1 (the
 ablations differ only in the head), so a finished stage 1 is stored under
 ``stage1_store`` keyed by a hash of everything that determines it (model
@@ -32,7 +45,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import shutil
+import os
 import time
 import warnings
 from pathlib import Path
@@ -42,6 +55,7 @@ import hydra
 import lightning as L
 from omegaconf import DictConfig, OmegaConf
 
+from .atomic import SealedCheckpointIO, atomic_write, check_torch_file, read_sealed, seal, seal_state
 from .denoise import default_batch_size
 from .export import load_net_weights, save_model
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
@@ -79,7 +93,36 @@ def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int) -> L.Train
     logger = hydra.utils.instantiate(cfg.logger, save_dir=str(run_dir), version=f"stage{stage}")
     if cfg.trainer.get("max_epochs") is not None:
         epochs = min(epochs, int(cfg.trainer.max_epochs))
-    return hydra.utils.instantiate(cfg.trainer, max_epochs=epochs, callbacks=callbacks, logger=logger, default_root_dir=str(run_dir))
+    return hydra.utils.instantiate(
+        cfg.trainer,
+        max_epochs=epochs,
+        callbacks=callbacks,
+        logger=logger,
+        default_root_dir=str(run_dir),
+        plugins=[SealedCheckpointIO()],  # every checkpoint sealed, atomic, verified on resume
+    )
+
+
+def _usable(path: Path, what: str, consequence: str = "training it again") -> bool:
+    """Whether ``path`` exists and passes :func:`check_torch_file`; a file that fails is reported and moved aside."""
+    if not path.exists():
+        return False
+    problem = check_torch_file(path, allow_unsealed=True)
+    if problem is None:
+        return True
+    aside = path.with_name(path.name + ".corrupt")
+    os.replace(path, aside)
+    log.warning("%s: %s; moved aside to %s, %s", what, problem, aside.name, consequence)
+    return False
+
+
+def _copy_verified(source: Path, target: Path) -> None:
+    """Copy a verified torch file atomically (sealing an unsealed one on the way); the copy is verified before the rename."""
+    data = read_sealed(source, allow_unsealed=True)
+    if seal_state(data) == "unsealed":
+        data = seal(data)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(target, data, verify=lambda tmp: read_sealed(tmp))
 
 
 def _module(cfg: DictConfig, stage: int) -> StageModule:
@@ -102,6 +145,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     wrong = [s for s in stages if s not in needs]
     if wrong:
         raise ValueError(f"model {cfg.model.name!r} has stages {needs}; cannot run {wrong}")
+    if cfg.init_from is not None:  # refused before any data is built
+        problem = check_torch_file(Path(cfg.init_from), allow_unsealed=True)
+        if problem is not None:
+            raise ValueError(f"init_from={problem}")
     if stages[0] != 1 and cfg.init_from is None:
         before = needs[needs.index(stages[0]) - 1]
         if not (run_dir / f"stage{before}" / "final.ckpt").exists():
@@ -119,12 +166,13 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         final = stage_dir / "final.ckpt"
         settings = cfg.stages[f"stage{stage}"]
         stored = Path(cfg.stage1_store) / f"{key}.ckpt"
-        if stage == 1 and not final.exists() and cfg.reuse_stage1 and stored.exists():
-            stage_dir.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(stored, final)
+        done = _usable(final, f"stage {stage} final checkpoint {final}")
+        if stage == 1 and not done and cfg.reuse_stage1 and _usable(stored, f"stage-1 store entry {stored}"):
+            _copy_verified(stored, final)
             log.info("stage 1: reusing %s (same N_D, data and settings)", stored)
             summary["stages"]["stage1"] = {"reused": str(stored)}
-        if final.exists():
+            done = True
+        if done:
             log.info("stage %d: done (%s), skipping", stage, final)
             # a resumed run keeps what the run that trained the stage recorded
             summary["stages"].setdefault(f"stage{stage}", earlier.get(f"stage{stage}", {"skipped": str(final)}))
@@ -149,7 +197,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             data = FeatureDataModule(*features, batch_size=int(settings.batch_size), seed=cfg.seed)
         trainer = _trainer(cfg, run_dir, stage, int(settings.epochs))
         last = stage_dir / "last.ckpt"
-        trainer.fit(module, datamodule=data, ckpt_path=str(last) if last.exists() else None)
+        resume = _usable(last, f"stage {stage} last checkpoint {last}", "restarting that stage from its beginning")
+        trainer.fit(module, datamodule=data, ckpt_path=str(last) if resume else None)
         trainer.save_checkpoint(final)
         seconds = time.perf_counter() - start
         val = trainer.callback_metrics.get("val/angle")
@@ -160,8 +209,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         }
         log.info("stage %d: %.1f s, val angle %s", stage, seconds, summary["stages"][f"stage{stage}"]["val_angle"])
         if stage == 1 and cfg.reuse_stage1:
-            stored.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(final, stored)
+            _copy_verified(final, stored)
         previous = final
 
     net = create_model(cfg.model.name, **_container(cfg.model.kwargs))
@@ -176,16 +224,20 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         meta={"data": _container(cfg.data), "stages": summary["stages"], "seed": cfg.seed},
     )
     summary["model_file"] = str(exported)
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    atomic_write(run_dir / "summary.json", json.dumps(summary, indent=2, default=str))
     return summary
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="fit")
 def main(cfg: DictConfig) -> None:
-    summary = train(cfg)
+    from ._cli import guard
+
+    summary = guard(lambda: train(cfg))
     print(json.dumps(summary["stages"], indent=2, default=str))
     print(f"exported model: {summary['model_file']}")
 
 
 if __name__ == "__main__":
-    main()
+    from ._cli import hydra_entry
+
+    hydra_entry(main)

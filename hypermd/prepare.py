@@ -69,8 +69,12 @@ def _report(summary: dict, arrays: PatchArrays) -> None:
 
 @hydra.main(config_path="../conf", config_name="prepare", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    prepare(cfg)
+    from ._cli import guard
+
+    guard(lambda: prepare(cfg))
 
 
 if __name__ == "__main__":
-    main()
+    from ._cli import hydra_entry
+
+    hydra_entry(main)

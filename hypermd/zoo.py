@@ -118,7 +118,7 @@ def load(name_or_path: str | os.PathLike, zoo_dir: str | os.PathLike | None = No
         if actual != entry.sha256:
             raise ZooError(f"zoo model {key!r}: {path} is corrupted or tampered with (sha256 {actual[:12]}..., index says {entry.sha256[:12]}...)")
         try:
-            net, payload = load_model(path)
+            net, payload = load_model(path, trusted=True)  # its sha256 matched the index
         except ModelFileError as exc:
             raise ZooError(f"zoo model {key!r}: {exc}") from None
         if payload["model"] != entry.arch:
@@ -130,7 +130,9 @@ def load(name_or_path: str | os.PathLike, zoo_dir: str | os.PathLike | None = No
             if path.suffix == ".ckpt":
                 net, payload = _from_checkpoint(path)
             else:
-                net, payload = load_model(path)
+                # a file without a seal is trusted only when its bytes are those of a zoo entry
+                trusted = path.is_file() and sha256_of(path) in {e.sha256 for e in known.values()}
+                net, payload = load_model(path, trusted=trusted)
         except ModelFileError as exc:
             raise ZooError(str(exc)) from None
         return _attach(net, payload, str(path))
@@ -143,15 +145,15 @@ def _from_checkpoint(path: Path) -> tuple[HyperMD, dict[str, Any]]:
     A stage-1 checkpoint has trained N_D only, so it denoises as ``gcn_denoiser``
     whatever model it was the first stage of.
     """
-    import torch
-
     from .export import load_net_weights
     from .models import create_model
+
+    from .atomic import load_torch
 
     if not path.is_file():
         raise ModelFileError(f"{path}: no such checkpoint")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        payload = load_torch(path, allow_unsealed=True)  # a seal, where there is one, is verified
         hparams = payload["hyper_parameters"]
         arch = "gcn_denoiser" if int(payload.get("hypermd_stage", 3)) == 1 else hparams["model"]
         net = create_model(arch, **dict(hparams.get("model_kwargs") or {}))
