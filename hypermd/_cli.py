@@ -61,12 +61,12 @@ def _report(exc: BaseException) -> NoReturn:
     raise SystemExit(EXIT_INTERNAL)
 
 
-def guard(work: Callable[[], Any]) -> Any:
-    """Run ``work()``; a failure becomes one line and an exit code, unless debugging."""
+def guard(work: Callable[[], Any], debug: bool | None = None) -> Any:
+    """Run ``work()``; a failure becomes one line and an exit code, unless debugging (default: :func:`debug_enabled`)."""
     try:
         return work()
     except Exception as exc:  # the boundary: nothing escapes as a traceback
-        if debug_enabled():
+        if debug or (debug is None and debug_enabled()):
             raise
         _report(exc)
 
@@ -77,10 +77,9 @@ def guarded(main: Callable[[list[str]], int]) -> Callable[[list[str] | None], in
     @functools.wraps(main)
     def wrapper(argv: list[str] | None = None) -> int:
         args = list(sys.argv[1:] if argv is None else argv)
-        if DEBUG_FLAG in args:
-            args = [a for a in args if a != DEBUG_FLAG]
-            os.environ[DEBUG_ENV] = "1"
-        return guard(lambda: main(args))
+        debug = DEBUG_FLAG in args or debug_enabled()
+        args = [a for a in args if a != DEBUG_FLAG]
+        return guard(lambda: main(args), debug)
 
     return wrapper
 
@@ -93,9 +92,10 @@ def hydra_entry(main: Callable[[], Any]) -> None:
     traceback and exit code 1; that is a usage error, so it becomes code 2
     like every other bad input. Errors inside the app go through :func:`guard`.
     """
+    saved = {k: os.environ.get(k) for k in (DEBUG_ENV, "HYDRA_FULL_ERROR")}
     if DEBUG_FLAG in sys.argv[1:]:
         sys.argv = [sys.argv[0], *(a for a in sys.argv[1:] if a != DEBUG_FLAG)]
-        os.environ[DEBUG_ENV] = "1"
+        os.environ[DEBUG_ENV] = "1"  # read by guard() inside the app
         os.environ.setdefault("HYDRA_FULL_ERROR", "1")
     try:
         main()
@@ -103,6 +103,12 @@ def hydra_entry(main: Callable[[], Any]) -> None:
         if exc.code == 1:
             raise SystemExit(EXIT_BAD_INPUT) from None
         raise
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 def read_mesh(path: str):
@@ -166,8 +172,11 @@ def number_in_range(
     """Refuse a numeric option outside its range (NaN and infinities included); the message gives the range."""
     if value is None:
         return
-    lo = "(-inf" if low is None else ("(" if low_open else "[") + f"{low:g}"
-    hi = "inf)" if high is None else f"{high:g}" + (")" if high_open else "]")
+    def show(bound: float) -> str:
+        return str(bound) if isinstance(bound, int) else f"{bound:g}"
+
+    lo = "(-inf" if low is None else ("(" if low_open else "[") + show(low)
+    hi = "inf)" if high is None else show(high) + (")" if high_open else "]")
     ok = isinstance(value, int) or math.isfinite(value)
     if ok and low is not None:
         ok = value > low if low_open else value >= low

@@ -137,20 +137,33 @@ _OBJ_FACE = re.compile(rb"^[ \t]*f[ \t]+(.*)$", re.MULTILINE)
 
 
 def _check_obj_indices(path: Path) -> None:
-    """Refuse an OBJ face that uses index 0 (OBJ indices start at 1; a 0 means the writer counted from 0)."""
+    """Refuse an OBJ face index that is 0 (OBJ counts from 1: the writer counted from 0) or past the last vertex.
+
+    Both would otherwise reach trimesh, which shifts a 0 to -1 (the last
+    vertex: silently scrambled connectivity) and fails on the other with an
+    IndexError; here the message names the line. Negative (relative) indices
+    are left to trimesh.
+    """
     data = path.read_bytes()
-    if b"f" not in data:
-        return
+    n_vertices = len(_OBJ_VERTEX.findall(data))
     for match in _OBJ_FACE.finditer(data):
         for token in match.group(1).split():
-            index = token.split(b"/", 1)[0]
-            if index.lstrip(b"+-").strip(b"0") == b"" and index.strip(b"+-"):
+            head = token.split(b"/", 1)[0]
+            try:
+                index = int(head)
+            except ValueError:
+                continue  # trimesh reports what it cannot parse
+            if index == 0 or index > n_vertices:
                 line = data.count(b"\n", 0, match.start()) + 1
-                raise MeshError(
-                    path,
-                    f"line {line}: face index 0 (OBJ vertex indices start at 1; was the file written 0-based?): "
-                    f"{match.group(0).strip().decode('utf-8', errors='replace')[:60]!r}",
+                what = (
+                    "face index 0 (OBJ vertex indices start at 1; was the file written 0-based?)"
+                    if index == 0
+                    else f"face index {index} but the file has {n_vertices} vertices"
                 )
+                raise MeshError(path, f"line {line}: {what}: {match.group(0).strip().decode('utf-8', errors='replace')[:60]!r}")
+
+
+_OBJ_VERTEX = re.compile(rb"^[ \t]*v[ \t]", re.MULTILINE)
 
 
 #: float32 range that STL can store without turning a coordinate into inf or 0.
