@@ -459,19 +459,11 @@ def test_fit_fails_fast(tmp_path, monkeypatch, capsys, overrides, where, problem
     assert_refused(hydra_cli("fit", base + overrides, tmp_path, monkeypatch, capsys), where, problem)
 
 
-def test_fit_config_errors_exit_2_without_traceback(tmp_path):
-    """Hydra's own composition errors, through the real ``python -m`` entry (one subprocess for both)."""
-    script = (
-        "import subprocess, sys\n"
-        "for extra in (['model=nope'], ['no_such_key=1']):\n"
-        "    r = subprocess.run([sys.executable, '-m', 'hypermd.fit', *extra], capture_output=True, text=True)\n"
-        "    print(r.returncode, 'Traceback' in r.stderr, repr(r.stderr.strip().splitlines()[0]))\n"
-    )
-    done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    lines = done.stdout.strip().splitlines()
-    assert len(lines) == 2, done.stderr
-    assert lines[0].startswith("2 False") and "nope" in lines[0]
-    assert lines[1].startswith("2 False") and "no_such_key" in lines[1]
+@pytest.mark.parametrize("override, named", [("model=nope", "nope"), ("no_such_key=1", "no_such_key")])
+def test_fit_config_errors_exit_2_without_traceback(tmp_path, monkeypatch, capsys, override, named):
+    """Hydra's own composition errors: its few lines, no traceback, exit code 2."""
+    code, _, err = hydra_cli("fit", [override], tmp_path, monkeypatch, capsys)
+    assert code == 2 and "Traceback" not in err and named in err
 
 
 def test_denoise_degenerate_mesh_real_entry_has_no_traceback(tmp_path):
