@@ -93,19 +93,25 @@ def denoise(
 
 
 def main(argv: list[str] | None = None) -> int:
+    from ._cli import guarded
+
+    return guarded(_main)(argv)
+
+
+def _main(argv: list[str]) -> int:
     from tqdm.auto import tqdm
 
     from . import zoo
-    from ._cli import Parser, check_output, fail, read_mesh
+    from ._cli import Parser, check_device, check_output, fail, number_in_range, read_mesh
     from .baselines import list_baselines
-    from .geometry import save_mesh
+    from .geometry import MeshError, fit_normalization, save_mesh
 
     parser = Parser(prog="python -m hypermd.denoise", description="Denoise a triangle mesh (vertex and face order kept).")
     parser.add_argument("input", nargs="?", help="noisy mesh (obj, off, ply, stl)")
     parser.add_argument("-o", "--output", help="denoised mesh; never the input")
     parser.add_argument("--model", help="zoo name, model file (.pt), checkpoint (.ckpt) or baseline name (default: the zoo's best)")
-    parser.add_argument("--iterations", type=int, help="outer iterations (default: the model's validated value)")
-    parser.add_argument("--vertex-iterations", type=int, help="vertex updates per iteration (default: the model's)")
+    parser.add_argument("--iterations", type=int, help="network iterations, 0..1000 (default: the model's validated value)")
+    parser.add_argument("--vertex-iterations", type=int, help="vertex updates per iteration, 0..1000 (default: the model's)")
     parser.add_argument("--refine-iterations", type=int, help="guided refinement steps after the network (0: none; default: the model's)")
     parser.add_argument("--refine-sigma-r", type=float, help="range sigma of the refinement, in (0, 2] (default: the model's)")
     parser.add_argument("--refine-radius", type=float, help="refinement neighbourhood in mean adjacent-centroid distances (default: the model's)")
@@ -121,20 +127,17 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.input is None or args.output is None:
         fail("give INPUT and -o OUTPUT (or --list)")
+    for option in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations"):
+        number_in_range("--" + option.replace("_", "-"), getattr(args, option), 0, MAX_CLI_ITERATIONS)
     overrides = {name: getattr(args, name) for name in Schedule.fields()}
     try:
-        Schedule.from_mapping({}, **overrides)  # ranges checked before any work
+        Schedule.from_mapping({}, **overrides)  # every range checked before any work
     except ValueError as exc:
         fail(f"--{str(exc).replace('_', '-')}")
-    if args.device is not None:
-        try:
-            dev = torch.device(args.device)
-        except RuntimeError as exc:
-            fail(f"--device {args.device!r}: {exc}")
-        if dev.type == "cuda" and not torch.cuda.is_available():
-            fail(f"--device {args.device}: CUDA is not available on this machine")
+    check_device(args.device)
     check_output(args.input, args.output)
     vertices, faces = read_mesh(args.input)
+    fit_normalization(vertices, source=args.input)  # all vertices coincide: nothing to denoise, for a net or a baseline
     try:
         model = zoo.resolve(args.model)
         steps = model.planned_steps(**overrides)
@@ -148,9 +151,10 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         (out, _), report = denoise((vertices, faces), model, device=args.device, callback=advance, return_report=True, **overrides)
-    except ValueError as exc:
-        fail(str(exc))
-    bar.close()
+    except MeshError as exc:  # the arrays have no file name; the input has
+        raise MeshError(args.input, exc.problem) from None
+    finally:
+        bar.close()
     save_mesh(args.output, out, faces)
     refine = report.schedule.get("refine_iterations", 0)
     refined = f" + {refine} refinement steps" if refine else ""
@@ -159,6 +163,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{report.vertex_iterations} vertex updates{refined}, {report.seconds:.2f} s on {report.device}"
     )
     return 0
+
+
+#: Largest ``--iterations`` / ``--vertex-iterations`` the CLI takes (the paper uses about 20 and 10).
+MAX_CLI_ITERATIONS = 1000
 
 
 if __name__ == "__main__":

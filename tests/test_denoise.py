@@ -145,7 +145,7 @@ def test_cli_runs_model_file_and_refuses_bad_input(tmp_path, sphere, capsys):
         ([str(tmp_path / "missing.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf"], "no such file"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf", "--device", "cuda:7"], "CUDA"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--refine-sigma-r", "3"], "--refine-sigma-r must lie in (0, 2], got 3.0"),
-        ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--vertex-iterations", "-1"], "--vertex-iterations must be an integer >= 0, got -1"),
+        ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--vertex-iterations", "-1"], "--vertex-iterations must lie in [0, 1000], got -1"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf", "--iterations", "3"], "apply to learned models only"),
     ]:
         with pytest.raises(SystemExit) as info:
