@@ -221,7 +221,9 @@ def main() -> None:
         for phase, (make, count) in phases.items():
             steps = {impl: make(model) for impl, model in models.items()}
             seconds = interleaved(steps, args.repeats)
-            flop = counted_flop(steps["current"]) / count
+            # FLOP of the work itself: counted on the baseline when there is one (a faster path may
+            # add small products, e.g. the statistics' weighted sums, that are not the network's work).
+            flop = counted_flop(steps[impls[-1]]) / count
             for impl in impls:
                 rate = count / seconds[impl]
                 gflops = rate * flop / 1e9

@@ -18,16 +18,20 @@ work instead of O(N K).
 
 BatchNorm acts on the edge features, before the max, with statistics over the
 real edges (the K edges of every real node), exactly as in the concatenating
-EdgeConv. It cannot move to the nodes: node statistics are not edge
-statistics. So training builds the ``(M, K, O)`` edge tensor of the M real
-nodes from the gathered projections (the saving is in the matmul) and
-normalizes it with the layer's ``nn.BatchNorm1d``, running statistics
-included. (Edge statistics from per-node moments were measured slower: their
-cross term still needs the gathered edges.) In eval mode BatchNorm is a fixed
-per-channel affine map: it folds into the projections, and because LeakyReLU
-is increasing, ``max_j LeakyReLU(q_i + p_j) = LeakyReLU(q_i + max_j p_j)``, so
-inference only takes a max over gathered projections (exact whatever the sign
-of the BN scale, which is folded in before the max).
+EdgeConv. It cannot move to the nodes as a per-node BatchNorm (node statistics
+are not edge statistics), but the edge statistics follow from per-node
+moments: an edge is ``q_i + p_j``, so its mean and variance are sums over the
+nodes of q, of p weighted by in-degree, and of the cross term ``q_i . sum_j
+p_j`` (see :meth:`EdgeConv._batch_statistics_forward`). With the statistics
+BatchNorm is a per-channel affine map ``a e + b``; because LeakyReLU is
+increasing, ``max_j LeakyReLU(a (q_i + p_j) + b) = LeakyReLU(a q_i + b + |a|
+max_j sign(a) p_j)``, so neither training nor inference builds the ``(M, K,
+O)`` edge tensor through BatchNorm and LeakyReLU: training gathers the
+projections once for their max and sum over the slots (a custom autograd
+function, :class:`_SlotMaxSum`, whose backward is one scatter), and inference
+folds the running statistics into the projections and takes the max slot by
+slot. (Measured on 256 patches of 32 nodes, one thread: a K = 8 layer's
+training step 2.2-2.7x faster than building the edges, K = 3 1.0-1.15x.)
 
 Padded nodes are never a kNN neighbour and never enter BatchNorm statistics
 (nor, in :mod:`.denoiser`, pooling); real nodes of a contract patch only have
@@ -122,6 +126,39 @@ def knn_indices(x: Tensor, mask: Tensor, k: int) -> Tensor:
     return torch.where(chosen_real, index, itself)
 
 
+class _SlotMaxSum(torch.autograd.Function):
+    """``max_s p[slots[s]]`` and ``sum_s p[slots[s]]`` for ``p`` (R, O) and slots (K, R): both (R, O).
+
+    Autograd through ``gathered.max(dim=0)`` is slow on CPU (the arg-max reduction alone
+    costs 30x ``amax``) and materializes expanded gradients; here the forward takes ``amax``
+    and ``sum`` of the slot-major gathered tensor, and the backward adds, per gathered entry,
+    the sum's gradient plus the max's gradient where the entry attains the max, split evenly
+    among the entries that tie (as ``amax``; ties come from a neighbour listed twice, whose
+    shares then add up again), in one ``index_add_`` over the K R rows.
+    """
+
+    @staticmethod
+    def forward(ctx, p: Tensor, slots: Tensor) -> tuple[Tensor, Tensor]:
+        k, r = slots.shape
+        gathered = p.index_select(0, slots.reshape(-1)).view(k, r, -1)
+        peak = gathered.amax(dim=0)
+        total = gathered.sum(dim=0)
+        ctx.save_for_backward(slots, gathered, peak)
+        return peak, total
+
+    @staticmethod
+    def backward(ctx, grad_peak: Tensor, grad_total: Tensor) -> tuple[Tensor, None]:
+        slots, gathered, peak = ctx.saved_tensors
+        k, r, o = gathered.shape
+        # 1.0 where an entry attains the max; eq straight into a float tensor is 4x faster
+        # on CPU than a bool result converted.
+        hits = torch.eq(gathered, peak.unsqueeze(0), out=torch.empty_like(gathered))
+        hits.mul_((grad_peak / hits.sum(dim=0)).unsqueeze(0))
+        hits.add_(grad_total.contiguous().unsqueeze(0))
+        grad = torch.zeros(r, o, dtype=gathered.dtype, device=gathered.device)
+        return grad.index_add_(0, slots.reshape(-1), hits.view(k * r, o)), None
+
+
 class EdgeConv(nn.Module):
     """``x'_i = max_j LeakyReLU(BN(W [x_i, x_j - x_i]))`` over given neighbours.
 
@@ -154,16 +191,8 @@ class EdgeConv(nn.Module):
         w_self, w_neighbor = self.linear.weight.split(self.in_channels, dim=1)
         weight = torch.cat([w_self - w_neighbor, w_neighbor])  # (2 O, C): [q_i ; p_j]
         rows = neighbors + n * torch.arange(b, device=x.device).view(b, 1, 1)
-        if self.training:
-            # Edges of the M real nodes only: (M, K, O), the BatchNorm batch.
-            q, p = F.linear(x.reshape(b * n, -1), weight).split(o, dim=-1)
-            real = real_rows(mask)
-            ends = rows.view(b * n, k).index_select(0, real).view(-1)
-            edges = q.index_select(0, real).unsqueeze(1) + p.index_select(0, ends).view(-1, k, o)
-            edges = F.leaky_relu(self.norm(edges.view(-1, o)), self.negative_slope, inplace=True)
-            # max(dim) rather than amax: its backward scatters through the argmax instead of comparing every edge.
-            pooled = edges.view(-1, k, o).max(dim=1).values
-            return x.new_zeros(b * n, o).index_copy(0, real, pooled).view(b, n, o)
+        if self.norm.training or self.norm.running_mean is None:
+            return self._batch_statistics_forward(x, rows.view(b * n, k), mask, weight)
         # Padded nodes get unspecified values here: no real node reads them, and
         # kNN, BatchNorm statistics and pooling all skip them.
         scale, shift = fold_batch_norm(self.norm)
@@ -176,3 +205,63 @@ class EdgeConv(nn.Module):
         for slot in slots[1:]:
             nearest = torch.maximum(nearest, p.index_select(0, slot))
         return F.leaky_relu(q + nearest, self.negative_slope).view(b, n, o)
+
+    def _batch_statistics_forward(self, x: Tensor, rows: Tensor, mask: Tensor, weight: Tensor) -> Tensor:
+        """Training: BatchNorm with the statistics of the real edges, without building the edges.
+
+        ``rows`` is ``(B N, K)``, flat neighbour rows. Edge ``(i, j)`` is ``q_i + p_j``; over the
+        E = M K real edges (M real nodes i, every slot j of theirs, ``c_j`` of them ending at j)::
+
+            mean = (K sum_i q_i + sum_j c_j p_j) / E
+            E[(e - t)^2] = (K sum_i dq_i^2 + sum_j c_j dp_j^2 + 2 sum_i dq_i . sum_{s} dp_{j_s(i)}) / E
+
+        with ``dq = q - t_q``, ``dp = p - t_p`` for a constant shift ``t = t_q + t_p`` (the
+        detached means, so nothing cancels), and ``var = E[(e - t)^2] - (mean - t)^2``, an
+        identity for any constant t. The weighted sums over rows are small matrix products.
+        The normalized edge is ``a q_i + b + a p_j`` (``a = gamma / sqrt(var + eps)``), and
+        since LeakyReLU is increasing its max over j is ``LeakyReLU(a q_i + b + |a| max_j
+        sign(gamma) p_j)``; the ``p`` half of the projection is computed already multiplied by
+        ``sign(gamma)``. Autograd differentiates these formulas, statistics included, so the
+        gradients are those of BatchNorm over the edge tensor.
+        """
+        b, n, _ = x.shape
+        k = rows.shape[1]
+        o = self.out_channels
+        norm = self.norm
+        sign = torch.where(norm.weight < 0, -1.0, 1.0).to(x.dtype).detach()
+        weight = torch.cat([weight[:o], weight[o:] * sign.unsqueeze(1)])
+        y = F.linear(x.reshape(b * n, -1), weight)  # (B N, 2 O): [q | sign p]
+        q, signed_p = y.split(o, dim=-1)
+        flat_mask = mask.reshape(-1)
+        real = flat_mask.to(y.dtype)
+        nodes = real.sum()
+        edges = nodes * k
+        degree = torch.zeros(b * n, dtype=y.dtype, device=y.device)
+        ends = rows[flat_mask].reshape(-1)
+        degree.index_add_(0, ends, torch.ones((), dtype=y.dtype, device=y.device).expand(ends.shape[0]))
+        peak, total = _SlotMaxSum.apply(signed_p, rows.t().contiguous())  # max and sum of sign p over the slots
+        # Weighted column sums as broadcast products: their backward is one contiguous product,
+        # where a (2, B N) @ (B N, O) matmul's would be a slow skinny matmul.
+        weights = torch.stack([real * k, degree], dim=1)  # (B N, 2): per-row edge weights of q and of p
+        q_weight, p_weight = weights[:, :1], weights[:, 1:]
+        q_sum = (q * q_weight).sum(0)  # K sum_i q_i
+        signed_p_sum = (signed_p * p_weight).sum(0)  # sum_j c_j sign p_j
+        mean = (q_sum + signed_p_sum * sign) / edges
+        t_q, t_p = (q_sum / edges).detach(), (signed_p_sum / edges).detach()  # t_p: of sign p
+        dq = q - t_q
+        dp = signed_p - t_p
+        cross = (dq * (total - k * t_p) * q_weight).sum(0) * sign  # K sum_i dq_i . sum_s dp_{j_s(i)}
+        moment = ((dq * dq * q_weight).sum(0) + (dp * dp * p_weight).sum(0) + 2.0 / k * cross) / edges
+        offset = mean - (t_q + t_p * sign)
+        var = moment - offset * offset
+        if norm.training and norm.track_running_stats:
+            with torch.no_grad():
+                norm.num_batches_tracked.add_(1)
+                momentum = norm.momentum if norm.momentum is not None else 1.0 / float(norm.num_batches_tracked)
+                unbiased = var * (edges / (edges - 1).clamp_min(1))
+                norm.running_mean.mul_(1.0 - momentum).add_(mean.detach(), alpha=momentum)
+                norm.running_var.mul_(1.0 - momentum).add_(unbiased.detach(), alpha=momentum)
+        scale = norm.weight * torch.rsqrt(var + norm.eps)
+        shift = norm.bias - scale * mean
+        out = torch.addcmul(torch.addcmul(shift, q, scale), peak, scale.abs())
+        return F.leaky_relu(out, self.negative_slope).view(b, n, o)

@@ -1,0 +1,272 @@
+"""The fast network paths against a slow, readable reference, for every registered model.
+
+The reference builds every edge feature ``W [x_i, x_j - x_i]`` explicitly,
+normalizes the real edges with the layer's own ``nn.BatchNorm1d`` (so training
+uses batch statistics and updates the running ones exactly as PyTorch does),
+takes the max over the K neighbours, finds dynamic neighbours by brute-force
+distances, and runs every facet through its own hyper-network weight matrix.
+"""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from hypermd.models import EdgeConv, create_model, decode_normal, knn_indices, list_models
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+SMALL = dict(static_widths=(8, 8, 12), dynamic_widths=(12, 12, 16), fusion_width=16, head_widths=(16, 12, 8))
+
+
+def contract_batch(real_counts, n=16, c=16, seed=0, dtype=torch.float64):
+    g = torch.Generator().manual_seed(seed)
+    b = len(real_counts)
+    real = torch.tensor(real_counts).view(b, 1)
+    mask = torch.arange(n).unsqueeze(0) < real
+    neighbors = (torch.rand(b, n, 3, generator=g) * real.unsqueeze(-1)).long()
+    itself = torch.arange(n).view(1, n, 1).expand(b, n, 3)
+    drop = torch.rand(b, n, 3, generator=g) < 0.2
+    neighbors = torch.where(mask.unsqueeze(-1) & ~drop, neighbors, itself)
+    features = torch.randn(b, n, c, generator=g, dtype=dtype) * mask.unsqueeze(-1)
+    return {
+        "features": features,
+        "neighbors": neighbors,
+        "mask": mask,
+        "target": F.normalize(torch.randn(b, 3, generator=g, dtype=dtype), dim=-1),
+        "alpha": torch.rand(b, 2, generator=g, dtype=dtype) * torch.tensor([50.0, 120.0], dtype=dtype),
+        "category": torch.randint(1, 13, (b,), generator=g),
+    }
+
+
+def brute_force_knn(x, mask, k):
+    """k nearest real nodes by explicit squared distances, the node itself first; self fills missing slots."""
+    b, n, _ = x.shape
+    k = min(k, n)
+    out = torch.empty(b, n, k, dtype=torch.long)
+    for p in range(b):
+        real = mask[p].nonzero().squeeze(1).tolist()
+        for i in range(n):
+            others = sorted((j for j in real if j != i), key=lambda j: float((x[p, i] - x[p, j]).pow(2).sum()))
+            chosen = [i] + others[: k - 1]
+            out[p, i] = torch.tensor(chosen + [i] * (k - len(chosen)))
+    return out
+
+
+def reference_edgeconv(layer: EdgeConv, x, neighbors, mask):
+    """Concatenated edge features, the layer's BatchNorm on the real edges, LeakyReLU, max over neighbours."""
+    b, n, c = x.shape
+    k = neighbors.shape[-1]
+    centre = x.unsqueeze(2).expand(b, n, k, c)
+    neighbour = torch.stack([x[p][neighbors[p]] for p in range(b)])
+    edges = torch.cat([centre, neighbour - centre], dim=-1) @ layer.linear.weight.T  # (B, N, K, O)
+    normalized = torch.zeros_like(edges)
+    normalized[mask] = layer.norm(edges[mask].reshape(-1, layer.out_channels)).view(-1, k, layer.out_channels)
+    return F.leaky_relu(normalized, layer.negative_slope).amax(dim=2)
+
+
+def reference_extract(denoiser, features, neighbors, mask, knn=brute_force_knn):
+    h, outputs = features, []
+    for layer in denoiser.static:
+        h = reference_edgeconv(layer, h, neighbors, mask)
+        outputs.append(h)
+    for layer in denoiser.dynamic:
+        h = reference_edgeconv(layer, h, knn(h.detach(), mask, denoiser.config.knn), mask)
+        outputs.append(h)
+    fused = torch.cat(outputs, dim=-1) @ denoiser.fusion.weight.T
+    normalized = torch.zeros_like(fused)
+    normalized[mask] = denoiser.fusion_norm(fused[mask])
+    fused = F.leaky_relu(normalized, denoiser.config.negative_slope)
+    pooled = []
+    for p in range(len(mask)):
+        rows = fused[p][mask[p]]
+        pooled.append(torch.cat([rows.amax(dim=0), rows.mean(dim=0)]))
+    return torch.stack(pooled)
+
+
+def reference_head(model, h, alpha, category):
+    """M_NI; with candidates, every facet through its own matrices ``W_c + sum_k f_k U_k``."""
+    if model.candidates is None:
+        return model.denoiser.head(h)
+    bank, hyper = model.candidates, model.hypernet
+    index = category - 1 if model.uses_candidates else torch.zeros_like(category)
+    rows = []
+    for i in range(len(h)):
+        features = hyper(alpha[i : i + 1]) if hyper is not None else None
+        x = h[i]
+        for layer, (weight, bias) in enumerate(zip(bank.weights, bank.biases)):
+            w, b = weight[index[i]], bias[index[i]]
+            if features is not None:
+                f = features[layer][0]
+                w = w + torch.einsum("k,koi->oi", f, hyper.weight_basis[layer])
+                b = b + f @ hyper.bias_basis[layer]
+            x = w @ x + b
+            if layer < len(bank.weights) - 1:
+                x = F.dropout(F.leaky_relu(x, bank.negative_slope), bank.dropout[layer], bank.training)
+        rows.append(x)
+    return torch.stack(rows)
+
+
+def randomize(model, seed=0):
+    """Non-trivial BatchNorm (negative scales too), candidates and offset bases."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for m in model.modules():
+            if isinstance(m, torch.nn.BatchNorm1d):
+                m.running_mean.normal_(0.0, 0.3, generator=g)
+                m.running_var.uniform_(0.5, 1.5, generator=g)
+                m.weight.uniform_(-1.5, 1.5, generator=g)
+                m.bias.normal_(0.0, 0.1, generator=g)
+        if model.candidates is not None:
+            for p in model.candidates.parameters():
+                p.add_(torch.randn(p.shape, generator=g, dtype=p.dtype) * 0.1)
+        if model.hypernet is not None:
+            for p in [*model.hypernet.weight_basis, *model.hypernet.bias_basis]:
+                p.normal_(0.0, 0.05, generator=g)
+    return model
+
+
+@pytest.mark.parametrize("name", list_models())
+def test_eval_matches_reference_for_every_model(name):
+    model = randomize(create_model(name, **SMALL)).double().eval()
+    batch = contract_batch([16, 11, 5, 16, 9], seed=1)
+    with torch.no_grad():
+        h = model.extract(batch["features"], batch["neighbors"], batch["mask"])
+        fast = model.head_forward(h, batch["alpha"], batch["category"])
+        h_ref = reference_extract(model.denoiser, batch["features"], batch["neighbors"], batch["mask"])
+        slow = reference_head(model, h_ref, batch["alpha"], batch["category"])
+    torch.testing.assert_close(h, h_ref)
+    torch.testing.assert_close(fast, slow)
+    torch.testing.assert_close(model(batch), slow)
+
+
+@pytest.mark.parametrize("name", list_models())
+def test_stage1_training_matches_reference_outputs_gradients_and_running_stats(name):
+    model = randomize(create_model(name, **SMALL)).double()
+    model.set_stage(1)
+    model.train()
+    reference = copy.deepcopy(model)
+    batch = contract_batch([16, 12, 7, 16], seed=2)
+    target = (batch["target"] + 1.0) / 2.0
+    features = batch["features"].clone().requires_grad_(True)
+    features_ref = batch["features"].clone().requires_grad_(True)
+    with torch.random.fork_rng():
+        torch.manual_seed(3)  # dropout masks: the same draws in both
+        out = model.denoiser.head(model.extract(features, batch["neighbors"], batch["mask"]))
+    with torch.random.fork_rng():
+        torch.manual_seed(3)
+        ref = reference.denoiser.head(reference_extract(reference.denoiser, features_ref, batch["neighbors"], batch["mask"]))
+    torch.testing.assert_close(out, ref)
+    F.mse_loss(out, target).backward()
+    F.mse_loss(ref, target).backward()
+    torch.testing.assert_close(features.grad, features_ref.grad)
+    for (key, p), (_, q) in zip(model.denoiser.named_parameters(), reference.denoiser.named_parameters()):
+        torch.testing.assert_close(p.grad, q.grad, msg=key)
+    for (key, x), (_, y) in zip(model.denoiser.named_buffers(), reference.denoiser.named_buffers()):
+        torch.testing.assert_close(x, y, msg=key)
+    model.set_stage(None)
+
+
+@pytest.mark.parametrize("name", [n for n in list_models() if n not in ("gcn_denoiser", "hyper_md_no_hypernet")])
+def test_head_stage_training_matches_reference(name):
+    model = randomize(create_model(name, **SMALL)).double()
+    stage = max(model.needs_stages)
+    model.set_stage(stage)
+    model.train()
+    reference = copy.deepcopy(model)
+    g = torch.Generator().manual_seed(4)
+    h = torch.randn(40, model.denoiser.feature_width, generator=g, dtype=torch.float64)
+    alpha = torch.rand(40, 2, generator=g, dtype=torch.float64) * 90.0
+    category = torch.randint(1, 13, (40,), generator=g)
+    for m in (model, reference):
+        m.candidates.dropout = (0.0,) * len(m.candidates.dropout)  # per-facet rows draw dropout differently
+    out = model.head_forward(h, alpha, category)
+    ref = reference_head(reference, h, alpha, category)
+    torch.testing.assert_close(out, ref)
+    weights = torch.randn(out.shape, generator=g, dtype=torch.float64)
+    (out * weights).sum().backward()
+    (ref * weights).sum().backward()
+    for p, q in zip(model.stage_parameters(stage), reference.stage_parameters(stage)):
+        torch.testing.assert_close(p.grad, q.grad)
+
+
+@pytest.mark.parametrize("k", [3, 8])
+@pytest.mark.parametrize("negative_scale", [False, True])
+def test_training_edgeconv_with_duplicate_neighbours_and_padding(k, negative_scale):
+    """Duplicated slots (ties in the max) and padded nodes: gradients still equal the reference."""
+    g = torch.Generator().manual_seed(k)
+    b, n, c = 4, 12, 5
+    mask = torch.arange(n).unsqueeze(0) < torch.tensor([[12], [7], [3], [10]])
+    x = torch.randn(b, n, c, generator=g, dtype=torch.float64).requires_grad_(True)
+    neighbors = torch.randint(0, 3, (b, n, k), generator=g)  # among the first 3 nodes: many repeats
+    neighbors[..., 0] = torch.arange(n)
+    neighbors = torch.where(mask.unsqueeze(-1), neighbors, torch.arange(n).view(1, n, 1))
+    layer = EdgeConv(c, 6).double().train()
+    with torch.no_grad():
+        layer.norm.weight.uniform_(-2.0, -0.5, generator=g) if negative_scale else layer.norm.weight.uniform_(0.5, 2.0, generator=g)
+        layer.norm.bias.normal_(generator=g)
+    reference = copy.deepcopy(layer)
+    fast = layer(x, neighbors, mask)[mask]
+    slow = reference_edgeconv(reference, x, neighbors, mask)[mask]
+    torch.testing.assert_close(fast, slow)
+    weights = torch.randn(slow.shape, generator=g, dtype=torch.float64)
+    got = torch.autograd.grad((fast * weights).sum(), [x, layer.linear.weight, layer.norm.weight, layer.norm.bias])
+    want = torch.autograd.grad((slow * weights).sum(), [x, reference.linear.weight, reference.norm.weight, reference.norm.bias])
+    for a, w in zip(got, want):
+        torch.testing.assert_close(a, w)
+    torch.testing.assert_close(layer.norm.running_var, reference.norm.running_var)
+    torch.testing.assert_close(layer.norm.running_mean, reference.norm.running_mean)
+    assert int(layer.norm.num_batches_tracked) == int(reference.norm.num_batches_tracked) == 1
+
+
+def test_state_dict_keys_unchanged():
+    """The zoo's files load by key: the fast paths add no parameters or buffers."""
+    model = create_model("hyper_md")
+    keys = set(model.state_dict())
+    assert "denoiser.static.0.linear.weight" in keys and "denoiser.static.0.norm.running_var" in keys
+    assert not any("fast" in k or "cache" in k for k in keys)
+
+
+def zoo_names():
+    try:
+        from hypermd import zoo
+
+        return zoo.list()
+    except Exception:  # noqa: BLE001  (no zoo in this checkout)
+        return []
+
+
+@pytest.mark.parametrize("name", zoo_names())
+def test_zoo_weights_give_the_reference_normals(name):
+    """Saved zoo weights on real patches: fast normals equal the plain path within 1e-5 per component."""
+    from hypermd import zoo
+    from hypermd.data.patches import PatchTopology, iter_patches
+    from hypermd.data.synthetic import generate_shape
+    from hypermd.geometry import add_gaussian_noise, facet_angles, normalize_scale
+
+    net = zoo.load(name).eval()
+    defaults = getattr(net, "denoise_defaults", {}) or {}
+    _, clean, faces = generate_shape(1, seed=0, min_faces=2000, max_faces=2600)
+    clean, _ = normalize_scale(clean)
+    vertices = add_gaussian_noise(clean, faces, 0.3, seed=1)
+    topology = PatchTopology(faces, len(vertices), nodes=int(defaults.get("nodes", 32)), ring=int(defaults.get("ring", 2)))
+    chunk = next(iter_patches(topology, vertices, np.arange(0, len(faces), 7)))
+    angles = facet_angles(vertices, faces)
+    alpha = torch.from_numpy(np.stack([angles.alpha_n, angles.alpha_g], 1).astype(np.float32))[chunk.facets]
+    category = torch.from_numpy(angles.category)[chunk.facets].long()
+    with torch.inference_mode():
+        h = net.extract(chunk.features, chunk.neighbors, chunk.mask)
+        fast = decode_normal(net.head_forward(h, alpha, category))
+        # The same neighbour choice (knn_indices is checked against brute force elsewhere): only the layers differ.
+        h_ref = reference_extract(net.denoiser, chunk.features, chunk.neighbors, chunk.mask, knn=knn_indices)
+        slow = decode_normal(reference_head(net, h_ref, alpha, category))
+    assert (fast - slow).abs().max() <= 1e-5
