@@ -1,0 +1,58 @@
+"""The inference engine: learned models and classical baselines behind one denoiser protocol.
+
+A :class:`Denoiser` turns noisy vertices into denoised ones for fixed faces.
+:func:`hypermd.zoo.resolve` builds one from anything a user may name (a zoo
+name, a model file, a checkpoint, a baseline name, a loaded net), and
+:func:`hypermd.denoise.denoise` is the API over it.
+
+A learned model (:class:`LearnedDenoiser`) runs its :class:`Schedule`:
+
+1. ``iterations`` network iterations (paper section 3.4; GCN-Denoiser and
+   Hyper-MD alike). Each: for Hyper-MD variants the filtered agent of the
+   *current* mesh gives every facet its alpha^n, alpha^g and Table 1 category;
+   every facet's patch is extracted by the one pipeline training used
+   (:class:`hypermd.data.facets.FacetContext`), in chunks of bounded memory;
+   the net predicts every normal in its patch frame, which is rotated back to
+   the mesh frame (:meth:`~hypermd.data.patches.PatchBatch.to_world`); the
+   vertices follow the predicted normals by ``vertex_iterations`` steps of eq. 5.
+2. ``refine_iterations`` steps of guided refinement (GCN-Denoiser's recipe,
+   ``shared/REFERENCE.md`` "Denoising"): a joint bilateral filter of the
+   current face normals whose range weight compares the *network's last
+   predicted normals* (a fixed guidance), over the faces within
+   ``refine_radius`` mean adjacent-centroid distances, range sigma
+   ``refine_sigma_r``, each step ending in ``refine_vertex_iterations`` eq. 5
+   updates. It is the one :class:`~hypermd.baselines.guided_normal.GuidedFiltering`
+   loop that GNF runs with its own guidance. The network removes the noise;
+   the filter removes the low residual mottle it leaves on flat regions
+   without crossing the edges the network has recovered.
+
+Every connectivity-only structure (rings, patch topology, edge adjacency,
+vertex updater, refinement neighbourhood) is built once per mesh. The mesh is
+normalized (bounding-box diagonal 1, centred) while it is worked on and mapped
+back at the end, so the output keeps the input's scale and position; vertex and
+face order are untouched. A facet whose patch has fewer than
+:data:`MIN_PATCH_NODES` real facets (an isolated triangle, a sliver strip)
+keeps its current normal, as GCN-Denoiser does for invalid patches.
+"""
+
+from __future__ import annotations
+
+from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, refine
+from .network import MIN_PATCH_NODES, NetworkNormals, NetworkSteps
+from .schedule import BATCH_SIZES, DenoiseReport, Schedule, default_batch_size, pick_device
+
+__all__ = [
+    "BATCH_SIZES",
+    "MIN_PATCH_NODES",
+    "BaselineDenoiser",
+    "Callback",
+    "DenoiseReport",
+    "Denoiser",
+    "LearnedDenoiser",
+    "NetworkNormals",
+    "NetworkSteps",
+    "Schedule",
+    "default_batch_size",
+    "pick_device",
+    "refine",
+]

@@ -1,0 +1,194 @@
+"""The :class:`Denoiser` protocol and its two kinds: learned models and classical baselines."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import torch
+
+from ..baselines import Baseline
+from ..baselines.guided_normal import GuidedFiltering
+from ..data.facets import PatchSettings
+from ..geometry import normalize_scale
+from ..models import HyperMD
+from .network import NetworkSteps
+from .schedule import DenoiseReport, Schedule, pick_device
+
+Callback = Callable[[int, np.ndarray], None]
+
+
+@runtime_checkable
+class Denoiser(Protocol):
+    """What :func:`hypermd.denoise.denoise` needs of a model: a label, a planned step count and ``run``."""
+
+    label: str
+    kind: str  # "model" or "baseline"
+
+    def planned_steps(self, **overrides: Any) -> int: ...
+
+    def run(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        *,
+        device: str | torch.device | None = None,
+        batch_size: int | None = None,
+        callback: Callback | None = None,
+        **overrides: Any,
+    ) -> tuple[np.ndarray, DenoiseReport]: ...
+
+
+class LearnedDenoiser:
+    """A trained net with its stored schedule and patch settings.
+
+    Parameters
+    ----------
+    net
+        A registered model in eval mode.
+    defaults
+        Its stored ``denoise`` defaults: :class:`Schedule` fields and the patch
+        settings (``nodes``, ``ring``) it was trained with.
+    label
+        How messages and tables name it (zoo name or file).
+    """
+
+    kind = "model"
+
+    def __init__(self, net: HyperMD, defaults: Mapping[str, Any] | None = None, label: str = "model") -> None:
+        self.net = net
+        self.defaults = dict(defaults or {})
+        self.patch = PatchSettings.from_mapping(self.defaults)
+        self.schedule = Schedule.from_mapping(self.defaults)
+        self.label = label
+
+    def __repr__(self) -> str:
+        return f"LearnedDenoiser({self.label!r}, {self.schedule}, {self.patch})"
+
+    def planned_steps(self, **overrides: Any) -> int:
+        return Schedule.from_mapping(self.defaults, **overrides).steps
+
+    def run(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        *,
+        device: str | torch.device | None = None,
+        batch_size: int | None = None,
+        callback: Callback | None = None,
+        **overrides: Any,
+    ) -> tuple[np.ndarray, DenoiseReport]:
+        """Denoised vertices (V, 3) float64 in the input's frame, and the report.
+
+        ``overrides`` are :class:`Schedule` fields (None keeps the stored value).
+        ``callback(i, vertices)`` follows every network iteration and every
+        refinement step (1-based, in the input's frame).
+        """
+        schedule = Schedule.from_mapping(self.defaults, **overrides)
+        faces = np.asarray(faces, dtype=np.int64)
+        start = time.perf_counter()
+        work, normalization = normalize_scale(vertices)
+        steps = self.network_steps(work, faces, schedule, device, batch_size)
+        report, guidance = steps.report, None
+        for i, (work, guidance, _) in enumerate(steps, start=1):
+            if callback is not None:
+                callback(i, normalization.invert(work))
+        if schedule.refine_iterations:
+            t0 = time.perf_counter()
+            if guidance is None:  # refinement alone still needs the network's guidance
+                guidance = steps.network(work, report)
+                t0 = time.perf_counter()
+            refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius)
+            one_step = dataclasses.replace(schedule, refine_iterations=1)
+            for j in range(schedule.refine_iterations):
+                work = refine(work, faces, guidance, one_step, refiner)
+                if callback is not None:
+                    callback(schedule.iterations + j + 1, normalization.invert(work))
+            report.add("refinement", time.perf_counter() - t0)
+        report.seconds = time.perf_counter() - start
+        return normalization.invert(work), report
+
+    def network_steps(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        schedule: Schedule,
+        device: str | torch.device | None = None,
+        batch_size: int | None = None,
+    ) -> NetworkSteps:
+        """The network iterations of ``schedule`` on a (normalized) mesh, one at a time.
+
+        Iterating the result yields ``(vertices, predicted normals, report)``
+        after each iteration; schedule tuning (:mod:`hypermd.tune`) uses it to
+        try every refinement setting on the output of every iteration count.
+        """
+        return NetworkSteps(self.net, vertices, faces, schedule, self.patch, pick_device(device), batch_size)
+
+
+def refine(
+    vertices: np.ndarray, faces: np.ndarray, guidance: np.ndarray, schedule: Schedule, refiner: GuidedFiltering | None = None
+) -> np.ndarray:
+    """The guided refinement of ``schedule`` alone: vertices (V, 3) float64 after its steps.
+
+    ``guidance`` (F, 3) holds the network's predicted normals; ``refiner`` may
+    be passed to reuse its neighbourhood across calls on the same mesh (it is
+    built on the first call, from that call's vertices).
+    """
+    refiner = refiner or GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
+    return refiner(vertices, lambda n, v: guidance, schedule.refine_sigma_r, schedule.refine_iterations, schedule.refine_vertex_iterations)
+
+
+class BaselineDenoiser:
+    """A classical filter as a :class:`Denoiser`: one call, one step.
+
+    Parameters
+    ----------
+    baseline
+        A :class:`~hypermd.baselines.Baseline`, or any callable
+        ``(vertices (V, 3), faces (F, 3)) -> (V, 3)`` vertices.
+    label
+        Default: the baseline's registry name (or the callable's name).
+    """
+
+    kind = "baseline"
+
+    def __init__(self, baseline: Baseline | Callable[[np.ndarray, np.ndarray], np.ndarray], label: str | None = None) -> None:
+        self.baseline = baseline
+        self.label = label or getattr(baseline, "name", None) or getattr(baseline, "__name__", type(baseline).__name__)
+
+    def __repr__(self) -> str:
+        return f"BaselineDenoiser({self.baseline!r})"
+
+    def planned_steps(self, **overrides: Any) -> int:
+        return 1
+
+    def run(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        *,
+        device: str | torch.device | None = None,
+        batch_size: int | None = None,
+        callback: Callback | None = None,
+        **overrides: Any,
+    ) -> tuple[np.ndarray, DenoiseReport]:
+        """The filter's output (it runs on the CPU; ``device`` and ``batch_size`` do not apply).
+
+        Raises
+        ------
+        ValueError
+            A schedule override was given (not None): those belong to learned models.
+        """
+        given = sorted(k for k, v in overrides.items() if v is not None)
+        if given:
+            raise ValueError(f"{given} apply to learned models only, not to baseline {self.label!r} (set its parameters instead)")
+        start = time.perf_counter()
+        out = np.asarray(self.baseline(vertices, faces), dtype=np.float64)
+        report = DenoiseReport(faces=len(faces), iterations=1, vertex_iterations=0, device="cpu")
+        report.seconds = time.perf_counter() - start
+        if callback is not None:
+            callback(1, out)
+        return out, report

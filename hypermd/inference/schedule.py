@@ -1,0 +1,121 @@
+"""What a denoising run is told and what it reports: the schedule, the report, device and batch defaults."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+#: Patches per forward pass by device type (:func:`default_batch_size`).
+BATCH_SIZES = {"cpu": 256, "cuda": 8192}
+
+
+@dataclass
+class DenoiseReport:
+    """What a denoiser did: sizes, iterations and seconds (total and per phase)."""
+
+    faces: int
+    iterations: int
+    vertex_iterations: int
+    device: str
+    seconds: float = 0.0
+    phases: dict[str, float] = field(default_factory=dict)
+    schedule: dict[str, Any] = field(default_factory=dict)
+
+    def add(self, phase: str, seconds: float) -> None:
+        self.phases[phase] = self.phases.get(phase, 0.0) + seconds
+
+
+def default_batch_size(device: torch.device | str) -> int:
+    """Patches per forward pass on ``device``: small on a CPU, large on a GPU.
+
+    On a CPU the inference of a 32-node patch is bound by the neighbour gathers
+    and maxima of the EdgeConv layers, whose (batch * N, O) operands must stay
+    in cache: ``benchmarks/bench_denoise.py --batch-sizes 256 8192`` measured
+    the network phase of the default model on lucy (100k faces, 4 iterations,
+    2 threads) at 24.6 s with 256 patches per pass against 49.5 s with 8192
+    (512: 27.6 s). A GPU needs large batches to fill it.
+    """
+    return BATCH_SIZES.get(torch.device(device).type, BATCH_SIZES["cuda"])
+
+
+def pick_device(device: str | torch.device | None = None) -> torch.device:
+    """``device`` if given, else CUDA when available, else CPU."""
+    if device is not None:
+        return torch.device(device)
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """How a learned model denoises: network iterations, then guided refinement.
+
+    Stored in every exported model's and zoo entry's ``denoise`` defaults and
+    overridable per call. Defaults of a net that stores none: 10 network
+    iterations (the paper runs about 20 for Hyper-MD, 15 for GCN), no refinement.
+
+    Attributes
+    ----------
+    iterations
+        Network outer iterations (>= 0).
+    vertex_iterations
+        Eq. 5 steps after each network prediction (>= 0).
+    refine_iterations
+        Guided refinement steps after the network (>= 0; 0 turns it off).
+    refine_sigma_r
+        Range sigma of the refinement on guidance differences, in (0, 2]
+        (GCN-Denoiser: about 0.3).
+    refine_radius
+        Neighbourhood radius in mean adjacent-centroid distances, > 0 (GCN-Denoiser: 2).
+    refine_vertex_iterations
+        Eq. 5 steps after each refinement step (>= 0; GCN-Denoiser: 16).
+    """
+
+    iterations: int = 10
+    vertex_iterations: int = 10
+    refine_iterations: int = 0
+    refine_sigma_r: float = 0.3
+    refine_radius: float = 2.0
+    refine_vertex_iterations: int = 16
+
+    def __post_init__(self) -> None:
+        for name in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+        if not 0.0 < float(self.refine_sigma_r) <= 2.0:
+            raise ValueError(f"refine_sigma_r must lie in (0, 2], got {self.refine_sigma_r!r}")
+        if not 0.0 < float(self.refine_radius) <= 100.0:
+            raise ValueError(f"refine_radius must lie in (0, 100] mean adjacent-centroid distances, got {self.refine_radius!r}")
+
+    @classmethod
+    def fields(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    @classmethod
+    def from_mapping(cls, defaults: Mapping[str, Any] | None, **overrides: Any) -> Schedule:
+        """Stored defaults (other keys such as patch settings ignored), then the non-None ``overrides``.
+
+        Raises
+        ------
+        ValueError
+            An override that is not a schedule field, or a value out of range.
+        """
+        unknown = sorted(set(overrides) - set(cls.fields()))
+        if unknown:
+            raise ValueError(f"unknown schedule settings {unknown}; valid: {list(cls.fields())}")
+        values = {k: v for k, v in (defaults or {}).items() if k in cls.fields()}
+        values.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**values)
+
+    def asdict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @property
+    def steps(self) -> int:
+        """Outer steps a progress bar counts: network iterations plus refinement steps."""
+        return self.iterations + self.refine_iterations
