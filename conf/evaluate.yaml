@@ -2,6 +2,7 @@
 # Runs every method on every test case, writes the paper's tables (Markdown + CSV), the denoised
 # meshes and pictures to run_dir; rerunning with the same run_dir skips every finished result.
 defaults:
+  - testsets: paper
   - override hydra/job_logging: stdout
   - _self_
 
@@ -11,13 +12,9 @@ meshes_root: ${oc.env:HYPERMD_MESHES,../shared/meshes}
 # a model file (.pt) or stage checkpoint (.ckpt), optionally LABEL:PATH.
 # null: noisy + every core baseline + every zoo model present when the run starts.
 methods: null
-# name -> {clean: FOLDER} (synthetic Gaussian noise at `levels`) or {clean: FOLDER, noisy: FOLDER} (published pairs).
-testsets:
-  synthetic:
-    clean: ${meshes_root}/test/clean
-  published:
-    clean: ${meshes_root}/test/clean
-    noisy: ${meshes_root}/test/noisy
+# Test sets (conf/testsets/: paper (default), high_noise, all): name -> {clean: FOLDER} (synthetic noise at
+# `levels`, or the set's own `levels`; `noise: impulsive` displaces a `level` share of the vertices) or
+# {clean: FOLDER, noisy: FOLDER} (published pairs).
 # Gaussian sigma in mean edge lengths, added to the scale-normalized clean mesh (the paper: 0.1, 0.2, 0.3).
 levels: [0.1, 0.2, 0.3]
 noise_direction: normal

@@ -44,7 +44,7 @@ from .evaluation.pictures import summary_plot
 from .evaluation.report import write_report
 from .evaluation.runner import case_methods, case_pictures, evaluate_case
 from .evaluation.tables import write_tables
-from .evaluation.testsets import load_cases, scan_entries, testset_entries
+from .evaluation.testsets import load_cases, scan_entries, testset_entries, testset_levels
 
 log = logging.getLogger("hypermd.evaluate")
 
@@ -94,7 +94,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     methods = resolve_methods(_plain(cfg.methods), cfg.tune, _plain(cfg.tuned_methods), _plain(cfg.grids), cfg.iterations)
     names = _plain(cfg.meshes)
     entries = [e for name, spec in cfg.testsets.items() for e in testset_entries(name, spec, cfg.levels, names)]
-    testsets = {name: ([None] if spec.get("noisy") is not None else [float(x) for x in cfg.levels]) for name, spec in cfg.testsets.items()}
+    testsets = {name: testset_levels(spec, cfg.levels) for name, spec in cfg.testsets.items()}
     if cfg.scans:
         entries += scan_entries(cfg.scans_dir, names)
     per_scan = len([m for m in methods if m.kind != "noisy"])

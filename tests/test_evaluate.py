@@ -20,7 +20,8 @@ from hypermd.data.sources import noise_seed
 from hypermd.evaluate import evaluate
 from hypermd.evaluation import ORACLE_MARK, Table, default_methods, resolve_methods, sharp_crease_kind, testsets, write_report
 from hypermd.evaluation.pictures import wrap_title
-from hypermd.evaluation.tables import grid_edges, level_average
+from hypermd.evaluation.layout import level_average
+from hypermd.evaluation.tables import grid_edges
 from hypermd.export import save_model
 from hypermd.geometry import add_gaussian_noise, facet_angles, load_mesh, normalize_scale, save_mesh
 from hypermd.metrics import angular_error, face_angle_errors, mesh_errors
@@ -321,3 +322,39 @@ def test_published_pair_from_shared_meshes(tmp_path):
     assert by_method["noisy"]["kind"] == "simple"  # from MANIFEST.tsv
     assert by_method["noisy"]["E_a"] == pytest.approx(angular_error(noisy, f, clean))
     assert by_method["bnf"]["E_a"] < by_method["noisy"]["E_a"]
+
+
+def test_high_noise_sets_add_impulsive_cases_and_a_noise_level_table(folder, tmp_path):
+    from hypermd.data.sources import noisy_copy
+
+    run_dir = tmp_path / "run"
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(
+            "evaluate",
+            overrides=[
+                "testsets=high_noise",
+                f"testsets.high_gaussian.clean={folder / 'clean'}",
+                f"testsets.high_impulsive.clean={folder / 'clean'}",
+                "methods=[noisy,laplacian]",
+                "pictures=false",
+                "progress=false",
+                f"run_dir={run_dir}",
+            ],
+        )
+    assert set(cfg.testsets) == {"high_gaussian", "high_impulsive"}
+    summary = evaluate(cfg)
+    assert summary["computed"] == 2 * 2 * 3  # 2 methods x 2 meshes x (Gaussian 0.5, 0.7 + impulsive 0.5)
+    header, rows = read_csv(run_dir / "tables" / "noise_levels.csv")
+    assert header == ["method", "high_gaussian 0.5", "high_gaussian 0.7", "high_impulsive 0.5", "mean"]
+    # the impulsive column scores the inputs the one seed rule makes, impulsive noise on half the vertices
+    expected = []
+    for name in ("ball", "box"):
+        v, f = load_mesh(folder / "clean" / f"{name}.obj")
+        clean, _ = normalize_scale(v)
+        noisy = noisy_copy(clean, f, "impulsive", 0.5, noise_seed(0, name, "impulsive", 0.5))
+        assert 0.4 < np.mean(np.any(noisy != clean, axis=1)) < 0.6
+        expected.append(angular_error(noisy, f, clean))
+    assert float(rows["noisy"]["high_impulsive 0.5"]) == pytest.approx(np.mean(expected), rel=1e-5)
+    columns = [float(rows["laplacian"][c]) for c in header[1:4]]
+    assert float(rows["laplacian"]["mean"]) == pytest.approx(np.mean(columns), rel=1e-5)
+    assert float(rows["laplacian"]["high_gaussian 0.7"]) < float(rows["noisy"]["high_gaussian 0.7"])

@@ -17,7 +17,7 @@ import numpy as np
 from ..geometry import face_centroids
 from ..render import render_row
 from .methods import Method
-from .tables import level_mean
+from .layout import level_mean
 
 ELEV, AZIM = 20.0, -60.0  # render_row's camera
 PANELS_PER_ROW = 5

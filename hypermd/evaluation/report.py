@@ -16,6 +16,7 @@ from pathlib import Path
 #: Layouts in page order, with their section titles.
 SECTIONS = {
     "table2": "Comparison on synthetic noise (Table 2)",
+    "noise_levels": "E_a by noise level",
     "table3": "Ablations (Table 3)",
     "table4": "Denoising time (Table 4)",
     "pairs": "Published noisy/clean pairs",

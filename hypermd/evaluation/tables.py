@@ -9,6 +9,7 @@ meshes of a kind at one noise level; ``ave`` is the mean of the level means.
 * Table 4: seconds per mesh and per iteration of every method.
 * Categories: E_a of the denoised facets per Table 1 category of the noisy input (facets pooled).
 * Pairs (published noisy/clean pairs): E_a and E_v per mesh.
+* Noise levels: E_a per synthetic test set and level, and their mean (the high-noise table with ``testsets=high_noise``).
 * Grid edges: oracle-tuned choices that sit at the smallest or largest value
   of a grid axis, where a wider grid might have done better (the row
   understates the method there).
@@ -16,10 +17,7 @@ meshes of a kind at one noise level; ``ave`` is the mean of the level means.
 
 from __future__ import annotations
 
-import csv
-import io
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,85 +25,9 @@ import numpy as np
 
 from ..geometry.agent import N_CATEGORIES
 from ..models import table3_rows
-from .methods import ORACLE_NOTE, Method
+from .layout import E_V_SCALE, E_V_UNIT, Table, _kinds, _mean, _notes, _of, category_name, level_average, level_mean
+from .methods import Method
 from .testsets import KINDS
-
-#: E_v multipliers of the paper's Table 2, per kind.
-E_V_SCALE = {"simple": 1e3, "complex": 1e4}
-E_V_UNIT = {"simple": "x1e-3", "complex": "x1e-4"}
-#: Table 3's rows: architecture -> the paper's variant name, in the paper's order.
-NOISE_NAMES = ("weak", "medium", "strong")
-GEOMETRY_NAMES = ("smooth", "curved", "small edge", "large edge")
-
-
-def category_name(category: int) -> str:
-    """Table 1 name of a category 1..12, e.g. ``3 weak noise, small edge``."""
-    noise, geometry = divmod(category - 1, 4)
-    return f"{category} {NOISE_NAMES[noise]} noise, {GEOMETRY_NAMES[geometry]}"
-
-
-@dataclass
-class Table:
-    """A titled grid of cells; floats print with ``digits`` decimals in Markdown and 6 significant digits in CSV."""
-
-    key: str
-    title: str
-    columns: list[str]
-    rows: list[list[Any]]
-    notes: list[str] = field(default_factory=list)
-    digits: int = 2
-    #: False: written as CSV only (a long per-case listing), left out of its layout's Markdown.
-    in_markdown: bool = True
-
-    def _cell(self, value: Any, markdown: bool) -> str:
-        if value is None:
-            return "\u2013" if markdown else ""
-        if isinstance(value, float):
-            return f"{value:.{self.digits}f}" if markdown else f"{value:.6g}"
-        return str(value)
-
-    def markdown(self) -> str:
-        lines = [f"### {self.title}", "", "| " + " | ".join(self.columns) + " |", "|" + "---|" * len(self.columns)]
-        lines += ["| " + " | ".join(self._cell(v, True) for v in row) + " |" for row in self.rows]
-        if not self.rows:
-            lines.append("| " + " | ".join(["(none)"] + [""] * (len(self.columns) - 1)) + " |")
-        return "\n".join(lines + [""] + [f"{note}  " for note in self.notes]).rstrip() + "\n"
-
-    def csv(self) -> str:
-        out = io.StringIO()
-        writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(self.columns)
-        writer.writerows([[self._cell(v, False) for v in row] for row in self.rows])
-        return out.getvalue()
-
-
-def _mean(values: Sequence[float]) -> float | None:
-    return float(np.mean(values)) if len(values) else None
-
-
-def _of(records: Sequence[Mapping], **match: Any) -> list[Mapping]:
-    return [r for r in records if all(r.get(k) == v for k, v in match.items())]
-
-
-def level_mean(records: Sequence[Mapping], metric: str, scale: float = 1.0) -> float | None:
-    """Mean of ``metric`` over the records (one per mesh), times ``scale``."""
-    value = _mean([r[metric] for r in records])
-    return None if value is None else value * scale
-
-
-def level_average(records: Sequence[Mapping], metric: str, levels: Sequence[float | None], scale: float = 1.0) -> float | None:
-    """The ``ave`` column: mean over the levels that have records of the per-level means."""
-    means = [m for m in (level_mean(_of(records, level=level), metric, scale) for level in levels) if m is not None]
-    return _mean(means)
-
-
-def _notes(methods: Sequence[Method], extra: Sequence[str] = ()) -> list[str]:
-    return list(extra) + ([ORACLE_NOTE] if any(m.oracle for m in methods) else [])
-
-
-def _kinds(records: Sequence[Mapping]) -> list[str]:
-    return [k for k in KINDS if _of(records, kind=k)]
-
 
 def table2(records: Sequence[Mapping], methods: Sequence[Method], testset: str, levels: Sequence[float]) -> Table:
     """Table 2's layout for one synthetic test set."""
@@ -128,6 +50,22 @@ def table2(records: Sequence[Mapping], methods: Sequence[Method], testset: str, 
     counts = ", ".join(f"{len({r['mesh'] for r in _of(mine, kind=k)})} {k}" for k in _kinds(mine))
     note = f"Meshes: {counts}; Gaussian noise levels in mean edge lengths; E_a in degrees; E_v in bounding-box diagonals."
     return Table(f"table2_{testset}", f"Table 2 layout: {testset}", columns, rows, _notes(methods, [note]))
+
+
+def noise_table(records: Sequence[Mapping], methods: Sequence[Method], testsets: Mapping[str, Sequence[float]]) -> Table:
+    """E_a per synthetic test set and noise level (mean over meshes), and the mean over those columns.
+
+    With ``testsets=high_noise`` this is the high-noise table (Gaussian 0.5, 0.7, impulsive 50 %).
+    """
+    cases = [(t, level) for t, levels in testsets.items() for level in levels]
+    columns = ["method", *[f"{t} {level:g}" for t, level in cases], "mean"]
+    rows = []
+    for m in methods:
+        cells = [level_mean(_of(records, method=m.key, testset=t, level=level), "E_a") for t, level in cases]
+        if any(c is not None for c in cells):
+            rows.append([m.label, *cells, None if any(c is None for c in cells) else _mean(cells)])
+    note = "E_a in degrees, mean over the test meshes of each column; `mean` is the mean of the columns."
+    return Table("noise_levels", "E_a by noise level (synthetic test sets)", columns, rows, _notes(methods, [note]))
 
 
 def table3(records: Sequence[Mapping], methods: Sequence[Method], testset: str, levels: Sequence[float | None]) -> Table:
@@ -281,6 +219,7 @@ def write_tables(
     pairs = [t for t, levels in testsets.items() if None in levels]
     layouts: dict[str, list[Table]] = {
         "table2": [table2(records, methods, t, testsets[t]) for t in synthetic],
+        "noise_levels": [noise_table(records, methods, {t: testsets[t] for t in synthetic})] if synthetic else [],
         "table3": [table3(records, methods, t, testsets[t]) for t in testsets],
         "table4": [table4(records, methods)],
         "categories": [category_table(records, methods, t) for t in testsets],

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.sources import NOISY_NAME, noise_seed, resolve_path
-from ..geometry import SUPPORTED_SUFFIXES, MeshError, add_gaussian_noise, edge_faces, face_edge_adjacency, face_normals, load_mesh, normal_angles, normalize_scale
+from ..data.sources import NOISY_NAME, noise_seed, noisy_copy, resolve_path
+from ..geometry import SUPPORTED_SUFFIXES, MeshError, edge_faces, face_edge_adjacency, face_normals, load_mesh, normal_angles, normalize_scale
 from ..metrics import check_pair
 
 KINDS = ("simple", "complex")
@@ -45,13 +45,19 @@ BEND_DEGREES = 30.0
 
 @dataclass(frozen=True)
 class MeshEntry:
-    """One mesh of a test set, not loaded yet: ``levels`` are its noise levels (``(None,)`` for a given noisy input)."""
+    """One mesh of a test set, not loaded yet: ``levels`` are its noise levels (``(None,)`` for a given noisy input).
+
+    ``noise`` is the kind of synthetic noise: ``gaussian`` (sigma = level mean
+    edge lengths, along the normal) or ``impulsive`` (a ``level`` share of the
+    vertices displaced by level mean edge lengths, GCN-Denoiser's generator).
+    """
 
     testset: str
     name: str
     clean: Path | None
     noisy: Path | None
     levels: tuple[float | None, ...]
+    noise: str = "gaussian"
 
 
 @dataclass(frozen=True)
@@ -98,13 +104,29 @@ def _selected(name: str, patterns: Sequence[str] | None) -> bool:
     return patterns is None or any(fnmatch.fnmatchcase(name, p) for p in patterns)
 
 
+def testset_levels(spec: Mapping, levels: Sequence[float]) -> list[float | None]:
+    """The noise levels of a test set: ``[None]`` for published pairs, else its own ``levels`` or the config's."""
+    if spec.get("noisy") is not None:
+        return [None]
+    return [float(x) for x in (spec.get("levels") or levels)]
+
+
 def testset_entries(name: str, spec: Mapping, levels: Sequence[float], meshes: Sequence[str] | None = None) -> list[MeshEntry]:
-    """The meshes of one test set (``spec``: ``clean`` and optional ``noisy`` folders), filtered by name patterns."""
+    """The meshes of one test set, filtered by name patterns.
+
+    ``spec``: ``clean`` and optional ``noisy`` folders; for synthetic noise
+    optionally its own ``levels`` (default: ``levels``) and ``noise``
+    (``gaussian``, the default, or ``impulsive``).
+    """
     if "clean" not in spec:
         raise ValueError(f"test set {name!r} needs a 'clean' folder")
+    noise = str(spec.get("noise") or "gaussian")
+    if noise not in ("gaussian", "impulsive"):
+        raise ValueError(f"test set {name!r}: noise must be 'gaussian' or 'impulsive', got {noise!r}")
     clean = {p.stem: p for p in _mesh_files(resolve_path(spec["clean"]))}
     if spec.get("noisy") is None:
-        return [MeshEntry(name, stem, path, None, tuple(float(x) for x in levels)) for stem, path in clean.items() if _selected(stem, meshes)]
+        chosen = tuple(testset_levels(spec, levels))
+        return [MeshEntry(name, stem, path, None, chosen, noise) for stem, path in clean.items() if _selected(stem, meshes)]
     out = []
     for path in _mesh_files(resolve_path(spec["noisy"])):
         match = NOISY_NAME.match(path.stem)
@@ -197,8 +219,10 @@ def load_cases(
     clean, _ = normalize_scale(vertices, source=entry.clean)
     cases = []
     for level in entry.levels:
-        s = noise_seed(seed, entry.name, "gaussian", level)
-        noisy = add_gaussian_noise(clean, faces, level, direction=direction, seed=s)
+        s = noise_seed(seed, entry.name, entry.noise, level)
+        noisy = noisy_copy(clean, faces, entry.noise, level, s, direction)
         identity = {"clean": str(entry.clean), "level": level, "seed": s, "direction": direction}
+        if entry.noise != "gaussian":  # Gaussian identities stay as they were, so stored results are reused
+            identity["noise"] = entry.noise
         cases.append(Case(entry.testset, entry.name, level, kind, noisy, faces, clean, identity))
     return cases

@@ -9,7 +9,9 @@ Loss (section 3.1): MSE between the net's output and the ground-truth normal
 mapped from (-1, 1) to (0, 1). Logged: ``{train,val}/loss``, ``{train,val}/angle``
 (mean angular error of the decoded prediction in degrees) and
 ``val/angle/catNN`` per Table 1 category, the learning rate (LR monitor
-callback) and ``train/patches_per_s``.
+callback), ``train/patches_per_s`` and ``train/cpu_minutes`` (CPU time of the
+stage so far, all sessions of a resumed run: the x axis of the learning curves,
+``benchmarks/learning_curve.py``).
 """
 
 from __future__ import annotations
@@ -63,6 +65,9 @@ class StageModule(L.LightningModule):
         self.val_angle = NormalAngleError()
         self._epoch_start = 0.0
         self._epoch_samples = 0
+        # CPU seconds of earlier sessions of this run (restored from the checkpoint) and where this one started.
+        self._cpu_before = 0.0
+        self._cpu_start = time.process_time()
 
     #: The training stage (paper section 3.3) this module runs; set by subclasses.
     stage: int = 0
@@ -78,9 +83,18 @@ class StageModule(L.LightningModule):
     def on_fit_start(self) -> None:
         self.net.set_stage(self.stage)
 
+    def cpu_seconds(self) -> float:
+        """CPU seconds this stage has used so far, over every session of a resumed run (all threads of the process)."""
+        return self._cpu_before + time.process_time() - self._cpu_start
+
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         # Later stages read which of the net's modules this checkpoint has trained.
         checkpoint["hypermd_stage"] = self.stage
+        checkpoint["hypermd_cpu_seconds"] = self.cpu_seconds()
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        self._cpu_before = float(checkpoint.get("hypermd_cpu_seconds", 0.0))
+        self._cpu_start = time.process_time()
 
     def on_train_epoch_start(self) -> None:
         self._epoch_start = time.perf_counter()
@@ -110,6 +124,7 @@ class StageModule(L.LightningModule):
     def on_validation_epoch_end(self) -> None:
         values = self.val_angle.compute()
         self.log("val/angle", values.pop("angle"), prog_bar=True)
+        self.log("train/cpu_minutes", self.cpu_seconds() / 60.0)
         self.log_dict({f"val/{k}": v for k, v in values.items()})
         self.val_angle.reset()
 

@@ -1,0 +1,97 @@
+"""Learning curves: validation E_a of stage 1 against CPU-minutes, for several fit runs.
+
+    python benchmarks/learning_curve.py runs/curve/cpu runs/curve/mid --out docs/learning_curve.png
+
+Each run directory is a ``fit`` run (``experiment=learning_curve`` makes them);
+its TensorBoard events under ``tensorboard/stage1`` give ``val/angle`` (the mean
+E_a in degrees of the held-out meshes' validation patches) at every epoch, and
+``train/cpu_minutes`` (the process's CPU time, all sessions of a resumed run)
+where the run logged it. A run from before that tag existed needs a
+``cpu_time.json`` beside it, ``{"cpu_seconds": S, "step": N}``: the process's CPU
+time (``ps -o time``) read when it had done N optimizer steps; every step costs
+the same work, so step k is placed at ``k / N * S``. Prints a table (preset,
+epochs, patches seen, CPU-minutes, E_a) and draws the curves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+
+def read_curve(run: Path) -> dict:
+    """``{"label", "steps", "angle", "cpu_minutes", "batch"}`` of one run's stage 1, validation points in step order."""
+    points: dict[int, dict[str, float]] = {}
+    events = sorted((run / "tensorboard" / "stage1").glob("events.out.tfevents.*"))
+    if not events:
+        raise SystemExit(f"{run}: no TensorBoard events under tensorboard/stage1")
+    for path in events:
+        acc = EventAccumulator(str(path), size_guidance={"scalars": 0})
+        acc.Reload()
+        tags = acc.Tags()["scalars"]
+        for tag, key in (("val/angle", "angle"), ("train/cpu_minutes", "cpu")):
+            if tag in tags:
+                for event in acc.Scalars(tag):
+                    points.setdefault(event.step, {})[key] = event.value
+    steps = sorted(s for s, p in points.items() if "angle" in p)
+    cpu = [points[s].get("cpu") for s in steps]
+    if any(c is None for c in cpu):
+        record = run / "cpu_time.json"
+        if not record.exists():
+            raise SystemExit(f"{run}: no train/cpu_minutes logged and no {record.name} to place the steps")
+        known = json.loads(record.read_text())
+        per_step = float(known["cpu_seconds"]) / float(known["step"]) / 60.0
+        cpu = [c if c is not None else s * per_step for s, c in zip(steps, cpu)]
+    config = run / ".hydra" / "config.yaml"
+    batch, label = 256, run.name
+    if config.exists():
+        import yaml
+
+        cfg = yaml.safe_load(config.read_text())
+        batch = int(cfg["data"]["batch_size"])
+        label = cfg["model"]["kwargs"].get("preset", run.name)
+    return {"label": label, "steps": steps, "angle": [points[s]["angle"] for s in steps], "cpu_minutes": cpu, "batch": batch}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--out", type=Path, help="PNG of the curves (needs matplotlib)")
+    args = parser.parse_args()
+    curves = [read_curve(run) for run in args.runs]
+    print("| preset | validations | patches seen (M) | CPU-minutes | val E_a first | val E_a best | val E_a last |")
+    print("|---|---|---|---|---|---|---|")
+    for c in curves:
+        seen = c["steps"][-1] * c["batch"] / 1e6
+        print(
+            f"| {c['label']} | {len(c['steps'])} | {seen:.2f} | {c['cpu_minutes'][-1]:.0f} | "
+            f"{c['angle'][0]:.2f} | {min(c['angle']):.2f} | {c['angle'][-1]:.2f} |"
+        )
+    for c in curves:
+        print(f"\n{c['label']}: CPU-min -> val E_a")
+        print("  " + ", ".join(f"{m:.0f}: {a:.2f}" for m, a in zip(c["cpu_minutes"], c["angle"])))
+    if args.out:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+        for c in curves:
+            ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=f"{c['label']} preset")
+        ax.set_xlabel("stage-1 training CPU-minutes")
+        ax.set_ylabel("validation E_a (degrees, patches of held-out meshes)")
+        ax.set_title("Learning curves: mixed source, wide noise (Gaussian 0.1-0.7, impulsive 10-60 %)", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(args.out)
+        print(f"\nwrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
