@@ -13,13 +13,13 @@ tampered or truncated file, or weights that do not fit the architecture.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .atomic import sha256_of
 from .data.facets import PatchSettings
 from .export import ModelFileError, load_model
 from .models import HyperMD
@@ -88,14 +88,6 @@ def default_name(zoo_dir: str | os.PathLike | None = None) -> str:
     if not found:
         raise ZooError(f"the zoo at {zoo_dir or ZOO_DIR} has no default model; pass a model name or file")
     return found[0]
-
-
-def sha256_of(path: str | os.PathLike) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _attach(net: HyperMD, payload: dict[str, Any], name: str, index_defaults: dict[str, Any] | None = None) -> HyperMD:

@@ -22,7 +22,6 @@ without noisy partners.
 
 from __future__ import annotations
 
-import hashlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,15 +77,6 @@ def resolve_path(path: str | os.PathLike) -> Path:
     return (base / p).resolve()
 
 
-def file_digest(path: str | os.PathLike) -> str:
-    """Hex SHA-256 of a file's bytes, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 from .folder import NOISY_NAME, FolderSource  # noqa: E402
 from .mixed import MixedSource  # noqa: E402
 from .noise import NoiseProtocol, noise_seed, noisy_copy  # noqa: E402
@@ -100,7 +90,6 @@ __all__ = [
     "MixedSource",
     "NoiseProtocol",
     "SyntheticSource",
-    "file_digest",
     "noise_seed",
     "noisy_copy",
     "resolve_path",

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ...geometry import SUPPORTED_SUFFIXES, MeshError, load_mesh
-from . import MeshSample, file_digest, resolve_path
+from ...atomic import sha256_of
+from . import MeshSample, resolve_path
 
 #: ``NAME_n3`` (CNR synthetic) or ``NAME_noisy`` (CNR Kinect) pairs with ``NAME``.
 NOISY_NAME = re.compile(r"^(?P<name>.+?)_(?:n\d+|noisy)$")
@@ -69,7 +70,7 @@ class FolderSource:
         return {
             "kind": "folder",
             "meshes": [
-                [p.name, file_digest(p), [[q.name, file_digest(q)] for q in partners.get(p.stem, [])]]
+                [p.name, sha256_of(p), [[q.name, sha256_of(q)] for q in partners.get(p.stem, [])]]
                 for p in self.files()
             ],
         }
