@@ -1,10 +1,11 @@
 """Denoising error metrics: the paper's E_a and E_v, and three companions.
 
 Plain functions work on one denoised mesh and its ground truth (same faces);
-:class:`MeshErrors` is a torchmetrics ``Metric`` that averages the per-mesh
-values over a test set, as the paper's tables do (every mesh weighs the same,
-whatever its face count). Validation, evaluation and the ``score`` CLI all
-call :func:`mesh_errors`.
+the evaluation (:mod:`hypermd.evaluation`) and the ``score`` CLI both call
+:func:`mesh_errors`, and the tables average its per-mesh values as the paper
+does (every mesh weighs the same, whatever its face count).
+:class:`NormalAngleError` is the torchmetrics ``Metric`` of validation on
+patches (mean angle between predicted and target normals, per category too).
 
 * ``E_a`` (eq. 6): mean angle, in degrees, between denoised and ground-truth
   face normals.
@@ -68,7 +69,7 @@ def surface_error(vertices: np.ndarray, gt_vertices: np.ndarray, gt_faces: np.nd
 
 
 @dataclass(frozen=True)
-class Errors:
+class DenoisingErrors:
     """All metrics of one mesh (angles in degrees, distances in bbox diagonals, flipped as a fraction).
 
     ``E_surface`` is None when it was not computed.
@@ -96,7 +97,7 @@ def check_pair(vertices: np.ndarray, faces: np.ndarray, gt_vertices: np.ndarray,
 
 def mesh_errors(
     vertices: np.ndarray, faces: np.ndarray, gt_vertices: np.ndarray, gt_faces: np.ndarray | None = None, surface: bool = True
-) -> Errors:
+) -> DenoisingErrors:
     """Every metric of a denoised mesh against its ground truth.
 
     Parameters
@@ -115,42 +116,13 @@ def mesh_errors(
     if gt_faces is not None:
         check_pair(vertices, faces, gt_vertices, gt_faces)
     angles = face_angle_errors(vertices, faces, gt_vertices)
-    return Errors(
+    return DenoisingErrors(
         E_a=float(angles.mean()),
         E_v=vertex_error(vertices, gt_vertices),
         median_angle=float(np.median(angles)),
         flipped=float(np.mean(angles > 90.0)),
         E_surface=surface_error(vertices, gt_vertices, faces) if surface else None,
     )
-
-
-class MeshErrors(Metric):
-    """Test-set average of per-mesh :func:`mesh_errors` (each mesh weighs the same).
-
-    ``update(vertices, faces, gt_vertices)`` takes arrays or tensors of one mesh;
-    ``compute()`` returns a dict of scalar tensors keyed by :data:`METRIC_NAMES`.
-    """
-
-    full_state_update = False
-
-    def __init__(self, surface: bool = True, **kwargs) -> None:
-        super().__init__(**kwargs)
-        self.surface = surface
-        self.names = METRIC_NAMES if surface else tuple(n for n in METRIC_NAMES if n != "E_surface")
-        for name in self.names:
-            self.add_state(name, default=torch.tensor(0.0, dtype=torch.float64), dist_reduce_fx="sum")
-        self.add_state("meshes", default=torch.tensor(0, dtype=torch.long), dist_reduce_fx="sum")
-
-    def update(self, vertices, faces, gt_vertices) -> None:  # type: ignore[override]
-        as_np = lambda x: x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else np.asarray(x)  # noqa: E731
-        errors = mesh_errors(as_np(vertices), as_np(faces), as_np(gt_vertices), surface=self.surface).as_dict()
-        for name in self.names:
-            setattr(self, name, getattr(self, name) + errors[name])
-        self.meshes += 1
-
-    def compute(self) -> dict[str, torch.Tensor]:
-        count = self.meshes.clamp(min=1).to(torch.float64)
-        return {name: getattr(self, name) / count for name in self.names}
 
 
 class NormalAngleError(Metric):

@@ -72,11 +72,26 @@ def test_batches_follow_the_contract(datamodule):
         assert torch.equal(single[key], many[key][0]), key
 
 
-def test_ordered_loader_visits_every_patch_once(datamodule):
-    for split, dataset in [("train", datamodule.train_dataset), ("val", datamodule.val_dataset)]:
-        seen = torch.cat([b["category"] for b in datamodule.ordered_dataloader(split)])
-        assert torch.equal(seen, torch.from_numpy(dataset.categories))
+def test_val_loader_visits_every_patch_once_and_its_cap_is_a_fixed_subset(datamodule):
+    seen = torch.cat([b["category"] for b in datamodule.val_dataloader()])
+    assert torch.equal(seen, torch.from_numpy(datamodule.val_dataset.categories))
     assert datamodule.train_dataset.alpha.shape == (len(datamodule.train_dataset), 2)
+    capped = [
+        PatchDataModule(datamodule.source, NOISE, datamodule.cache_dir, batch_size=32, val_fraction=0.25, val_max_patches=50, build_workers=1)
+        for _ in range(2)
+    ]
+    for dm in capped:
+        dm.setup()
+    full = PatchDataModule(datamodule.source, NOISE, datamodule.cache_dir, batch_size=32, val_fraction=0.25, build_workers=1)
+    full.setup()
+    assert len(capped[0].val_dataset) == 50 and np.array_equal(capped[0].val_dataset.index, capped[1].val_dataset.index)
+    assert set(capped[0].val_dataset.index) <= set(full.val_dataset.index)
+    assert np.array_equal(capped[0].train_dataset.index, full.train_dataset.index)  # the cap never touches training
+    # the held-out clean meshes are those of the split, found without the cache
+    held = [name for name, _, _ in full.held_out_meshes()]
+    assert held == full.val_dataset.meshes
+    with pytest.raises(ValueError, match="val_max_patches must be None or >= 1"):
+        PatchDataModule(datamodule.source, val_max_patches=0)
 
 
 def test_category_filter(datamodule):

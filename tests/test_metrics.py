@@ -9,7 +9,6 @@ import trimesh
 from conftest import shared_mesh
 from hypermd.geometry import MeshError, add_gaussian_noise, load_mesh
 from hypermd.metrics import (
-    MeshErrors,
     NormalAngleError,
     angular_error,
     check_pair,
@@ -68,19 +67,6 @@ def test_pair_check_refuses_mismatch(sphere):
         check_pair(v[:-1], f, v, f)
     with pytest.raises(MeshError, match="face for face"):
         check_pair(v, f[:, [1, 0, 2]], v, f)
-
-
-def test_mesh_errors_metric_averages_per_mesh(sphere, box):
-    metric = MeshErrors(surface=False)
-    per_mesh = []
-    for v, f in (sphere, box):
-        noisy = add_gaussian_noise(v, f, 0.2, seed=0)
-        metric.update(torch.from_numpy(noisy), torch.from_numpy(f), v)
-        per_mesh.append(mesh_errors(noisy, f, v, surface=False))
-    out = metric.compute()
-    assert math.isclose(out["E_a"].item(), (per_mesh[0].E_a + per_mesh[1].E_a) / 2, rel_tol=1e-12)
-    assert math.isclose(out["E_v"].item(), (per_mesh[0].E_v + per_mesh[1].E_v) / 2, rel_tol=1e-12)
-    assert "E_surface" not in out
 
 
 def test_normal_angle_error_per_category():

@@ -1,9 +1,10 @@
 """The one LightningDataModule of all three training stages.
 
 ``prepare_data`` builds (or finds) the patch cache; ``setup`` memory-maps it,
-splits it by mesh into training and validation sets and, for stage 2,
-keeps only the patches of one category. Batches are the patch contract's
-dicts (:mod:`hypermd.data.patches`).
+splits it by mesh into training and validation sets and, when ``category`` is
+given, keeps only the patches of that Table 1 category (stage 2 does not need
+it: it trains all 12 candidates at once on cached features). Batches are the
+patch contract's dicts (:mod:`hypermd.data.patches`).
 """
 
 from __future__ import annotations
@@ -125,7 +126,7 @@ class PatchDataModule(L.LightningDataModule):
     nodes, ring
         Patch size N and ring radius r.
     category
-        ``None`` for all patches, or 1..12 to keep only that category (stage 2).
+        ``None`` for all patches, or 1..12 to keep only that category.
     batch_size
         Patches per batch.
     val_fraction
@@ -238,14 +239,10 @@ class PatchDataModule(L.LightningDataModule):
         return held_out_meshes(self.source, self.val_fraction, self.seed)
 
     def val_dataloader(self) -> DataLoader:
-        return self.ordered_dataloader("val")
-
-    def ordered_dataloader(self, split: str = "train") -> DataLoader:
-        """Every patch of ``"train"`` or ``"val"`` once, in dataset order (the last batch may be short)."""
-        dataset = {"train": self.train_dataset, "val": self.val_dataset}[split]
-        n = len(dataset)
+        """Every validation patch once, in dataset order (the last batch may be short)."""
+        n = len(self.val_dataset)
         batches = [np.arange(s, min(s + self.batch_size, n)) for s in range(0, n, self.batch_size)]
-        return self._loader(dataset, batches)
+        return self._loader(self.val_dataset, batches)
 
     def _loader(self, dataset: PatchDataset, batches: object) -> DataLoader:
         # The sampler yields whole index arrays; dataset[array] builds the batch in one read.

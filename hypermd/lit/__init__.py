@@ -2,15 +2,15 @@
 
 from .base import StageModule
 from .features import FeatureDataModule, FeatureDataset, extract_features, patch_batches
-from .stages import STAGES, BaseDenoiser, CategoryFinetune, HyperNetwork
+from .stages import STAGES, DenoiserStage, CandidateStage, HyperNetStage
 
 __all__ = [
     "STAGES",
-    "BaseDenoiser",
-    "CategoryFinetune",
+    "DenoiserStage",
+    "CandidateStage",
     "FeatureDataModule",
     "FeatureDataset",
-    "HyperNetwork",
+    "HyperNetStage",
     "StageModule",
     "extract_features",
     "patch_batches",

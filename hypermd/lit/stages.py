@@ -1,12 +1,12 @@
 """The three training stages of Hyper-MD (paper section 3.3, Figure 4), one LightningModule each.
 
-1. :class:`BaseDenoiser` trains N_D (M_FE + M_NI) on all patches.
-2. :class:`CategoryFinetune` fine-tunes the 12 candidate copies of M_NI, each on
+1. :class:`DenoiserStage` trains N_D (M_FE + M_NI) on all patches.
+2. :class:`CandidateStage` fine-tunes the 12 candidate copies of M_NI, each on
    its own category's patches, with M_FE frozen: it trains on cached M_FE
    features (:mod:`hypermd.lit.features`) and all 12 candidates step together
    (a batch is grouped by category inside the net), so the stage costs a small
    fraction of stage 1 instead of the paper's 32 of 80 hours.
-3. :class:`HyperNetwork` trains N_M with N_D and the candidates frozen, on the
+3. :class:`HyperNetStage` trains N_M with N_D and the candidates frozen, on the
    same cached features.
 
 Stages 2 and 3 consume feature batches (``"h"``, ``"target"``, ``"alpha"``,
@@ -22,7 +22,7 @@ from torch import Tensor
 from .base import StageModule
 
 
-class BaseDenoiser(StageModule):
+class DenoiserStage(StageModule):
     """Stage 1: N_D on patches."""
 
     stage = 1
@@ -31,7 +31,7 @@ class BaseDenoiser(StageModule):
         return self.net.denoiser(batch)
 
 
-class CategoryFinetune(StageModule):
+class CandidateStage(StageModule):
     """Stage 2: the 12 coarse-grained candidates on cached M_FE features, each on its own category."""
 
     stage = 2
@@ -40,7 +40,7 @@ class CategoryFinetune(StageModule):
         return self.net.head_forward(batch["h"], batch["alpha"], batch["category"])
 
 
-class HyperNetwork(StageModule):
+class HyperNetStage(StageModule):
     """Stage 3: N_M's fine-grained offsets on cached M_FE features, N_D and candidates frozen."""
 
     stage = 3
@@ -49,4 +49,4 @@ class HyperNetwork(StageModule):
         return self.net.head_forward(batch["h"], batch["alpha"], batch["category"])
 
 
-STAGES: dict[int, type[StageModule]] = {1: BaseDenoiser, 2: CategoryFinetune, 3: HyperNetwork}
+STAGES: dict[int, type[StageModule]] = {1: DenoiserStage, 2: CandidateStage, 3: HyperNetStage}

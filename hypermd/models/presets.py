@@ -1,6 +1,6 @@
 """Layer widths of the networks: one frozen config, two named presets.
 
-``paper`` reproduces GCN-Denoiser's widths (/work/shared/REFERENCE.md), which
+``paper`` reproduces GCN-Denoiser's widths (the project's reference notes on GCN-Denoiser's code, ``shared/REFERENCE.md``), which
 the Hyper-MD paper builds on; the paper does not publish its hyper-network
 widths, so ours (trunk 64, rank 16) are a choice.
 
