@@ -8,7 +8,7 @@ defaults:
 
 # Root of the real meshes; relative paths start from the directory the command was started in.
 meshes_root: ${oc.env:HYPERMD_MESHES,../shared/meshes}
-# noisy | a baseline (bmf bnf gnf l0 laplacian taubin, meshlab_* with pymeshlab) | a zoo name |
+# noisy | a baseline (`python -m hypermd.denoise --list`; meshlab_* need pymeshlab) | a zoo name |
 # a model file (.pt) or stage checkpoint (.ckpt), optionally LABEL:PATH.
 # null: noisy + every core baseline + every zoo model present when the run starts.
 methods: null

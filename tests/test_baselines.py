@@ -11,7 +11,7 @@ import pytest
 import trimesh
 from conftest import shared_mesh
 
-from hypermd.baselines import MAX_GRID, create_baseline, list_baselines, register_baseline
+from hypermd.baselines import MAX_GRID, core_baselines, create_baseline, list_baselines, register_baseline
 from hypermd.baselines import registry as registry_module
 from hypermd.baselines.bilateral_mesh import vertex_adjacency
 from hypermd.baselines.guided_normal import guidance_normals, inner_edge_indicator, interior_face_pairs
@@ -27,7 +27,8 @@ from hypermd.geometry import (
 )
 from hypermd.metrics import angular_error
 
-CORE = ["bmf", "bnf", "gnf", "l0", "laplacian", "taubin"]
+# The methods the paper compares with (plus the smoothers): they must be registered; others may be added.
+PAPER = ["bmf", "bnf", "gnf", "l0", "laplacian", "taubin"]
 MESHLAB = ["meshlab_hc", "meshlab_taubin", "meshlab_twostep", "meshlab_twostep_tuned"]
 
 
@@ -74,20 +75,20 @@ def irregular_mesh() -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_core_names_registered() -> None:
-    assert set(CORE) <= set(list_baselines())
+    assert set(PAPER) <= set(core_baselines()) and set(core_baselines()) <= set(list_baselines())
     assert list_baselines("meshlab_*") == [n for n in list_baselines() if n.startswith("meshlab_")]
 
 
 def test_meshlab_registered_when_installed() -> None:
     pytest.importorskip("pymeshlab")
-    assert list_baselines("meshlab_*") == MESHLAB
+    assert set(MESHLAB) <= set(list_baselines("meshlab_*"))
 
 
 def test_meshlab_absent_without_pymeshlab() -> None:
     # A None entry in sys.modules makes pymeshlab unimportable in the child process.
     code = "import sys; sys.modules['pymeshlab'] = None; from hypermd.baselines import list_baselines; print(list_baselines())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == str(sorted(CORE))
+    assert out.strip() == str(core_baselines())
 
 
 def test_create_errors_name_the_problem() -> None:
@@ -388,7 +389,7 @@ def test_mean_dihedral_angle_is_unsigned() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", CORE)
+@pytest.mark.parametrize("name", core_baselines())
 def test_block_halves_angular_error(name: str) -> None:
     clean_v, f = load_mesh(shared_mesh("test", "clean", "block.obj"))
     noisy_v, _ = load_mesh(shared_mesh("test", "noisy", "block.obj"))

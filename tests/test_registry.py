@@ -49,21 +49,23 @@ def test_unknown_name_lists_the_known_ones():
 @pytest.mark.parametrize("name", list_models())
 def test_factories_configure_one_class(name):
     model = create_model(name, **TINY)
+    assert type(model) is HyperMD and model.config == model_config("cpu", **TINY)
     label = model_info(name).table3
-    uses_candidates, uses_offsets, stages, angles = TABLE3[label] if label else (False, False, (1,), None)
-    assert type(model) is HyperMD
-    assert (model.uses_candidates, model.uses_offsets, model.needs_stages) == (uses_candidates, uses_offsets, stages)
-    assert (model.candidates is not None) == (uses_candidates or uses_offsets)
-    assert (model.hypernet is not None) == uses_offsets
-    if model.hypernet is not None:
-        assert tuple(ANGLES[c] for c in model.hypernet.columns) == angles
+    if label is not None:  # a Table 3 row behaves as the paper describes it
+        uses_candidates, uses_offsets, stages, angles = TABLE3[label]
+        assert (model.uses_candidates, model.uses_offsets, model.needs_stages) == (uses_candidates, uses_offsets, stages)
+        if angles is not None:
+            assert tuple(ANGLES[c] for c in model.hypernet.columns) == angles
+    # every variant: the modules exist exactly as its switches say, and each stage trains its STAGE_MODULES entry
+    assert model.needs_stages == (1,) + ((2,) if model.uses_candidates else ()) + ((3,) if model.uses_offsets else ())
+    assert (model.candidates is not None) == (model.uses_candidates or model.uses_offsets)
+    assert (model.hypernet is not None) == model.uses_offsets
     if model.candidates is not None:
-        assert model.candidates.n == (12 if uses_candidates else 1)
-    assert model.config == model_config("cpu", **TINY)
-    # the modules a stage trains are those STAGE_MODULES names, cumulatively
+        assert model.candidates.n == (12 if model.uses_candidates else 1)
     for stage in model.needs_stages:
-        assert {p for p in trained_modules(stage)} >= {f"{STAGE_MODULES[stage]}."}
-        assert all(p.data_ptr() in {q.data_ptr() for q in getattr(model, STAGE_MODULES[stage]).parameters()} for p in model.stage_parameters(stage))
+        assert f"{STAGE_MODULES[stage]}." in trained_modules(stage)
+        own = {q.data_ptr() for q in getattr(model, STAGE_MODULES[stage]).parameters()}
+        assert all(p.data_ptr() in own for p in model.stage_parameters(stage))
 
 
 def test_no_hypernet_is_gcn_denoiser_architecturally():

@@ -154,3 +154,8 @@ def list_baselines(pattern: str | None = None) -> list[str]:
     """Sorted registered names, optionally filtered by a shell-style ``pattern`` (``"meshlab_*"``)."""
     names = sorted(_REGISTRY)
     return fnmatch.filter(names, pattern) if pattern else names
+
+
+def core_baselines() -> list[str]:
+    """The registered baselines that need no optional package (every name but the ``meshlab_*`` ones)."""
+    return [name for name in list_baselines() if not name.startswith("meshlab_")]

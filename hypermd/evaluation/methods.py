@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from .. import zoo
-from ..baselines import create_baseline, list_baselines
+from ..baselines import core_baselines, create_baseline, list_baselines
 from ..data.sources import resolve_path
 from ..export import read_model_file
 from ..metrics import angular_error
@@ -85,11 +85,6 @@ class Outcome:
     device: str
     params: dict[str, Any] = field(default_factory=dict)
     tuning: list[dict[str, Any]] = field(default_factory=list)
-
-
-def core_baselines() -> list[str]:
-    """The registered baselines that need no optional package (no ``meshlab_*``)."""
-    return [name for name in list_baselines() if not name.startswith("meshlab_")]
 
 
 def default_methods() -> list[str]:
