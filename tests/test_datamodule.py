@@ -152,3 +152,15 @@ def test_data_configs_instantiate_a_datamodule(name, meshes, tmp_path):
 def test_relative_folder_paths_start_from_the_working_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert FolderSource("a/b").path == tmp_path / "a" / "b"
+
+
+@pytest.mark.parametrize("option", sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "conf" / "data" / "source").glob("*.yaml")))
+def test_every_source_config_names_a_mesh_source(option):
+    import hydra
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
+        cfg = compose("fit", overrides=["data=synthetic", f"data/source={option}", "run_dir=/tmp/x"])
+    cls = hydra.utils.get_class(cfg.data.source._target_)
+    for method in ("fingerprint", "__len__", "describe", "load"):
+        assert callable(getattr(cls, method, None)), f"{cls.__name__} lacks {method} of the MeshSource protocol"
