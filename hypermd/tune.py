@@ -42,7 +42,9 @@ from .metrics import angular_error
 #: The noise cases of schedule tuning: the field's range (Gaussian sigma in mean edge lengths, impulsive share).
 TUNING_NOISE = (("gaussian", 0.1), ("gaussian", 0.3), ("gaussian", 0.5), ("impulsive", 0.3))
 #: Refinement settings tried by :func:`schedule_search` (product of the value lists).
-REFINE_GRID = {"refine_iterations": (0, 3, 6, 12), "refine_sigma_r": (0.2, 0.3, 0.45)}
+#: (A first grid of steps 0/3/6/12 x sigma 0.2/0.3/0.45 chose 3 steps at sigma 0.2 for hyper_md.shared_cpu, both at
+#: the grid's edge, so the grid reaches below them.)
+REFINE_GRID = {"refine_iterations": (0, 1, 2, 4, 8), "refine_sigma_r": (0.1, 0.15, 0.2, 0.3)}
 
 
 def noisy_cases(
@@ -91,7 +93,7 @@ def choose_iterations(mean_e_a: list[float], tolerance: float = 0.01) -> int:
 def schedule_search(
     model: Any,
     meshes: Sequence[tuple[str, np.ndarray, np.ndarray]],
-    iterations: Sequence[int] = (1, 2, 3, 4),
+    iterations: Sequence[int] = (2, 3, 4),
     grid: Mapping[str, Sequence[Any]] | None = None,
     noise: Sequence[tuple[str, float]] = TUNING_NOISE,
     seed: int = 1234,
