@@ -12,13 +12,11 @@ are then joined and the directory is renamed into place. A build that is
 interrupted (an exception, Ctrl-C, a killed process) never leaves a directory
 under the final name; leftovers of dead builds are removed by the next build.
 
-Storage per patch with N = 64 nodes: features float16 (N, 16), neighbours
-uint8 (N, 3), and a few scalars, 2,270 bytes in all (:func:`bytes_per_patch`).
+What a cache holds and how it is read is :mod:`hypermd.data.cache_format`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import multiprocessing
 import os
@@ -27,7 +25,6 @@ import time
 import warnings
 import zlib
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,100 +32,11 @@ from tqdm.auto import tqdm
 
 from ..geometry import MeshError, face_normals, normalize_scale
 from ..geometry.agent import N_CATEGORIES
-from . import frame, patches
+from .cache_format import CACHE_FORMAT, FIELDS, CacheSettings, PatchArrays, bytes_per_patch, cache_key
 from .facets import FacetContext, PatchSettings, alpha_tensor
 from .sampling import stratified_subset
-from .sources import NoiseProtocol
 
-#: Bump when the meaning of stored arrays changes (2: noisy copies seeded by ``noise_seed``).
-CACHE_FORMAT = 2
-#: name -> (dtype, trailing shape given N)
-FIELDS = {
-    "features": (np.float16, lambda n: (n, patches.NODE_FEATURES)),
-    "neighbors": (np.uint8, lambda n: (n, 3)),
-    "size": (np.uint8, lambda n: ()),
-    "target": (np.float32, lambda n: (3,)),
-    "alpha": (np.float32, lambda n: (2,)),
-    "category": (np.uint8, lambda n: ()),
-    "mesh": (np.uint16, lambda n: ()),
-    "copy": (np.uint16, lambda n: ()),
-    "facet": (np.int32, lambda n: ()),
-}
-
-
-def bytes_per_patch(nodes: int = patches.PATCH_NODES) -> int:
-    """Bytes one patch takes on disk."""
-    return sum(np.dtype(d).itemsize * int(np.prod(shape(nodes), dtype=np.int64)) for d, shape in FIELDS.values())
-
-
-@dataclass(frozen=True)
-class CacheSettings:
-    """Everything besides the source that decides what a cache holds.
-
-    Attributes
-    ----------
-    noise
-        Synthetic noise for meshes without paired noisy copies.
-    nodes, ring
-        Patch size N and ring radius r of :class:`~hypermd.data.patches.PatchTopology`.
-    faces_per_mesh
-        Cap on the patches stored per noisy mesh (category-stratified,
-        :func:`~hypermd.data.sampling.stratified_subset`); ``None`` keeps all.
-    seed
-        Seed of the capped subsets.
-    """
-
-    noise: NoiseProtocol
-    nodes: int = patches.PATCH_NODES
-    ring: int = patches.PATCH_RING
-    faces_per_mesh: int | None = None
-    seed: int = 0
-
-    def describe(self) -> dict:
-        return {
-            "format": CACHE_FORMAT,
-            "noise": self.noise.describe(),
-            "nodes": self.nodes,
-            "ring": self.ring,
-            "faces_per_mesh": self.faces_per_mesh,
-            "seed": self.seed,
-            "extractor": {
-                "quantum": patches.DISTANCE_QUANTUM,
-                "tie": frame.FRAME_TIE,
-                "decay": frame.FRAME_DECAY,
-            },
-        }
-
-
-def cache_key(source: object, settings: CacheSettings) -> str:
-    """Hex SHA-256 of the settings and the source fingerprint."""
-    text = json.dumps({"source": source.fingerprint(), "settings": settings.describe()}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-@dataclass(frozen=True)
-class PatchArrays:
-    """A loaded cache: memory-mapped arrays (``fields[name]``, first axis P) and metadata."""
-
-    path: Path
-    fields: dict[str, np.ndarray]
-    meta: dict
-
-    def __len__(self) -> int:
-        return len(self.fields["category"])
-
-    @property
-    def nbytes(self) -> int:
-        """Bytes on disk of the cache files."""
-        return sum(p.stat().st_size for p in self.path.iterdir())
-
-    @classmethod
-    def open(cls, path: str | os.PathLike) -> PatchArrays:
-        path = Path(path)
-        meta = json.loads((path / "meta.json").read_text())
-        fields = {name: np.load(path / f"{name}.npy", mmap_mode="r") for name in FIELDS}
-        return cls(path, fields, meta)
-
+__all__ = ["CACHE_FORMAT", "FIELDS", "CacheSettings", "PatchArrays", "build_cache", "build_mesh_patches", "bytes_per_patch", "cache_key"]
 
 def _seed_for(seed: int, name: str, copy: int) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(name.encode()), copy])
