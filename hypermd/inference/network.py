@@ -15,6 +15,8 @@ from .schedule import DenoiseReport, Schedule, default_batch_size
 
 #: A patch with fewer real facets than this keeps the facet's current normal.
 MIN_PATCH_NODES = 3
+#: Patches per pass of the head (M_NI with its candidates and offsets) on pooled features.
+HEAD_BATCH = 4096
 
 
 class NetworkNormals:
@@ -43,13 +45,24 @@ class NetworkNormals:
 
     @torch.inference_mode()
     def __call__(self, vertices: np.ndarray, report: DenoiseReport | None = None) -> np.ndarray:
-        """Predicted unit normals of every facet of the mesh ``vertices``: (F, 3) float64."""
+        """Predicted unit normals of every facet of the mesh ``vertices``: (F, 3) float64.
+
+        Per chunk of patches (:func:`~hypermd.data.patches.iter_patches`) M_FE
+        runs ``batch_size`` patches per pass (its gathers and maxima want
+        cache-sized operands), then the head runs once over the chunk's pooled
+        features in passes of :data:`HEAD_BATCH` (its per-candidate grouping
+        costs a few small matmuls per pass whatever the pass size, so large
+        passes amortize it), and the chunk's predictions are rotated back and
+        scattered in one go. Every patch's numbers are those of the plain
+        per-batch loop up to float32 rounding of the matmuls.
+        """
         start = time.perf_counter()
         current = face_normals(vertices, self.context.faces)
         alpha = category = None
         if self.needs_angles:
             angles = self.context.angles(vertices)
-            alpha, category = alpha_tensor(angles), torch.from_numpy(angles.category)
+            alpha = alpha_tensor(angles).to(self.device)
+            category = torch.from_numpy(angles.category).to(self.device)
         if report is not None:
             report.add("angles", time.perf_counter() - start)
         out = current.copy()
@@ -58,21 +71,32 @@ class NetworkNormals:
         for chunk in self.context.patches(vertices):
             t1 = time.perf_counter()
             extract += t1 - t0
-            for lo in range(0, len(chunk.facets), self.batch_size):
-                part = slice(lo, lo + self.batch_size)
-                facets = chunk.facets[part]
-                h = self.net.extract(
-                    chunk.features[part].to(self.device), chunk.neighbors[part].to(self.device), chunk.mask[part].to(self.device)
-                )
-                raw = self.net.head_forward(
-                    h,
-                    None if alpha is None else alpha[facets].to(self.device),
-                    None if category is None else category[facets].to(self.device),
-                )
-                local = decode_normal(raw.float()).cpu().double()
-                world = chunk.to_world(local, part).numpy()
-                valid = chunk.mask[part].sum(dim=1).numpy() >= MIN_PATCH_NODES
-                out[facets.numpy()[valid]] = world[valid]
+            facets = chunk.facets.to(self.device)
+            pooled = torch.cat(
+                [
+                    self.net.extract(
+                        chunk.features[lo : lo + self.batch_size].to(self.device),
+                        chunk.neighbors[lo : lo + self.batch_size].to(self.device),
+                        chunk.mask[lo : lo + self.batch_size].to(self.device),
+                    )
+                    for lo in range(0, len(facets), self.batch_size)
+                ]
+            )
+            head_batch = max(self.batch_size, HEAD_BATCH)
+            raw = torch.cat(
+                [
+                    self.net.head_forward(
+                        pooled[lo : lo + head_batch],
+                        None if alpha is None else alpha[facets[lo : lo + head_batch]],
+                        None if category is None else category[facets[lo : lo + head_batch]],
+                    )
+                    for lo in range(0, len(facets), head_batch)
+                ]
+            )
+            local = decode_normal(raw.float()).cpu().double()
+            world = chunk.to_world(local).numpy()
+            valid = (chunk.mask.sum(dim=1) >= MIN_PATCH_NODES).numpy()
+            out[chunk.facets.numpy()[valid]] = world[valid]
             t0 = time.perf_counter()
             infer += t0 - t1
         if report is not None:
