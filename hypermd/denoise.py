@@ -44,6 +44,7 @@ def denoise(
     batch_size: int | None = None,
     callback: Callable[[int, np.ndarray], None] | None = None,
     return_report: bool = False,
+    threads: int | None = None,
     **schedule: Any,
 ) -> Any:
     """Denoise a triangle mesh.
@@ -69,6 +70,9 @@ def denoise(
         iterations, then refinement steps), e.g. for a progress bar.
     return_report
         Also return a :class:`~hypermd.inference.DenoiseReport`.
+    threads
+        Torch threads of a learned model (default: the cores other processes
+        leave free, :func:`hypermd.inference.network.choose_threads`).
     **schedule
         Other :class:`~hypermd.inference.Schedule` fields of a learned model:
         ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
@@ -85,7 +89,7 @@ def denoise(
     check_mesh(vertices, faces)
     runner = zoo.resolve(model)
     out, report = runner.run(
-        vertices, faces, device=device, batch_size=batch_size, callback=callback,
+        vertices, faces, device=device, batch_size=batch_size, callback=callback, threads=threads,
         iterations=iterations, vertex_iterations=vertex_iterations, **schedule,
     )
     result = trimesh.Trimesh(out, faces, process=False) if isinstance(mesh, trimesh.Trimesh) else (out, faces)
@@ -117,6 +121,7 @@ def _main(argv: list[str]) -> int:
     parser.add_argument("--refine-radius", type=float, help="refinement neighbourhood in mean adjacent-centroid distances (default: the model's)")
     parser.add_argument("--refine-vertex-iterations", type=int, help="vertex updates per refinement step (default: the model's)")
     parser.add_argument("--device", help="cpu, cuda, cuda:1, ... (default: cuda when available)")
+    parser.add_argument("--threads", type=int, help="torch threads, 1..64 (default: the cores other processes leave free)")
     parser.add_argument("--list", action="store_true", help="list zoo models and baselines, then exit")
     args = parser.parse_args(argv)
     if args.list:
@@ -134,6 +139,7 @@ def _main(argv: list[str]) -> int:
         Schedule.from_mapping({}, **overrides)  # every range checked before any work
     except ValueError as exc:
         fail(f"--{str(exc).replace('_', '-')}")
+    number_in_range("--threads", args.threads, 1, 64)
     check_device(args.device)
     check_output(args.input, args.output)
     vertices, faces = read_mesh(args.input)
@@ -150,7 +156,7 @@ def _main(argv: list[str]) -> int:
         bar.update(1)
 
     try:
-        (out, _), report = denoise((vertices, faces), model, device=args.device, callback=advance, return_report=True, **overrides)
+        (out, _), report = denoise((vertices, faces), model, device=args.device, callback=advance, return_report=True, threads=args.threads, **overrides)
     except MeshError as exc:  # the arrays have no file name; the input has
         raise MeshError(args.input, exc.problem) from None
     finally:

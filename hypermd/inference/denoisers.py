@@ -15,7 +15,7 @@ from ..baselines.guided_normal import GuidedFiltering
 from ..data.facets import PatchSettings
 from ..geometry import normalize_scale
 from ..models import HyperMD
-from .network import NetworkSteps
+from .network import NetworkSteps, torch_threads
 from .schedule import DenoiseReport, Schedule, pick_device
 
 Callback = Callable[[int, np.ndarray], None]
@@ -79,14 +79,21 @@ class LearnedDenoiser:
         device: str | torch.device | None = None,
         batch_size: int | None = None,
         callback: Callback | None = None,
+        threads: int | None = None,
         **overrides: Any,
     ) -> tuple[np.ndarray, DenoiseReport]:
         """Denoised vertices (V, 3) float64 in the input's frame, and the report.
 
         ``overrides`` are :class:`Schedule` fields (None keeps the stored value).
         ``callback(i, vertices)`` follows every network iteration and every
-        refinement step (1-based, in the input's frame).
+        refinement step (1-based, in the input's frame). ``threads``: torch
+        threads for the run (default: :func:`~hypermd.inference.network.choose_threads`,
+        the cores other processes leave free).
         """
+        with torch_threads(threads):
+            return self._run(vertices, faces, device, batch_size, callback, overrides)
+
+    def _run(self, vertices, faces, device, batch_size, callback, overrides) -> tuple[np.ndarray, DenoiseReport]:
         schedule = Schedule.from_mapping(self.defaults, **overrides)
         faces = np.asarray(faces, dtype=np.int64)
         start = time.perf_counter()
@@ -173,9 +180,10 @@ class BaselineDenoiser:
         device: str | torch.device | None = None,
         batch_size: int | None = None,
         callback: Callback | None = None,
+        threads: int | None = None,
         **overrides: Any,
     ) -> tuple[np.ndarray, DenoiseReport]:
-        """The filter's output (it runs on the CPU; ``device`` and ``batch_size`` do not apply).
+        """The filter's output (it runs on the CPU; ``device``, ``batch_size`` and ``threads`` do not apply).
 
         Raises
         ------

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import torch
@@ -17,6 +19,47 @@ from .schedule import DenoiseReport, Schedule, default_batch_size
 MIN_PATCH_NODES = 3
 #: Patches per pass of the head (M_NI with its candidates and offsets) on pooled features.
 HEAD_BATCH = 4096
+
+
+#: Most torch threads :func:`choose_threads` picks (torch's own setting bounds it too).
+MAX_THREADS = 64
+
+
+def choose_threads(threads: int | None = None) -> int:
+    """Torch threads for a denoise: ``threads`` if given, else the cores nobody else is using.
+
+    The network's kernels are short and synchronize after every operator, so a
+    thread that shares its core with another busy process makes every operator
+    wait for it: on this project's 2-core machine one other CPU job made the
+    2-thread denoise about 3x slower while single-threaded GNF lost 15 %
+    (issue #13). Without ``threads`` the choice is the cores available to this
+    process minus the 1-minute load average (rounded, at least 1), and never
+    more than ``torch.get_num_threads()`` (so ``OMP_NUM_THREADS`` still caps it).
+    """
+    if threads is not None:
+        if isinstance(threads, bool) or int(threads) != threads or not 1 <= threads <= MAX_THREADS:
+            raise ValueError(f"threads must be an integer in [1, {MAX_THREADS}], got {threads!r}")
+        return int(threads)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available on this platform
+        load = 0.0
+    return max(1, min(torch.get_num_threads(), cores, int(cores - load + 0.5)))
+
+
+@contextmanager
+def torch_threads(threads: int | None = None) -> Iterator[int]:
+    """Run the block with :func:`choose_threads` torch threads, then restore the previous count."""
+    previous = torch.get_num_threads()
+    chosen = choose_threads(threads)
+    if chosen != previous:
+        torch.set_num_threads(chosen)
+    try:
+        yield chosen
+    finally:
+        if chosen != previous:
+            torch.set_num_threads(previous)
 
 
 class NetworkNormals:
