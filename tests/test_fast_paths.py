@@ -270,3 +270,109 @@ def test_zoo_weights_give_the_reference_normals(name):
         h_ref = reference_extract(net.denoiser, chunk.features, chunk.neighbors, chunk.mask, knn=knn_indices)
         slow = decode_normal(reference_head(net, h_ref, alpha, category))
     assert (fast - slow).abs().max() <= 1e-5
+
+
+def test_cpu_smallest_keys_select_the_argpartition_set():
+    """The packed-key partition of knn_indices picks the same k columns as argpartition (distinct scores, +-inf, -0.0)."""
+    from hypermd.models.edgeconv import _cpu_smallest
+
+    g = torch.Generator().manual_seed(3)
+    for n, k in [(32, 8), (17, 5), (256, 9), (4, 4)]:
+        score = torch.randn(6, n, n, generator=g) * 10.0
+        score.diagonal(dim1=1, dim2=2).fill_(float("-inf"))
+        score[:, :, -1] = float("inf")  # a padded column
+        score[0, 0, 1] = -0.0
+        chosen = _cpu_smallest(score, k).sort(dim=-1).values
+        expected = torch.from_numpy(np.argpartition(score.numpy(), k - 1, axis=-1)[..., :k]).sort(dim=-1).values
+        assert torch.equal(chosen, expected)
+
+
+@pytest.mark.parametrize("real", [[16, 16, 16], [16, 11, 3, 1]])
+def test_float32_knn_matches_brute_force(real):
+    batch = contract_batch(real, seed=5, dtype=torch.float32)
+    x = batch["features"] + 0.01 * torch.arange(16, dtype=torch.float32).view(1, 16, 1)
+    for k in (1, 3, 8, 16):
+        fast = knn_indices(x, batch["mask"], k).sort(dim=-1).values
+        slow = brute_force_knn(x, batch["mask"], k).sort(dim=-1).values
+        assert torch.equal(fast[batch["mask"]], slow[batch["mask"]])
+
+
+@pytest.mark.parametrize("name", ["hyper_md", "gcn_denoiser"])
+def test_eval_of_full_patches_matches_reference(name):
+    """A batch without padding takes the unmasked pooling of Denoiser.extract."""
+    model = randomize(create_model(name, **SMALL)).double().eval()
+    batch = contract_batch([16, 16, 16, 16], seed=2)
+    with torch.no_grad():
+        h = model.extract(batch["features"], batch["neighbors"], batch["mask"])
+        h_ref = reference_extract(model.denoiser, batch["features"], batch["neighbors"], batch["mask"])
+    torch.testing.assert_close(h, h_ref)
+
+
+def plain_network_normals(network, vertices):
+    """The per-batch loop NetworkNormals ran before the chunk-level head (the plain reference)."""
+    from hypermd.data.facets import alpha_tensor
+    from hypermd.geometry import face_normals
+    from hypermd.inference.network import MIN_PATCH_NODES
+
+    current = face_normals(vertices, network.context.faces)
+    alpha = category = None
+    if network.needs_angles:
+        angles = network.context.angles(vertices)
+        alpha, category = alpha_tensor(angles), torch.from_numpy(angles.category)
+    out = current.copy()
+    with torch.inference_mode():
+        for chunk in network.context.patches(vertices):
+            for lo in range(0, len(chunk.facets), 256):
+                part = slice(lo, lo + 256)
+                facets = chunk.facets[part]
+                h = network.net.extract(chunk.features[part], chunk.neighbors[part], chunk.mask[part])
+                raw = network.net.head_forward(
+                    h, None if alpha is None else alpha[facets], None if category is None else category[facets]
+                )
+                world = chunk.to_world(decode_normal(raw.float()).double(), part).numpy()
+                valid = chunk.mask[part].sum(dim=1).numpy() >= MIN_PATCH_NODES
+                out[facets.numpy()[valid]] = world[valid]
+    norm = np.linalg.norm(out, axis=1, keepdims=True)
+    return np.where(norm > 0, out / np.where(norm > 0, norm, 1.0), current)
+
+
+@pytest.mark.parametrize("name", zoo_names())
+@pytest.mark.parametrize("batch_size,head_batch", [(None, None), (64, 100)])
+def test_network_normals_match_the_plain_loop(name, batch_size, head_batch, monkeypatch):
+    """The whole network phase of a denoise (zoo weights, a real noisy mesh): every normal within 1e-5 of the plain loop."""
+    from hypermd import zoo
+    from hypermd.data.facets import FacetContext, PatchSettings
+    from hypermd.data.synthetic import generate_shape
+    from hypermd.geometry import add_gaussian_noise, normalize_scale
+    from hypermd.inference import network as network_module
+
+    if head_batch is not None:
+        monkeypatch.setattr(network_module, "HEAD_BATCH", head_batch)
+    net = zoo.load(name).eval()
+    _, clean, faces = generate_shape(2, seed=0, min_faces=2000, max_faces=2600)
+    clean, _ = normalize_scale(clean)
+    vertices = add_gaussian_noise(clean, faces, 0.3, seed=1)
+    context = FacetContext(faces, len(vertices), PatchSettings.from_mapping(getattr(net, "denoise_defaults", {})))
+    network = network_module.NetworkNormals(net, context, torch.device("cpu"), batch_size)
+    fast = network(vertices)
+    slow = plain_network_normals(network, vertices)
+    assert np.abs(fast - slow).max() <= 1e-5
+
+
+def test_choose_threads(monkeypatch):
+    from hypermd.inference.network import choose_threads, torch_threads
+
+    assert choose_threads(3) == 3
+    for bad in (0, -1, 1.5, True, 65):
+        with pytest.raises(ValueError):
+            choose_threads(bad)
+    monkeypatch.setattr(torch, "get_num_threads", lambda: 2)
+    monkeypatch.setattr("os.getloadavg", lambda: (50.0, 50.0, 50.0))
+    assert choose_threads() == 1  # an overloaded machine: one thread
+    monkeypatch.setattr("os.getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert 1 <= choose_threads() <= 2  # never more than torch's own setting
+    monkeypatch.undo()
+    before = torch.get_num_threads()
+    with torch_threads(1) as chosen:
+        assert chosen == 1 and torch.get_num_threads() == 1
+    assert torch.get_num_threads() == before

@@ -143,6 +143,9 @@ class Denoiser(nn.Module):
             outputs.append(h)
         fused = self._fuse(torch.cat(outputs, dim=-1), mask)
         real = mask.unsqueeze(-1)
+        if not self.training and fused.is_cpu and bool(mask.all()):
+            # A batch of full patches (almost every batch of a mesh): nothing to mask.
+            return torch.cat([fused.amax(dim=1), fused.sum(dim=1) / real.sum(dim=1)], dim=-1)
         peak = fused.masked_fill(~real, float("-inf")).amax(dim=1)
         mean = fused.masked_fill(~real, 0.0).sum(dim=1) / real.sum(dim=1)
         return torch.cat([peak, mean], dim=-1)

@@ -115,7 +115,9 @@ def knn_indices(x: Tensor, mask: Tensor, k: int) -> Tensor:
     score = torch.baddbmm(sq.unsqueeze(1), x, x.transpose(1, 2), alpha=-2.0)
     # Distance 0 to itself can lose to a duplicate node through rounding; make self explicit.
     score.diagonal(dim1=1, dim2=2).fill_(float("-inf"))
-    if score.is_cpu and score.dtype in (torch.float32, torch.float64):
+    if score.is_cpu and score.dtype == torch.float32 and n <= 256:
+        index = _cpu_smallest(score, k)
+    elif score.is_cpu and score.dtype in (torch.float32, torch.float64):
         # On CPU, NumPy's introselect is about 3x faster than torch.topk on rows this short
         # (256 x 64 x 64 scores: 3.9 ms against 10.7 ms; a fifth off the cpu preset's forward pass).
         index = torch.from_numpy(np.argpartition(score.numpy(), k - 1, axis=-1)[..., :k])
@@ -124,6 +126,22 @@ def knn_indices(x: Tensor, mask: Tensor, k: int) -> Tensor:
     chosen_real = mask.gather(1, index.reshape(mask.shape[0], -1)).view(index.shape)
     itself = torch.arange(n, device=x.device).view(1, n, 1)
     return torch.where(chosen_real, index, itself)
+
+
+def _cpu_smallest(score: Tensor, k: int) -> Tensor:
+    """Column indices of the k smallest float32 scores of each row (any order): ``(..., n) -> (..., k)`` int64, n <= 256.
+
+    Each score becomes an int64 key that orders as the float does (the float32 bit
+    pattern, negative values' magnitude bits flipped) with its column in the low 8
+    bits; NumPy's SIMD partition of those keys is about 1.4x faster than
+    ``argpartition`` of the floats on 32-wide rows, and the key keeps the column.
+    Equal scores go to the lower column; the set is otherwise that of argpartition.
+    """
+    n = score.shape[-1]
+    bits = score.contiguous().view(torch.int32)
+    ordered = bits ^ ((bits >> 31) & 0x7FFFFFFF)
+    keys = (ordered.to(torch.int64) << 8) | torch.arange(n, dtype=torch.int64)
+    return torch.from_numpy(np.partition(keys.numpy(), k - 1, axis=-1)[..., :k] & 0xFF)
 
 
 class _SlotMaxSum(torch.autograd.Function):
@@ -198,12 +216,11 @@ class EdgeConv(nn.Module):
         scale, shift = fold_batch_norm(self.norm)
         bias = torch.cat([shift, torch.zeros_like(shift)])
         q, p = F.linear(x.reshape(b * n, -1), weight * scale.repeat(2).unsqueeze(1), bias).split(o, dim=-1)
-        # One neighbour slot at a time: each gather stays (B N, O), cache-sized, and
-        # avoids the slow strided reduction of a gathered (B, N, K, O) tensor.
-        slots = rows.view(b * n, k).t().contiguous()
-        nearest = p.index_select(0, slots[0])
-        for slot in slots[1:]:
-            nearest = torch.maximum(nearest, p.index_select(0, slot))
+        # Slot-major: one gather of (K, B N, O) and a max over the leading axis, which
+        # reduces K contiguous blocks elementwise (a (B, N, K, O) gather would need the
+        # slow strided reduction; a slot-by-slot loop costs K gathers and K - 1 maxima).
+        slots = rows.view(b * n, k).t().reshape(-1)
+        nearest = p.index_select(0, slots).view(k, b * n, o).amax(dim=0)
         return F.leaky_relu(q + nearest, self.negative_slope).view(b, n, o)
 
     def _batch_statistics_forward(self, x: Tensor, rows: Tensor, mask: Tensor, weight: Tensor) -> Tensor:
