@@ -22,8 +22,8 @@ between the two outputs is printed (the fast path must stay within 1e-5).
 for the learned rows (default: what :func:`hypermd.inference.choose_threads`
 picks); GNF is NumPy/SciPy and single-threaded here.
 
-``--big F`` instead denoises lucy subdivided until it has at least F faces
-(``trimesh.remesh.subdivide``), once, current code only, and prints the
+``--big F`` instead denoises lucy subdivided to about F faces
+(``trimesh.remesh.subdivide``: whole passes, then part of the faces), once, current code only, and prints the
 phases and this process's peak RSS (``resource.getrusage``); run it under
 ``/usr/bin/time -v`` for the figure the issue asks for.
 """
@@ -78,8 +78,13 @@ def load_noisy(path: Path, noise: float, min_faces: int = 0) -> tuple[np.ndarray
     if min_faces:
         import trimesh
 
-        while len(faces) < min_faces:
+        # Whole subdivisions (4x faces each) while they fit, then subdivide just enough faces
+        # (each adds 3) to reach about min_faces.
+        while 4 * len(faces) <= min_faces:
             clean, faces = trimesh.remesh.subdivide(clean, faces)
+        extra = -(-(min_faces - len(faces)) // 3)
+        if extra > 0:
+            clean, faces = trimesh.remesh.subdivide(clean, faces, face_index=np.arange(min(extra, len(faces))))
     clean, _ = normalize_scale(clean)
     return add_gaussian_noise(clean, faces, noise, seed=1), np.asarray(faces, dtype=np.int64)
 

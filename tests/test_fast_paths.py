@@ -149,13 +149,14 @@ def test_eval_matches_reference_for_every_model(name):
     torch.testing.assert_close(model(batch), slow)
 
 
+@pytest.mark.parametrize("real", [[16, 12, 7, 16], [16, 16, 16]], ids=["padded", "full"])
 @pytest.mark.parametrize("name", list_models())
-def test_stage1_training_matches_reference_outputs_gradients_and_running_stats(name):
+def test_stage1_training_matches_reference_outputs_gradients_and_running_stats(name, real):
     model = randomize(create_model(name, **SMALL)).double()
     model.set_stage(1)
     model.train()
     reference = copy.deepcopy(model)
-    batch = contract_batch([16, 12, 7, 16], seed=2)
+    batch = contract_batch(real, seed=2)
     target = (batch["target"] + 1.0) / 2.0
     features = batch["features"].clone().requires_grad_(True)
     features_ref = batch["features"].clone().requires_grad_(True)

@@ -85,8 +85,10 @@ def masked_batch_norm(x: Tensor, mask: Tensor, norm: nn.BatchNorm1d) -> Tensor:
     (B, N, O) float
         Normalized real rows; padded rows are zero.
     """
-    real = real_rows(mask)
     flat = x.reshape(-1, x.shape[-1])
+    if bool(mask.all()):  # no padding (most batches): the rows as they are, no gather and scatter
+        return norm(flat).view_as(x)
+    real = real_rows(mask)
     return torch.zeros_like(flat).index_copy(0, real, norm(flat.index_select(0, real))).view_as(x)
 
 
@@ -254,7 +256,7 @@ class EdgeConv(nn.Module):
         nodes = real.sum()
         edges = nodes * k
         degree = torch.zeros(b * n, dtype=y.dtype, device=y.device)
-        ends = rows[flat_mask].reshape(-1)
+        ends = rows.reshape(-1) if bool(flat_mask.all()) else rows[flat_mask].reshape(-1)
         degree.index_add_(0, ends, torch.ones((), dtype=y.dtype, device=y.device).expand(ends.shape[0]))
         peak, total = _SlotMaxSum.apply(signed_p, rows.t().contiguous())  # max and sum of sign p over the slots
         # Weighted column sums as broadcast products: their backward is one contiguous product,
