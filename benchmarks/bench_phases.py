@@ -100,6 +100,7 @@ def main() -> None:
     parser.add_argument("--baseline", default=None, help="git revision timed interleaved with the working tree")
     parser.add_argument("--busy", action="store_true", help="a second process spins on one core during the run")
     parser.add_argument("--big", type=int, default=0, help="subdivide lucy to at least this many faces; one current run")
+    parser.add_argument("--iterations", type=int, default=None, help="network iterations (default: the model's)")
     parser.add_argument("--no-gnf", action="store_true")
     args = parser.parse_args()
 
@@ -115,12 +116,17 @@ def main() -> None:
         spinner.start()
     try:
         print(f"torch {torch.__version__}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}, busy={args.busy}")
-        print(f"mesh {path.name}: {len(f)} faces, Gaussian {args.noise}; model {name} {defaults}, refine_iterations=0")
+        print(
+            f"mesh {path.name}: {len(f)} faces, Gaussian {args.noise}; model {name} {defaults}, refine_iterations=0"
+            + (f", iterations={args.iterations}" if args.iterations is not None else "")
+        )
         current = LearnedDenoiser(net, defaults, label=name)
         rows: dict[str, tuple] = {}
 
         def learned(denoiser):
-            return lambda: denoiser.run(v, f, batch_size=args.batch_size, refine_iterations=0, threads=args.threads)
+            return lambda: denoiser.run(
+                v, f, batch_size=args.batch_size, refine_iterations=0, iterations=args.iterations, threads=args.threads
+            )
 
         rows["current"] = learned(current)
         if args.big:
@@ -144,7 +150,7 @@ def main() -> None:
                 if threads:
                     torch.set_num_threads(threads)
                 try:
-                    return old.run(v, f, batch_size=args.batch_size, refine_iterations=0)
+                    return old.run(v, f, batch_size=args.batch_size, refine_iterations=0, iterations=args.iterations)
                 finally:
                     torch.set_num_threads(previous)
 

@@ -125,6 +125,8 @@ def knn_indices(x: Tensor, mask: Tensor, k: int) -> Tensor:
         index = torch.from_numpy(np.argpartition(score.numpy(), k - 1, axis=-1)[..., :k])
     else:
         index = score.topk(k, dim=-1, largest=False, sorted=False).indices
+    if x.is_cpu and bool(mask.all()):  # full patches (k <= N): every chosen node is real
+        return index
     chosen_real = mask.gather(1, index.reshape(mask.shape[0], -1)).view(index.shape)
     itself = torch.arange(n, device=x.device).view(1, n, 1)
     return torch.where(chosen_real, index, itself)
