@@ -274,7 +274,7 @@ def test_zoo_weights_give_the_reference_normals(name):
 
 
 def test_cpu_smallest_keys_select_the_argpartition_set():
-    """The packed-key partition of knn_indices picks the same k columns as argpartition (distinct scores, +-inf, -0.0)."""
+    """The packed-key partition of knn_indices picks the same k columns as argpartition: distinct scores, +-inf, ties."""
     from hypermd.models.edgeconv import _cpu_smallest
 
     g = torch.Generator().manual_seed(3)
@@ -283,9 +283,10 @@ def test_cpu_smallest_keys_select_the_argpartition_set():
         score.diagonal(dim1=1, dim2=2).fill_(float("-inf"))
         score[:, :, -1] = float("inf")  # a padded column
         score[0, 0, 1] = -0.0
-        chosen = _cpu_smallest(score, k).sort(dim=-1).values
-        expected = torch.from_numpy(np.argpartition(score.numpy(), k - 1, axis=-1)[..., :k]).sort(dim=-1).values
-        assert torch.equal(chosen, expected)
+        for scores in (score, score.round() / 4.0):  # distinct scores; then many exact ties (and -0.0 / 0.0)
+            chosen = _cpu_smallest(scores, k).sort(dim=-1).values
+            expected = torch.from_numpy(np.argpartition(scores.numpy(), k - 1, axis=-1)[..., :k]).sort(dim=-1).values
+            assert torch.equal(chosen, expected)
 
 
 @pytest.mark.parametrize("real", [[16, 16, 16], [16, 11, 3, 1]])
@@ -309,7 +310,7 @@ def test_eval_of_full_patches_matches_reference(name):
     torch.testing.assert_close(h, h_ref)
 
 
-def plain_network_normals(network, vertices):
+def plain_network_normals(network, vertices, batch=256):
     """The per-batch loop NetworkNormals ran before the chunk-level head (the plain reference)."""
     from hypermd.data.facets import alpha_tensor
     from hypermd.geometry import face_normals
@@ -323,8 +324,8 @@ def plain_network_normals(network, vertices):
     out = current.copy()
     with torch.inference_mode():
         for chunk in network.context.patches(vertices):
-            for lo in range(0, len(chunk.facets), 256):
-                part = slice(lo, lo + 256)
+            for lo in range(0, len(chunk.facets), batch):
+                part = slice(lo, lo + batch)
                 facets = chunk.facets[part]
                 h = network.net.extract(chunk.features[part], chunk.neighbors[part], chunk.mask[part])
                 raw = network.net.head_forward(
@@ -338,17 +339,15 @@ def plain_network_normals(network, vertices):
 
 
 @pytest.mark.parametrize("name", zoo_names())
-@pytest.mark.parametrize("batch_size,head_batch", [(None, None), (64, 100)])
-def test_network_normals_match_the_plain_loop(name, batch_size, head_batch, monkeypatch):
-    """The whole network phase of a denoise (zoo weights, a real noisy mesh): every normal within 1e-5 of the plain loop."""
+@pytest.mark.parametrize("batch_size", [None, 64])
+def test_network_normals_match_the_plain_loop(name, batch_size):
+    """The whole network phase of a denoise (zoo weights, a noisy mesh): the plain loop's normals, bit for bit at 256."""
     from hypermd import zoo
     from hypermd.data.facets import FacetContext, PatchSettings
     from hypermd.data.synthetic import generate_shape
     from hypermd.geometry import add_gaussian_noise, normalize_scale
     from hypermd.inference import network as network_module
 
-    if head_batch is not None:
-        monkeypatch.setattr(network_module, "HEAD_BATCH", head_batch)
     net = zoo.load(name).eval()
     _, clean, faces = generate_shape(2, seed=0, min_faces=2000, max_faces=2600)
     clean, _ = normalize_scale(clean)
@@ -356,8 +355,10 @@ def test_network_normals_match_the_plain_loop(name, batch_size, head_batch, monk
     context = FacetContext(faces, len(vertices), PatchSettings.from_mapping(getattr(net, "denoise_defaults", {})))
     network = network_module.NetworkNormals(net, context, torch.device("cpu"), batch_size)
     fast = network(vertices)
-    slow = plain_network_normals(network, vertices)
+    slow = plain_network_normals(network, vertices, network.batch_size)
     assert np.abs(fast - slow).max() <= 1e-5
+    if batch_size is None:
+        assert np.array_equal(fast, slow)  # the same passes: the same rounding
 
 
 def test_choose_threads(monkeypatch):

@@ -17,8 +17,6 @@ from .schedule import DenoiseReport, Schedule, default_batch_size
 
 #: A patch with fewer real facets than this keeps the facet's current normal.
 MIN_PATCH_NODES = 3
-#: Patches per pass of the head (M_NI with its candidates and offsets) on pooled features.
-HEAD_BATCH = 4096
 
 
 #: Most torch threads :func:`choose_threads` picks (torch's own setting bounds it too).
@@ -90,14 +88,13 @@ class NetworkNormals:
     def __call__(self, vertices: np.ndarray, report: DenoiseReport | None = None) -> np.ndarray:
         """Predicted unit normals of every facet of the mesh ``vertices``: (F, 3) float64.
 
-        Per chunk of patches (:func:`~hypermd.data.patches.iter_patches`) M_FE
-        runs ``batch_size`` patches per pass (its gathers and maxima want
-        cache-sized operands), then the head runs once over the chunk's pooled
-        features in passes of :data:`HEAD_BATCH` (its per-candidate grouping
-        costs a few small matmuls per pass whatever the pass size, so large
-        passes amortize it), and the chunk's predictions are rotated back and
-        scattered in one go. Every patch's numbers are those of the plain
-        per-batch loop up to float32 rounding of the matmuls.
+        The net runs ``batch_size`` patches per pass, exactly as the plain loop
+        (one pass per batch, the same batches: the results are bit-identical;
+        a larger head pass or another offset product would change the float32
+        rounding, and rounding moves kNN choices at near-ties in later
+        iterations); the per-batch work around it is done once per chunk of
+        patches: angles moved to the device once per call, one decode, one
+        float64 rotation back and one scatter per chunk.
         """
         start = time.perf_counter()
         current = face_normals(vertices, self.context.faces)
@@ -115,27 +112,20 @@ class NetworkNormals:
             t1 = time.perf_counter()
             extract += t1 - t0
             facets = chunk.facets.to(self.device)
-            pooled = torch.cat(
-                [
-                    self.net.extract(
-                        chunk.features[lo : lo + self.batch_size].to(self.device),
-                        chunk.neighbors[lo : lo + self.batch_size].to(self.device),
-                        chunk.mask[lo : lo + self.batch_size].to(self.device),
-                    )
-                    for lo in range(0, len(facets), self.batch_size)
-                ]
-            )
-            head_batch = max(self.batch_size, HEAD_BATCH)
-            raw = torch.cat(
-                [
+            raw = []
+            for lo in range(0, len(facets), self.batch_size):
+                part = slice(lo, lo + self.batch_size)
+                h = self.net.extract(
+                    chunk.features[part].to(self.device), chunk.neighbors[part].to(self.device), chunk.mask[part].to(self.device)
+                )
+                raw.append(
                     self.net.head_forward(
-                        pooled[lo : lo + head_batch],
-                        None if alpha is None else alpha[facets[lo : lo + head_batch]],
-                        None if category is None else category[facets[lo : lo + head_batch]],
+                        h,
+                        None if alpha is None else alpha[facets[part]],
+                        None if category is None else category[facets[part]],
                     )
-                    for lo in range(0, len(facets), head_batch)
-                ]
-            )
+                )
+            raw = torch.cat(raw)
             local = decode_normal(raw.float()).cpu().double()
             world = chunk.to_world(local).numpy()
             valid = (chunk.mask.sum(dim=1) >= MIN_PATCH_NODES).numpy()

@@ -133,19 +133,31 @@ def knn_indices(x: Tensor, mask: Tensor, k: int) -> Tensor:
 
 
 def _cpu_smallest(score: Tensor, k: int) -> Tensor:
-    """Column indices of the k smallest float32 scores of each row (any order): ``(..., n) -> (..., k)`` int64, n <= 256.
+    """The columns ``np.argpartition(score, k - 1)[..., :k]`` picks, any order: ``(..., n) -> (..., k)`` int64, n <= 256.
 
-    Each score becomes an int64 key that orders as the float does (the float32 bit
-    pattern, negative values' magnitude bits flipped) with its column in the low 8
-    bits; NumPy's SIMD partition of those keys is about 1.4x faster than
-    ``argpartition`` of the floats on 32-wide rows, and the key keeps the column.
-    Equal scores go to the lower column; the set is otherwise that of argpartition.
+    Each float32 score becomes an int64 key that orders as the float does (its bit
+    pattern with negative values' magnitude bits flipped, -0.0 made +0.0) with its
+    column in the low 8 bits; NumPy's SIMD partition of the keys is about 1.4x faster
+    than ``argpartition`` of the floats on 32-wide rows. Where the k-th and (k+1)-th
+    smallest scores are equal, the keys would keep the lower column but argpartition
+    may keep another one (kNN ties happen: equal float32 distances to two nodes), so
+    those rows are redone with ``argpartition`` itself: the result is always the one
+    of the plain path.
     """
     n = score.shape[-1]
-    bits = score.contiguous().view(torch.int32)
+    bits = (score + 0.0).contiguous().view(torch.int32)
     ordered = bits ^ ((bits >> 31) & 0x7FFFFFFF)
     keys = (ordered.to(torch.int64) << 8) | torch.arange(n, dtype=torch.int64)
-    return torch.from_numpy(np.partition(keys.numpy(), k - 1, axis=-1)[..., :k] & 0xFF)
+    if k >= n:
+        return keys[..., :k] & 0xFF
+    part = torch.from_numpy(np.partition(keys.numpy(), k, axis=-1))  # [:k] the k smallest, [k] the next
+    index = part[..., :k] & 0xFF
+    value = part >> 8
+    tied = value[..., :k].amax(dim=-1) == value[..., k]
+    if bool(tied.any()):
+        rows = tied.nonzero(as_tuple=True)
+        index[rows] = torch.from_numpy(np.argpartition(score[rows].numpy(), k - 1, axis=-1)[..., :k])
+    return index
 
 
 class _SlotMaxSum(torch.autograd.Function):

@@ -121,14 +121,7 @@ class HyperNet(nn.Module):
         basis = self.weight_basis[layer]
         k, o, _ = basis.shape
         per_basis = F.linear(x, basis.view(k * o, -1)).view(-1, k, o)  # U_k x for all k
-        if torch.is_grad_enabled():
-            return torch.bmm(features.unsqueeze(1), per_basis).squeeze(1) + features @ self.bias_basis[layer]
-        # Without autograd: k fused multiply-adds over (B, O) slices; a (B, 1, k) @ (B, k, O) bmm
-        # runs as B tiny products, several times slower on a CPU.
-        out = features @ self.bias_basis[layer]
-        for j in range(k):
-            out.addcmul_(features[:, j : j + 1], per_basis[:, j])
-        return out
+        return torch.bmm(features.unsqueeze(1), per_basis).squeeze(1) + features @ self.bias_basis[layer]
 
 
 class CandidateBank(nn.Module):
