@@ -378,3 +378,28 @@ def test_choose_threads(monkeypatch):
     with torch_threads(1) as chosen:
         assert chosen == 1 and torch.get_num_threads() == 1
     assert torch.get_num_threads() == before
+
+
+def test_threads_option_of_denoise_and_the_cli(tmp_path, capsys):
+    """denoise(threads=) gives the same mesh as the automatic choice; the CLI refuses --threads out of 1..64."""
+    from hypermd.data.synthetic import generate_shape
+    from hypermd.denoise import denoise, main
+    from hypermd.geometry import add_gaussian_noise, normalize_scale, save_mesh
+
+    if not zoo_names():
+        pytest.skip("no zoo in this checkout")
+    _, clean, faces = generate_shape(1, seed=0, min_faces=2000, max_faces=2600)
+    clean, _ = normalize_scale(clean)
+    noisy = add_gaussian_noise(clean, faces, 0.3, seed=1)
+    one, _ = denoise((noisy, faces), iterations=1, threads=1)
+    auto, _ = denoise((noisy, faces), iterations=1)
+    assert np.array_equal(one, auto)
+    path = tmp_path / "in.obj"
+    save_mesh(path, noisy, faces)
+    for bad in ("0", "65"):
+        try:
+            code = main([str(path), "-o", str(tmp_path / "out.obj"), "--threads", bad])
+        except SystemExit as exc:
+            code = exc.code
+        assert code == 2
+        assert "--threads must lie in [1, 64]" in capsys.readouterr().err
