@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import torch
@@ -15,6 +17,47 @@ from .schedule import DenoiseReport, Schedule, default_batch_size
 
 #: A patch with fewer real facets than this keeps the facet's current normal.
 MIN_PATCH_NODES = 3
+
+
+#: Most torch threads :func:`choose_threads` picks (torch's own setting bounds it too).
+MAX_THREADS = 64
+
+
+def choose_threads(threads: int | None = None) -> int:
+    """Torch threads for a denoise: ``threads`` if given, else the cores nobody else is using.
+
+    The network's kernels are short and synchronize after every operator, so a
+    thread that shares its core with another busy process makes every operator
+    wait for it: on this project's 2-core machine one other CPU job made the
+    2-thread denoise about 3x slower while single-threaded GNF lost 15 %
+    (issue #13). Without ``threads`` the choice is the cores available to this
+    process minus the 1-minute load average (rounded, at least 1), and never
+    more than ``torch.get_num_threads()`` (so ``OMP_NUM_THREADS`` still caps it).
+    """
+    if threads is not None:
+        if isinstance(threads, bool) or int(threads) != threads or not 1 <= threads <= MAX_THREADS:
+            raise ValueError(f"threads must be an integer in [1, {MAX_THREADS}], got {threads!r}")
+        return int(threads)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available on this platform
+        load = 0.0
+    return max(1, min(torch.get_num_threads(), cores, int(cores - load + 0.5)))
+
+
+@contextmanager
+def torch_threads(threads: int | None = None) -> Iterator[int]:
+    """Run the block with :func:`choose_threads` torch threads, then restore the previous count."""
+    previous = torch.get_num_threads()
+    chosen = choose_threads(threads)
+    if chosen != previous:
+        torch.set_num_threads(chosen)
+    try:
+        yield chosen
+    finally:
+        if chosen != previous:
+            torch.set_num_threads(previous)
 
 
 class NetworkNormals:
@@ -43,13 +86,23 @@ class NetworkNormals:
 
     @torch.inference_mode()
     def __call__(self, vertices: np.ndarray, report: DenoiseReport | None = None) -> np.ndarray:
-        """Predicted unit normals of every facet of the mesh ``vertices``: (F, 3) float64."""
+        """Predicted unit normals of every facet of the mesh ``vertices``: (F, 3) float64.
+
+        The net runs ``batch_size`` patches per pass, exactly as the plain loop
+        (one pass per batch, the same batches: the results are bit-identical;
+        a larger head pass or another offset product would change the float32
+        rounding, and rounding moves kNN choices at near-ties in later
+        iterations); the per-batch work around it is done once per chunk of
+        patches: angles moved to the device once per call, one decode, one
+        float64 rotation back and one scatter per chunk.
+        """
         start = time.perf_counter()
         current = face_normals(vertices, self.context.faces)
         alpha = category = None
         if self.needs_angles:
             angles = self.context.angles(vertices)
-            alpha, category = alpha_tensor(angles), torch.from_numpy(angles.category)
+            alpha = alpha_tensor(angles).to(self.device)
+            category = torch.from_numpy(angles.category).to(self.device)
         if report is not None:
             report.add("angles", time.perf_counter() - start)
         out = current.copy()
@@ -58,21 +111,25 @@ class NetworkNormals:
         for chunk in self.context.patches(vertices):
             t1 = time.perf_counter()
             extract += t1 - t0
-            for lo in range(0, len(chunk.facets), self.batch_size):
+            facets = chunk.facets.to(self.device)
+            raw = []
+            for lo in range(0, len(facets), self.batch_size):
                 part = slice(lo, lo + self.batch_size)
-                facets = chunk.facets[part]
                 h = self.net.extract(
                     chunk.features[part].to(self.device), chunk.neighbors[part].to(self.device), chunk.mask[part].to(self.device)
                 )
-                raw = self.net.head_forward(
-                    h,
-                    None if alpha is None else alpha[facets].to(self.device),
-                    None if category is None else category[facets].to(self.device),
+                raw.append(
+                    self.net.head_forward(
+                        h,
+                        None if alpha is None else alpha[facets[part]],
+                        None if category is None else category[facets[part]],
+                    )
                 )
-                local = decode_normal(raw.float()).cpu().double()
-                world = chunk.to_world(local, part).numpy()
-                valid = chunk.mask[part].sum(dim=1).numpy() >= MIN_PATCH_NODES
-                out[facets.numpy()[valid]] = world[valid]
+            raw = torch.cat(raw)
+            local = decode_normal(raw.float()).cpu().double()
+            world = chunk.to_world(local).numpy()
+            valid = (chunk.mask.sum(dim=1) >= MIN_PATCH_NODES).numpy()
+            out[chunk.facets.numpy()[valid]] = world[valid]
             t0 = time.perf_counter()
             infer += t0 - t1
         if report is not None:

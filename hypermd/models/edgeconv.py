@@ -85,8 +85,10 @@ def masked_batch_norm(x: Tensor, mask: Tensor, norm: nn.BatchNorm1d) -> Tensor:
     (B, N, O) float
         Normalized real rows; padded rows are zero.
     """
-    real = real_rows(mask)
     flat = x.reshape(-1, x.shape[-1])
+    if bool(mask.all()):  # no padding (most batches): the rows as they are, no gather and scatter
+        return norm(flat).view_as(x)
+    real = real_rows(mask)
     return torch.zeros_like(flat).index_copy(0, real, norm(flat.index_select(0, real))).view_as(x)
 
 
@@ -115,15 +117,47 @@ def knn_indices(x: Tensor, mask: Tensor, k: int) -> Tensor:
     score = torch.baddbmm(sq.unsqueeze(1), x, x.transpose(1, 2), alpha=-2.0)
     # Distance 0 to itself can lose to a duplicate node through rounding; make self explicit.
     score.diagonal(dim1=1, dim2=2).fill_(float("-inf"))
-    if score.is_cpu and score.dtype in (torch.float32, torch.float64):
+    if score.is_cpu and score.dtype == torch.float32 and n <= 256:
+        index = _cpu_smallest(score, k)
+    elif score.is_cpu and score.dtype in (torch.float32, torch.float64):
         # On CPU, NumPy's introselect is about 3x faster than torch.topk on rows this short
         # (256 x 64 x 64 scores: 3.9 ms against 10.7 ms; a fifth off the cpu preset's forward pass).
         index = torch.from_numpy(np.argpartition(score.numpy(), k - 1, axis=-1)[..., :k])
     else:
         index = score.topk(k, dim=-1, largest=False, sorted=False).indices
+    if x.is_cpu and bool(mask.all()):  # full patches (k <= N): every chosen node is real
+        return index
     chosen_real = mask.gather(1, index.reshape(mask.shape[0], -1)).view(index.shape)
     itself = torch.arange(n, device=x.device).view(1, n, 1)
     return torch.where(chosen_real, index, itself)
+
+
+def _cpu_smallest(score: Tensor, k: int) -> Tensor:
+    """The columns ``np.argpartition(score, k - 1)[..., :k]`` picks, any order: ``(..., n) -> (..., k)`` int64, n <= 256.
+
+    Each float32 score becomes an int64 key that orders as the float does (its bit
+    pattern with negative values' magnitude bits flipped, -0.0 made +0.0) with its
+    column in the low 8 bits; NumPy's SIMD partition of the keys is about 1.4x faster
+    than ``argpartition`` of the floats on 32-wide rows. Where the k-th and (k+1)-th
+    smallest scores are equal, the keys would keep the lower column but argpartition
+    may keep another one (kNN ties happen: equal float32 distances to two nodes), so
+    those rows are redone with ``argpartition`` itself: the result is always the one
+    of the plain path.
+    """
+    n = score.shape[-1]
+    bits = (score + 0.0).contiguous().view(torch.int32)
+    ordered = bits ^ ((bits >> 31) & 0x7FFFFFFF)
+    keys = (ordered.to(torch.int64) << 8) | torch.arange(n, dtype=torch.int64)
+    if k >= n:
+        return keys[..., :k] & 0xFF
+    part = torch.from_numpy(np.partition(keys.numpy(), k, axis=-1))  # [:k] the k smallest, [k] the next
+    index = part[..., :k] & 0xFF
+    value = part >> 8
+    tied = value[..., :k].amax(dim=-1) == value[..., k]
+    if bool(tied.any()):
+        rows = tied.nonzero(as_tuple=True)
+        index[rows] = torch.from_numpy(np.argpartition(score[rows].numpy(), k - 1, axis=-1)[..., :k])
+    return index
 
 
 class _SlotMaxSum(torch.autograd.Function):
@@ -198,12 +232,11 @@ class EdgeConv(nn.Module):
         scale, shift = fold_batch_norm(self.norm)
         bias = torch.cat([shift, torch.zeros_like(shift)])
         q, p = F.linear(x.reshape(b * n, -1), weight * scale.repeat(2).unsqueeze(1), bias).split(o, dim=-1)
-        # One neighbour slot at a time: each gather stays (B N, O), cache-sized, and
-        # avoids the slow strided reduction of a gathered (B, N, K, O) tensor.
-        slots = rows.view(b * n, k).t().contiguous()
-        nearest = p.index_select(0, slots[0])
-        for slot in slots[1:]:
-            nearest = torch.maximum(nearest, p.index_select(0, slot))
+        # Slot-major: one gather of (K, B N, O) and a max over the leading axis, which
+        # reduces K contiguous blocks elementwise (a (B, N, K, O) gather would need the
+        # slow strided reduction; a slot-by-slot loop costs K gathers and K - 1 maxima).
+        slots = rows.view(b * n, k).t().reshape(-1)
+        nearest = p.index_select(0, slots).view(k, b * n, o).amax(dim=0)
         return F.leaky_relu(q + nearest, self.negative_slope).view(b, n, o)
 
     def _batch_statistics_forward(self, x: Tensor, rows: Tensor, mask: Tensor, weight: Tensor) -> Tensor:
@@ -237,7 +270,7 @@ class EdgeConv(nn.Module):
         nodes = real.sum()
         edges = nodes * k
         degree = torch.zeros(b * n, dtype=y.dtype, device=y.device)
-        ends = rows[flat_mask].reshape(-1)
+        ends = rows.reshape(-1) if bool(flat_mask.all()) else rows[flat_mask].reshape(-1)
         degree.index_add_(0, ends, torch.ones((), dtype=y.dtype, device=y.device).expand(ends.shape[0]))
         peak, total = _SlotMaxSum.apply(signed_p, rows.t().contiguous())  # max and sum of sign p over the slots
         # Weighted column sums as broadcast products: their backward is one contiguous product,
