@@ -264,11 +264,15 @@ def test_zoo_weights_give_the_reference_normals(name):
     angles = facet_angles(vertices, faces)
     alpha = torch.from_numpy(np.stack([angles.alpha_n, angles.alpha_g], 1).astype(np.float32))[chunk.facets]
     category = torch.from_numpy(angles.category)[chunk.facets].long()
+    # float64: float32 rounding differences between the two formulations can flip a near-tie of the feature-space
+    # kNN, and one other neighbour moves a normal by 1e-4 (seen with the wide_cpu weights); in float64 they cannot.
+    net = net.double()
+    features, alpha = chunk.features.double(), alpha.double()
     with torch.inference_mode():
-        h = net.extract(chunk.features, chunk.neighbors, chunk.mask)
+        h = net.extract(features, chunk.neighbors, chunk.mask)
         fast = decode_normal(net.head_forward(h, alpha, category))
         # The same neighbour choice (knn_indices is checked against brute force elsewhere): only the layers differ.
-        h_ref = reference_extract(net.denoiser, chunk.features, chunk.neighbors, chunk.mask, knn=knn_indices)
+        h_ref = reference_extract(net.denoiser, features, chunk.neighbors, chunk.mask, knn=knn_indices)
         slow = decode_normal(reference_head(net, h_ref, alpha, category))
     assert (fast - slow).abs().max() <= 1e-5
 
