@@ -38,6 +38,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
+from ._resources import conf_dir
 from .data.sources import resolve_path
 from .evaluation.methods import resolve_methods
 from .evaluation.pictures import summary_plot
@@ -170,7 +171,7 @@ def _write_run(run_dir: Path, cfg: DictConfig, methods: list, summary: dict[str,
     path.write_text(json.dumps(run, indent=1, default=str) + "\n", encoding="utf-8")
 
 
-@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+@hydra.main(config_path=str(conf_dir()), config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     summary = evaluate(cfg)
     print(f"{summary['computed']} results computed, {summary['reused']} reused, in {summary['seconds']:.1f} s; run dir {summary['run_dir']}")

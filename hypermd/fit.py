@@ -55,6 +55,7 @@ import hydra
 import lightning as L
 from omegaconf import DictConfig, OmegaConf
 
+from ._resources import conf_dir
 from .atomic import SealedCheckpointIO, atomic_write, check_torch_file, read_sealed, seal, seal_state
 from .export import load_net_weights, save_model
 from .inference import default_batch_size
@@ -229,7 +230,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     return summary
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="fit")
+@hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="fit")
 def main(cfg: DictConfig) -> None:
     from ._cli import guard
 

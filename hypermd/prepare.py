@@ -13,6 +13,7 @@ import numpy as np
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
+from ._resources import conf_dir
 from .data.cache import FIELDS, PatchArrays, bytes_per_patch
 from .data.datamodule import PatchDataModule
 from .geometry.agent import N_CATEGORIES
@@ -67,7 +68,7 @@ def _report(summary: dict, arrays: PatchArrays) -> None:
     print(f"{summary['bytes'] / 2**20:,.1f} MiB on disk, {summary['bytes_per_patch']} bytes per patch ({dtypes})")
 
 
-@hydra.main(config_path="../conf", config_name="prepare", version_base="1.3")
+@hydra.main(config_path=str(conf_dir()), config_name="prepare", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     from ._cli import guard
 

@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ._resources import zoo_dir
 from .data.facets import PatchSettings
 from .export import ModelFileError, load_model
 from .models import HyperMD
@@ -27,7 +28,8 @@ from .models import HyperMD
 if TYPE_CHECKING:
     from .inference import Denoiser
 
-ZOO_DIR = Path(os.environ.get("HYPERMD_ZOO", Path(__file__).resolve().parents[1] / "zoo"))
+# The shipped zoo: top-level zoo/ of a checkout, package data hypermd/_zoo of a wheel; HYPERMD_ZOO overrides.
+ZOO_DIR = Path(os.environ.get("HYPERMD_ZOO") or zoo_dir())
 INDEX = "index.json"
 
 

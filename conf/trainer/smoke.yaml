@@ -1,6 +1,8 @@
-# Seconds, for tests: a few batches per stage, everything still goes through the real code paths.
+# About a minute from a clean cache, for tests and CI: a few batches per stage, every real code path.
+# Also caps the stage-2/3 features and the patch cache (trainer/caps/smoke.yaml).
 defaults:
   - cpu
+  - caps/smoke@_global_
   - _self_
 
 max_epochs: 1
