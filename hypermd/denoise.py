@@ -107,8 +107,10 @@ def _main(argv: list[str]) -> int:
     from .geometry import MeshError, fit_normalization, save_mesh
 
     parser = Parser(prog="python -m hypermd.denoise", description="Denoise a triangle mesh (vertex and face order kept).")
-    parser.add_argument("input", nargs="?", help="noisy mesh (obj, off, ply, stl)")
+    parser.add_argument("input", nargs="?", help="noisy mesh (obj, off, ply, stl), or a folder / quoted pattern of them with --output-dir")
     parser.add_argument("-o", "--output", help="denoised mesh; never the input")
+    parser.add_argument("--output-dir", help="folder mode: write each mesh of INPUT here (same name and format) and summary.csv")
+    parser.add_argument("--clean-dir", help="folder mode: ground-truth meshes matched by file stem; adds E_a to summary.csv")
     parser.add_argument("--model", help="zoo name, model file (.pt), checkpoint (.ckpt) or baseline name (default: the zoo's best)")
     parser.add_argument("--iterations", type=int, help="network iterations, 0..1000 (default: the model's validated value)")
     parser.add_argument("--vertex-iterations", type=int, help="vertex updates per iteration, 0..1000 (default: the model's)")
@@ -125,8 +127,17 @@ def _main(argv: list[str]) -> int:
         for name in list_baselines():
             print(f"{name}  (baseline)")
         return 0
-    if args.input is None or args.output is None:
-        fail("give INPUT and -o OUTPUT (or --list)")
+    from ._folder import denoise_many, is_many
+
+    many = args.output_dir is not None
+    if args.input is None or (args.output is None and not many):
+        fail("give INPUT and -o OUTPUT, or a folder INPUT and --output-dir OUT (or --list)")
+    if many and args.output is not None:
+        fail("give either -o OUTPUT (one mesh) or --output-dir OUT (a folder), not both")
+    if not many and is_many(args.input):
+        fail(f"{args.input}: is a folder or a pattern; give --output-dir OUT to denoise many meshes")
+    if args.clean_dir is not None and not many:
+        fail("--clean-dir needs --output-dir (folder mode); for one mesh use python -m hypermd.score")
     for option in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations"):
         number_in_range("--" + option.replace("_", "-"), getattr(args, option), 0, MAX_CLI_ITERATIONS)
     overrides = {name: getattr(args, name) for name in Schedule.fields()}
@@ -135,6 +146,12 @@ def _main(argv: list[str]) -> int:
     except ValueError as exc:
         fail(f"--{str(exc).replace('_', '-')}")
     check_device(args.device)
+    if many:
+        try:
+            model = zoo.resolve(args.model)  # loaded once for every file
+        except (zoo.ZooError, KeyError, ValueError) as exc:
+            fail(str(exc).strip("'\""))
+        return denoise_many(args, model, args.model or model.label, overrides)
     check_output(args.input, args.output)
     vertices, faces = read_mesh(args.input)
     fit_normalization(vertices, source=args.input)  # all vertices coincide: nothing to denoise, for a net or a baseline
