@@ -59,6 +59,26 @@ report: null
 run_dir: ${hydra:runtime.output_dir}
 
 hydra:
+  help:
+    app_name: hypermd.evaluate
+    template: |
+      python -m hypermd.evaluate [OVERRIDES]: the paper's tables for baselines and models side by side.
+
+      Runs every method on every test case (seeded Gaussian noise on ${meshes_root}/test/clean and the
+      published pairs of test/noisy), writes Table 2/3/4, per-category and per-pair E_a as Markdown and
+      CSV, the denoised meshes and pictures to outputs/evaluate/<time>/; a rerun with run_dir= reuses results.
+
+      Common overrides:
+        methods=[noisy,gnf,hyper_md.shared_cpu,my:PATH/model.pt]   what to compare (default: all)
+        tune=grid                     oracle-tune the baselines per case (marked with a dagger)
+        max_faces=30000 meshes=[block]   quick runs
+        meshes_root=DIR               where test/clean and test/noisy are (or HYPERMD_MESHES)
+        report=docs/results.md        also write a results page
+        hydra/launcher=slurm -m ...   submit sweeps to SLURM (pip install "hypermd[cluster]")
+      Errors are one line; add --debug for the traceback.
+
+      == Config (override any key as key=value) ==
+      $CONFIG
   run:
     dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

@@ -27,7 +27,40 @@ run_dir: ${hydra:runtime.output_dir}
 
 hydra:
   run:
-    dir: outputs/fit/${model.name}/${now:%Y-%m-%d_%H-%M-%S}
+    # a new folder per run; `run_dir=PATH` (resume) logs into that run instead of leaving a stray folder
+    dir: ${hypermd_run_dir:${hydra.overrides.task},'outputs/fit/${model.name}/${now:%Y-%m-%d_%H-%M-%S}'}
+  # a resumed run keeps the original .hydra/config.yaml (publish reads it) and records its own below it
+  output_subdir: ${hypermd_hydra_subdir:${hydra.overrides.task},'${now:%Y-%m-%d_%H-%M-%S}'}
+  help:
+    app_name: hypermd.fit
+    header: |
+      python -m hypermd.fit [OVERRIDES]: train a registered model through its stages and export model.pt.
+
+      Hyper-MD runs stage 1 (N_D on patches), stage 2 (the 12 category heads on cached features) and
+      stage 3 (the hypernetwork); gcn_denoiser runs stage 1 only. Everything of a run lands in
+      outputs/fit/<model>/<time>/ (checkpoints, TensorBoard logs, summary.json, model.pt).
+
+      Common overrides:
+        model=hyper_md | gcn_denoiser | hyper_md_no_*     which model (conf/model)
+        data=synthetic | shared | folder data.source.path=DIR   training meshes (default: procedural)
+        trainer=cpu | gpu | ddp | smoke                    smoke: about a minute, a few batches per stage
+        stages.stage1.epochs=N  data.samples_per_epoch=N   shorter or longer runs
+        run_dir=outputs/fit/hyper_md/<time>                resume an interrupted run
+        stage=2 init_from=PATH.ckpt                        one stage from a checkpoint
+        experiment=zoo_shared_cpu                          the zoo's recipe
+        hydra/launcher=slurm -m ...                        submit to SLURM (pip install "hypermd[cluster]")
+      Errors are one line; add --debug for the traceback.
+    footer: |
+      Every key above can be overridden as key=value; see conf/ (README: "The main job").
+    template: |
+      ${hydra.help.header}
+      == Config groups (group=option) ==
+      $APP_CONFIG_GROUPS
+
+      == Config ==
+      $CONFIG
+
+      ${hydra.help.footer}
   sweep:
     dir: multirun/fit/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${model.name}

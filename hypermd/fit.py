@@ -46,6 +46,8 @@ import hashlib
 import json
 import logging
 import os
+import shutil
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -65,6 +67,53 @@ from .models import create_model
 log = logging.getLogger("hypermd.fit")
 # Stages 2 and 3 keep the frozen parts of the net in eval mode on purpose.
 warnings.filterwarnings("ignore", message=r"Found \d+ module\(s\) in eval mode", category=UserWarning)
+# Lightning's own pytree code trips torch's LeafSpec deprecation on every fit; nothing a user can act on.
+warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated", category=FutureWarning)
+
+#: Exit code of a fit stopped by SIGTERM (128 + 15, the shell's convention for a process ended by that signal).
+EXIT_INTERRUPTED = 143
+
+
+class _NoLitLoggerTip(logging.Filter):
+    """Drops Lightning's advertisement for its cloud logger, printed by every Trainer."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "litlogger" not in record.getMessage()
+
+
+for _name in ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero", "lightning_utilities.core.rank_zero"):
+    logging.getLogger(_name).addFilter(_NoLitLoggerTip())
+
+#: What the TensorBoard tags of a stage mean (written as the run's "about/tags" text).
+TAG_DESCRIPTIONS = {
+    "val/angle": "mean E_a of the validation patches, degrees: angle between predicted and ground-truth facet normal",
+    "val/angle/catNN": "the same for the validation patches of Table 1 category NN (1..12)",
+    "val/loss": "mean squared error of the validation patches' predicted normals (mapped to [0, 1]), the training loss",
+    "train/loss": "mean squared error of the training batch (per step) and of the epoch (train/loss_epoch)",
+    "train/angle": "mean E_a of the epoch's training patches, degrees",
+    "train/patches_per_s": "training throughput of the epoch, patches per second",
+    "lr-Adam": "learning rate (one-cycle schedule), per step",
+}
+
+
+def _run_dir_choice(overrides: Any, default: str) -> str:
+    """``hydra.run.dir``: the ``run_dir=`` override where one is given (a resumed run logs into it), else ``default``."""
+    for item in overrides or ():
+        if str(item).startswith("run_dir="):
+            return str(item).split("=", 1)[1]
+    return default
+
+
+def _hydra_subdir_choice(overrides: Any, stamp: str) -> str:
+    """``hydra.output_subdir``: ``.hydra``; a resumed run's own record goes below it, keeping the original config."""
+    given = _run_dir_choice(overrides, "")
+    resumed = bool(given) and (Path(given) / ".hydra" / "config.yaml").is_file()
+    return f".hydra/resumed-{stamp}" if resumed else ".hydra"
+
+
+for _resolver, _function in (("hypermd_run_dir", _run_dir_choice), ("hypermd_hydra_subdir", _hydra_subdir_choice)):
+    if not OmegaConf.has_resolver(_resolver):
+        OmegaConf.register_new_resolver(_resolver, _function)
 
 
 def _container(node: Any) -> Any:
@@ -83,7 +132,10 @@ def stage1_key(cfg: DictConfig) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int) -> L.Trainer:
+def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int, plan: dict[str, Any] | None = None) -> L.Trainer:
+    """The stage's Trainer; ``plan`` (``stages``, ``later_forward_patches``, ``later_epochs_ratio``) feeds the run progress bar."""
+    from .lit.progress import RunProgressBar
+
     stage_dir = run_dir / f"stage{stage}"
     callbacks = []
     for name, node in cfg.callbacks.items():
@@ -94,6 +146,13 @@ def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int) -> L.Train
     logger = hydra.utils.instantiate(cfg.logger, save_dir=str(run_dir), version=f"stage{stage}")
     if cfg.trainer.get("max_epochs") is not None:
         epochs = min(epochs, int(cfg.trainer.max_epochs))
+    plan = plan or {"stages": [stage]}
+    for callback in callbacks:
+        if isinstance(callback, RunProgressBar):
+            callback.set_run(
+                stage, plan["stages"].index(stage) + 1, len(plan["stages"]),
+                plan.get("later_forward_patches", 0), plan.get("later_epochs_ratio", 0.0),
+            )
     return hydra.utils.instantiate(
         cfg.trainer,
         max_epochs=epochs,
@@ -137,24 +196,149 @@ def _module(cfg: DictConfig, stage: int) -> StageModule:
     )
 
 
+def preflight(cfg: DictConfig) -> None:
+    """Refuse a configuration that cannot run, before any folder, data or model is built (one-line errors)."""
+    missing = sorted(k for k in OmegaConf.missing_keys(cfg) if not k.startswith("hydra"))
+    if missing:
+        hint = " (the folder of your clean meshes)" if missing[0] == "data.source.path" else ""
+        raise ValueError(f"{missing[0]}: no value given; add {missing[0]}=...{hint} to the command line")
+    sources = [cfg.data.source, *cfg.data.source.get("sources", [])] if cfg.data.get("source") is not None else []
+    for index, source in enumerate(sources):
+        for key in ("path", "noisy_path"):
+            value = source.get(key)
+            if value is not None and not Path(str(value)).expanduser().is_dir():
+                where = "data.source" if index == 0 else f"data.source.sources[{index - 1}]"
+                raise ValueError(f"{where}.{key}={value}: no such folder")
+    accelerator = str(cfg.trainer.get("accelerator", "cpu"))
+    if accelerator in ("gpu", "cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError(f"trainer.accelerator={accelerator}: CUDA is not available on this machine (use trainer=cpu)")
+    if cfg.init_from is not None:
+        problem = check_torch_file(Path(cfg.init_from), allow_unsealed=True)
+        if problem is not None:
+            raise ValueError(f"init_from={problem}")
+
+
+def _resume_hint(run_dir: Path) -> str:
+    """The command that resumes this run: the overrides it was started with, ``run_dir`` set to it."""
+    overrides: list[str] = []
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        overrides = [o for o in HydraConfig.get().overrides.task if not o.startswith("run_dir=")]
+    except ValueError:  # not under hydra.main (a test or a notebook)
+        pass
+    return " ".join(["python -m hypermd.fit", *overrides, f"run_dir={run_dir}"])
+
+
+def _export_interrupted(cfg: DictConfig, run_dir: Path, stage: int, previous: Path | None, summary: dict[str, Any]) -> str:
+    """Export the best finished checkpoint of an interrupted run as ``model.pt``; returns what was exported."""
+    stage_dir = run_dir / f"stage{stage}"
+    best = sorted(stage_dir.glob("best-*.ckpt"), key=lambda p: p.stat().st_mtime)
+    source = best[-1] if best and check_torch_file(best[-1], allow_unsealed=True) is None else None
+    if source is None:
+        source = previous  # the finished stage before, or init_from
+    if source is None:
+        return "nothing to export yet (no validated epoch)"
+    payload_stage = int(read_torch_stage(source))
+    # a net whose heads are untrained (only stage 1 done) denoises as N_D alone
+    arch = "gcn_denoiser" if payload_stage == 1 else cfg.model.name
+    net = create_model(arch, **_container(cfg.model.kwargs))
+    load_net_weights(net, source)
+    schedule = _schedule(cfg)
+    meta = {"data": _container(cfg.data), "stages": summary["stages"], "seed": cfg.seed, "interrupted": {"stage": stage, "from": str(source)}}
+    save_model(run_dir / "model.pt", net, arch, _container(cfg.model.kwargs), schedule, meta=meta)
+    return f"{run_dir / 'model.pt'} ({arch}, from {source.relative_to(run_dir) if source.is_relative_to(run_dir) else source})"
+
+
+def read_torch_stage(path: Path) -> int:
+    """The stage (1, 2, 3) a checkpoint of ``fit`` was written by."""
+    from .atomic import load_torch
+
+    return int(load_torch(path, allow_unsealed=True).get("hypermd_stage", 3))
+
+
+def _schedule(cfg: DictConfig) -> dict[str, Any]:
+    # denoising must cut the same patches the net was trained on
+    return {**_container(cfg.model.denoise), "nodes": int(cfg.data.nodes), "ring": int(cfg.data.ring)}
+
+
+def _describe_tags(trainer: L.Trainer) -> None:
+    experiment = getattr(trainer.logger, "experiment", None)
+    if experiment is not None and hasattr(experiment, "add_text"):
+        table = "\n".join(["| tag | meaning |", "|---|---|", *(f"| `{k}` | {v} |" for k, v in TAG_DESCRIPTIONS.items())])
+        experiment.add_text("about/tags", table, 0)
+
+
+class _SigtermWatch:
+    """Notes a SIGTERM that arrives outside ``trainer.fit`` (data building, feature extraction, between stages).
+
+    Inside ``trainer.fit`` Lightning's own handler runs too (it calls the one it found) and stops the loop
+    with ``SIGTERMException``; outside, this flag is checked after each step of the run.
+    """
+
+    def __init__(self) -> None:
+        self.received = False
+        self._previous: Any = None
+
+    def __enter__(self) -> _SigtermWatch:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGTERM, self._note)
+        return self
+
+    def _note(self, signum: int, frame: Any) -> None:
+        self.received = True
+
+    def __exit__(self, *exc: Any) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGTERM, self._previous)
+
+
+def _interrupted(cfg: DictConfig, run_dir: Path, stage: int, stages: list[int], previous: Path | None, summary: dict[str, Any]) -> None:
+    """Export what is usable, say how to resume, exit with :data:`EXIT_INTERRUPTED`."""
+    exported = _export_interrupted(cfg, run_dir, stage, previous, summary)
+    position = stages.index(stage) + 1
+    print(
+        f"error: fit stopped by SIGTERM in stage {stage} ({position} of {len(stages)}); exported {exported}\n"
+        f"resume with: {_resume_hint(run_dir)}",
+        file=sys.stderr,
+    )
+    raise SystemExit(EXIT_INTERRUPTED)
+
+
 def train(cfg: DictConfig) -> dict[str, Any]:
-    """Run the configured stages; returns the run summary (also written to ``run_dir/summary.json``)."""
+    """Run the configured stages; returns the run summary (also written to ``run_dir/summary.json``).
+
+    A SIGTERM (a scheduler's stop, ``kill``) ends the run with :data:`EXIT_INTERRUPTED`: the best
+    validated checkpoint so far is exported as ``model.pt`` and the command that resumes the run is printed.
+    """
+    with _SigtermWatch() as watch:
+        return _train(cfg, watch)
+
+
+def _train(cfg: DictConfig, watch: _SigtermWatch) -> dict[str, Any]:
+    from lightning.pytorch.utilities.exceptions import SIGTERMException
+
+    preflight(cfg)  # before the run folder exists
     run_dir = Path(cfg.run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    L.seed_everything(cfg.seed, workers=True)
     needs = create_model(cfg.model.name, **_container(cfg.model.kwargs)).needs_stages
     stages = [int(cfg.stage)] if cfg.stage is not None else list(needs)
     wrong = [s for s in stages if s not in needs]
     if wrong:
         raise ValueError(f"model {cfg.model.name!r} has stages {needs}; cannot run {wrong}")
-    if cfg.init_from is not None:  # refused before any data is built
-        problem = check_torch_file(Path(cfg.init_from), allow_unsealed=True)
-        if problem is not None:
-            raise ValueError(f"init_from={problem}")
     if stages[0] != 1 and cfg.init_from is None:
         before = needs[needs.index(stages[0]) - 1]
         if not (run_dir / f"stage{before}" / "final.ckpt").exists():
             raise ValueError(f"stage {stages[0]} starts from stage {before}: give init_from=PATH of its checkpoint")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(cfg.seed, workers=True)
 
     datamodule = hydra.utils.instantiate(cfg.data)
     datamodule.setup("fit")
@@ -163,7 +347,12 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     previous: Path | None = Path(cfg.init_from) if cfg.init_from else None
     features: tuple | None = None
     key = stage1_key(cfg)
+    cap = cfg.features.max_patches
+    n_train, n_val = len(datamodule.train_dataset), len(datamodule.val_dataset)
+    forward_patches = min(n_train, cap or n_train) + min(n_val, (cap and cap // 4) or n_val)
     for stage in stages:
+        if watch.received:  # between stages, or while the data or the features were built
+            _interrupted(cfg, run_dir, stage, stages, previous, summary)
         stage_dir = run_dir / f"stage{stage}"
         final = stage_dir / "final.ckpt"
         settings = cfg.stages[f"stage{stage}"]
@@ -190,18 +379,29 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             data: L.LightningDataModule = datamodule
         else:
             if features is None:
-                cap = cfg.features.max_patches
                 batch = default_batch_size(next(module.net.parameters()).device)
                 features = (
                     extract_features(module.net, patch_batches(datamodule.train_dataset, batch, cap, cfg.seed), "M_FE features (train)"),
                     extract_features(module.net, patch_batches(datamodule.val_dataset, batch, cap and cap // 4, cfg.seed), "M_FE features (val)"),
                 )
             data = FeatureDataModule(*features, batch_size=int(settings.batch_size), seed=cfg.seed)
-        trainer = _trainer(cfg, run_dir, stage, int(settings.epochs))
+        later = [s for s in stages if s > stage]
+        plan = {
+            "stages": stages,
+            "later_forward_patches": forward_patches if stage == 1 and later else 0,
+            "later_epochs_ratio": sum(int(cfg.stages[f"stage{s}"].epochs) for s in later) / max(int(settings.epochs), 1) if stage > 1 else 0.0,
+        }
+        trainer = _trainer(cfg, run_dir, stage, int(settings.epochs), plan)
+        _describe_tags(trainer)
         last = stage_dir / "last.ckpt"
         resume = _usable(last, f"stage {stage} last checkpoint {last}", "restarting that stage from its beginning")
-        trainer.fit(module, datamodule=data, ckpt_path=str(last) if resume else None)
-        trainer.save_checkpoint(final)
+        if watch.received:  # during the feature extraction
+            _interrupted(cfg, run_dir, stage, stages, previous, summary)
+        try:
+            trainer.fit(module, datamodule=data, ckpt_path=str(last) if resume else None)
+        except SIGTERMException:
+            _interrupted(cfg, run_dir, stage, stages, previous, summary)
+        trainer.save_checkpoint(final, weights_only=False)
         seconds = time.perf_counter() - start
         val = trainer.callback_metrics.get("val/angle")
         summary["stages"][f"stage{stage}"] = {
@@ -214,29 +414,60 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             _copy_verified(final, stored)
         previous = final
 
+    if watch.received:  # after the last stage's fit returned: it is complete, export it as usual
+        log.warning("SIGTERM received at the end of the run; exporting the finished run")
     net = create_model(cfg.model.name, **_container(cfg.model.kwargs))
     load_net_weights(net, previous)
+    schedule = _schedule(cfg)
     exported = save_model(
         run_dir / "model.pt",
         net,
         cfg.model.name,
         _container(cfg.model.kwargs),
-        # denoising must cut the same patches the net was trained on
-        {**_container(cfg.model.denoise), "nodes": int(cfg.data.nodes), "ring": int(cfg.data.ring)},
+        schedule,
         meta={"data": _container(cfg.data), "stages": summary["stages"], "seed": cfg.seed},
     )
     summary["model_file"] = str(exported)
+    summary["denoise"] = {
+        **schedule,
+        "source": "model.denoise of the config (the zoo's validated value for this architecture), not validated on this run",
+    }
     atomic_write(run_dir / "summary.json", json.dumps(summary, indent=2, default=str))
     return summary
+
+
+def _remove_if_empty(run_dir: Path) -> None:
+    """Remove a run folder that holds nothing but Hydra's record and the log (a run that failed before training)."""
+    if not run_dir.is_dir():
+        return
+    kept = [p for p in run_dir.iterdir() if p.name != ".hydra" and not (p.suffix == ".log" and p.is_file())]
+    if kept:
+        return
+    shutil.rmtree(run_dir, ignore_errors=True)
+    here = Path.cwd().resolve()
+    for parent in run_dir.resolve().parents:  # outputs/fit/<model>/ of a first attempt, up to the working folder
+        if parent == here or here not in parent.parents or any(parent.iterdir()):
+            break
+        parent.rmdir()
 
 
 @hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="fit")
 def main(cfg: DictConfig) -> None:
     from ._cli import guard
 
-    summary = guard(lambda: train(cfg))
+    try:
+        summary = guard(lambda: train(cfg))
+    except SystemExit:
+        _remove_if_empty(Path(cfg.run_dir))
+        raise
     print(json.dumps(summary["stages"], indent=2, default=str))
-    print(f"exported model: {summary['model_file']}")
+    d = summary["denoise"]
+    print(
+        f"exported model: {summary['model_file']}\n"
+        f"denoise schedule stored with it: {d['iterations']} iterations x {d['vertex_iterations']} vertex updates "
+        f"(model.denoise of the config, the zoo's validated value for {cfg.model.name}; not validated on this run: "
+        f"override with python -m hypermd.denoise --iterations N, or fit with model.denoise.iterations=N)"
+    )
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ checkpoint:           # the best epoch by validation angle
   mode: min
   save_top_k: 1
   filename: "best-{epoch:02d}"
+  enable_version_counter: false   # a resumed run replaces its best file instead of adding best-*-v1.ckpt
 last:                 # last.ckpt every 200 steps too, so a killed run resumes losing little
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   save_last: true
@@ -14,5 +15,5 @@ lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: step
 progress:
-  _target_: lightning.pytorch.callbacks.TQDMProgressBar
+  _target_: hypermd.lit.progress.RunProgressBar   # stage k of n, epoch e of E, stage and run ETA
   refresh_rate: 20

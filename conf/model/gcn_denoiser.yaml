@@ -5,5 +5,5 @@ defaults:
 
 name: gcn_denoiser
 denoise:
-  iterations: 15
+  iterations: 3     # the zoo's validated value for gcn_denoiser (zoo/index.json)
   vertex_iterations: 10

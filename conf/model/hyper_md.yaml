@@ -5,5 +5,5 @@ kwargs:
   preset: cpu
 # Denoising defaults stored with the exported model (outer iterations x vertex updates each).
 denoise:
-  iterations: 20
+  iterations: 4     # the zoo's validated value for Hyper-MD (zoo/index.json, chosen by publish --retune)
   vertex_iterations: 10

@@ -49,16 +49,25 @@ def _as_batch(batch: dict[str, Tensor]) -> dict[str, Tensor]:
     return batch
 
 
-def patch_batches(dataset: Any, batch_size: int = 1024, max_patches: int | None = None, seed: int = 0) -> Iterator[Mapping[str, Tensor]]:
+class patch_batches:  # noqa: N801  (a function before; an iterable with a length now, so progress bars get a total)
     """Contract batches of (a random subset of at most ``max_patches`` of) a ``PatchDataset``, in index order.
 
     ``dataset[int_array]`` reads a whole batch at once (memory-mapped cache).
+    Iterable more than once; ``len()`` is the number of batches.
     """
-    index = np.arange(len(dataset))
-    if max_patches is not None and len(index) > max_patches:
-        index = np.sort(np.random.default_rng(seed).choice(len(index), size=max_patches, replace=False))
-    for start in range(0, len(index), batch_size):
-        yield dataset[index[start : start + batch_size]]
+
+    def __init__(self, dataset: Any, batch_size: int = 1024, max_patches: int | None = None, seed: int = 0) -> None:
+        index = np.arange(len(dataset))
+        if max_patches is not None and len(index) > max_patches:
+            index = np.sort(np.random.default_rng(seed).choice(len(index), size=max_patches, replace=False))
+        self.dataset, self.index, self.batch_size = dataset, index, batch_size
+
+    def __len__(self) -> int:
+        return -(-len(self.index) // self.batch_size)
+
+    def __iter__(self) -> Iterator[Mapping[str, Tensor]]:
+        for start in range(0, len(self.index), self.batch_size):
+            yield self.dataset[self.index[start : start + self.batch_size]]
 
 
 @torch.inference_mode()
