@@ -198,6 +198,8 @@ def _module(cfg: DictConfig, stage: int) -> StageModule:
 
 def preflight(cfg: DictConfig) -> None:
     """Refuse a configuration that cannot run, before any folder, data or model is built (one-line errors)."""
+    from .data.sources import resolve_path
+
     missing = sorted(k for k in OmegaConf.missing_keys(cfg) if not k.startswith("hydra"))
     if missing:
         hint = " (the folder of your clean meshes)" if missing[0] == "data.source.path" else ""
@@ -206,7 +208,7 @@ def preflight(cfg: DictConfig) -> None:
     for index, source in enumerate(sources):
         for key in ("path", "noisy_path"):
             value = source.get(key)
-            if value is not None and not Path(str(value)).expanduser().is_dir():
+            if value is not None and not resolve_path(str(value)).is_dir():
                 where = "data.source" if index == 0 else f"data.source.sources[{index - 1}]"
                 raise ValueError(f"{where}.{key}={value}: no such folder")
     accelerator = str(cfg.trainer.get("accelerator", "cpu"))
