@@ -25,8 +25,8 @@ COLUMNS = ("file", "faces", "seconds", "iterations", "E_a", "error")
 
 
 def is_many(path: str) -> bool:
-    """Whether an INPUT names many meshes: an existing folder or a shell pattern."""
-    return Path(path).is_dir() or glob.has_magic(path)
+    """Whether an INPUT names many meshes: an existing folder, or a shell pattern that is not itself a file name."""
+    return Path(path).is_dir() or (glob.has_magic(path) and not Path(path).is_file())
 
 
 def mesh_files(pattern: str) -> list[Path]:
