@@ -77,7 +77,7 @@ def plan(command: str) -> tuple[str | None, str]:
         return "the test suite itself (.ci/run runs it)", command
     if command.startswith("python benchmarks/"):
         return "a benchmark (minutes each; it reports its own timings)", command
-    if "data=shared" in command or "../shared/meshes" in command:
+    if any(word in command for word in ("data=shared", "data=mixed", "experiment=zoo_", "experiment=learning_curve", "../shared/meshes")):
         # not in a user's clone; here its first run builds a cache of 14 real meshes (many minutes)
         return "reads this project's real meshes (../shared/meshes, not in a clone)", command
     if "hydra/launcher=slurm" in command:

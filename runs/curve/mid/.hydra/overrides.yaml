@@ -1,0 +1,2 @@
+- experiment=learning_curve
+- model.kwargs.preset=mid
