@@ -9,7 +9,9 @@ E_a in degrees of the held-out meshes' validation patches) at every epoch, and
 where the run logged it. A run from before that tag existed needs a
 ``cpu_time.json`` beside it, ``{"cpu_seconds": S, "step": N}``: the process's CPU
 time (``ps -o time``) read when it had done N optimizer steps; every step costs
-the same work, so step k is placed at ``k / N * S``. Prints a table (preset,
+the same work, so step k is placed at ``k / N * S``; with ``"resumed_from_step"``
+and ``"cpu_seconds_at_resume"`` the CPU time a resumed session logs is offset by
+what the session before it had used. Prints a table (preset,
 epochs, patches seen, CPU-minutes, E_a) and draws the curves.
 """
 
@@ -38,8 +40,13 @@ def read_curve(run: Path) -> dict:
                     points.setdefault(event.step, {})[key] = event.value
     steps = sorted(s for s, p in points.items() if "angle" in p)
     cpu = [points[s].get("cpu") for s in steps]
+    record = run / "cpu_time.json"
+    if record.exists() and "resumed_from_step" in json.loads(record.read_text()):
+        # A run resumed from a checkpoint older than the tag logs its CPU time from 0: add what came before.
+        known = json.loads(record.read_text())
+        offset = float(known["cpu_seconds_at_resume"]) / 60.0
+        cpu = [c + offset if c is not None and s > int(known["resumed_from_step"]) else c for s, c in zip(steps, cpu)]
     if any(c is None for c in cpu):
-        record = run / "cpu_time.json"
         if not record.exists():
             raise SystemExit(f"{run}: no train/cpu_minutes logged and no {record.name} to place the steps")
         known = json.loads(record.read_text())
