@@ -1,5 +1,10 @@
 """``python -m hypermd.fit``: train a registered model through its stages (Hydra app, ``conf/fit.yaml``).
 
+(About 350 lines, over the project's 300: it is the one sequence of a run —
+preflight, the stage loop with stage-1 reuse, feature caching, interruption
+and export — kept whole so that it reads top to bottom; the run folder's
+mechanics live in :mod:`hypermd.run_folder`.)
+
 Examples::
 
     python -m hypermd.fit model=hyper_md                      # stages 1 -> 2 -> 3 on synthetic meshes
@@ -45,8 +50,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
-import shutil
 import sys
 import time
 import warnings
@@ -58,21 +61,18 @@ import lightning as L
 from omegaconf import DictConfig, OmegaConf
 
 from ._resources import conf_dir
-from .atomic import SealedCheckpointIO, atomic_write, check_torch_file, read_sealed, seal, seal_state
+from .atomic import SealedCheckpointIO, atomic_write, check_torch_file
 from .export import load_net_weights, save_model
 from .inference import default_batch_size
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
 from .models import create_model
+from .run_folder import EXIT_INTERRUPTED, SigtermWatch, copy_verified, describe_tags, read_torch_stage, remove_if_empty, resume_hint, usable
 
 log = logging.getLogger("hypermd.fit")
 # Stages 2 and 3 keep the frozen parts of the net in eval mode on purpose.
 warnings.filterwarnings("ignore", message=r"Found \d+ module\(s\) in eval mode", category=UserWarning)
 # Lightning's own pytree code trips torch's LeafSpec deprecation on every fit; nothing a user can act on.
 warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated", category=FutureWarning)
-
-#: Exit code of a fit stopped by SIGTERM (128 + 15, the shell's convention for a process ended by that signal).
-EXIT_INTERRUPTED = 143
-
 
 class _NoLitLoggerTip(logging.Filter):
     """Drops Lightning's advertisement for its cloud logger, printed by every Trainer."""
@@ -83,38 +83,6 @@ class _NoLitLoggerTip(logging.Filter):
 
 for _name in ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero", "lightning_utilities.core.rank_zero"):
     logging.getLogger(_name).addFilter(_NoLitLoggerTip())
-
-#: What the TensorBoard tags of a stage mean (written as the run's "about/tags" text).
-TAG_DESCRIPTIONS = {
-    "val/angle": "mean E_a of the validation patches, degrees: angle between predicted and ground-truth facet normal",
-    "val/angle/catNN": "the same for the validation patches of Table 1 category NN (1..12)",
-    "val/loss": "mean squared error of the validation patches' predicted normals (mapped to [0, 1]), the training loss",
-    "train/loss": "mean squared error of the training batch (per step) and of the epoch (train/loss_epoch)",
-    "train/angle": "mean E_a of the epoch's training patches, degrees",
-    "train/patches_per_s": "training throughput of the epoch, patches per second",
-    "lr-Adam": "learning rate (one-cycle schedule), per step",
-}
-
-
-def _run_dir_choice(overrides: Any, default: str) -> str:
-    """``hydra.run.dir``: the ``run_dir=`` override where one is given (a resumed run logs into it), else ``default``."""
-    for item in overrides or ():
-        if str(item).startswith("run_dir="):
-            return str(item).split("=", 1)[1]
-    return default
-
-
-def _hydra_subdir_choice(overrides: Any, stamp: str) -> str:
-    """``hydra.output_subdir``: ``.hydra``; a resumed run's own record goes below it, keeping the original config."""
-    given = _run_dir_choice(overrides, "")
-    resumed = bool(given) and (Path(given) / ".hydra" / "config.yaml").is_file()
-    return f".hydra/resumed-{stamp}" if resumed else ".hydra"
-
-
-for _resolver, _function in (("hypermd_run_dir", _run_dir_choice), ("hypermd_hydra_subdir", _hydra_subdir_choice)):
-    if not OmegaConf.has_resolver(_resolver):
-        OmegaConf.register_new_resolver(_resolver, _function)
-
 
 def _container(node: Any) -> Any:
     return OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) or OmegaConf.is_list(node) else node
@@ -163,28 +131,6 @@ def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int, plan: dict
     )
 
 
-def _usable(path: Path, what: str, consequence: str = "training it again") -> bool:
-    """Whether ``path`` exists and passes :func:`check_torch_file`; a file that fails is reported and moved aside."""
-    if not path.exists():
-        return False
-    problem = check_torch_file(path, allow_unsealed=True)
-    if problem is None:
-        return True
-    aside = path.with_name(path.name + ".corrupt")
-    os.replace(path, aside)
-    log.warning("%s: %s; moved aside to %s, %s", what, problem, aside.name, consequence)
-    return False
-
-
-def _copy_verified(source: Path, target: Path) -> None:
-    """Copy a verified torch file atomically (sealing an unsealed one on the way); the copy is verified before the rename."""
-    data = read_sealed(source, allow_unsealed=True)
-    if seal_state(data) == "unsealed":
-        data = seal(data)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(target, data, verify=lambda tmp: read_sealed(tmp))
-
-
 def _module(cfg: DictConfig, stage: int) -> StageModule:
     settings = cfg.stages[f"stage{stage}"]
     return STAGES[stage](
@@ -223,18 +169,6 @@ def preflight(cfg: DictConfig) -> None:
             raise ValueError(f"init_from={problem}")
 
 
-def _resume_hint(run_dir: Path) -> str:
-    """The command that resumes this run: the overrides it was started with, ``run_dir`` set to it."""
-    overrides: list[str] = []
-    try:
-        from hydra.core.hydra_config import HydraConfig
-
-        overrides = [o for o in HydraConfig.get().overrides.task if not o.startswith("run_dir=")]
-    except ValueError:  # not under hydra.main (a test or a notebook)
-        pass
-    return " ".join(["python -m hypermd.fit", *overrides, f"run_dir={run_dir}"])
-
-
 def _export_interrupted(cfg: DictConfig, run_dir: Path, stage: int, previous: Path | None, summary: dict[str, Any]) -> str:
     """Export the best finished checkpoint of an interrupted run as ``model.pt``; returns what was exported."""
     stage_dir = run_dir / f"stage{stage}"
@@ -255,52 +189,9 @@ def _export_interrupted(cfg: DictConfig, run_dir: Path, stage: int, previous: Pa
     return f"{run_dir / 'model.pt'} ({arch}, from {source.relative_to(run_dir) if source.is_relative_to(run_dir) else source})"
 
 
-def read_torch_stage(path: Path) -> int:
-    """The stage (1, 2, 3) a checkpoint of ``fit`` was written by."""
-    from .atomic import load_torch
-
-    return int(load_torch(path, allow_unsealed=True).get("hypermd_stage", 3))
-
-
 def _schedule(cfg: DictConfig) -> dict[str, Any]:
     # denoising must cut the same patches the net was trained on
     return {**_container(cfg.model.denoise), "nodes": int(cfg.data.nodes), "ring": int(cfg.data.ring)}
-
-
-def _describe_tags(trainer: L.Trainer) -> None:
-    experiment = getattr(trainer.logger, "experiment", None)
-    if experiment is not None and hasattr(experiment, "add_text"):
-        table = "\n".join(["| tag | meaning |", "|---|---|", *(f"| `{k}` | {v} |" for k, v in TAG_DESCRIPTIONS.items())])
-        experiment.add_text("about/tags", table, 0)
-
-
-class _SigtermWatch:
-    """Notes a SIGTERM that arrives outside ``trainer.fit`` (data building, feature extraction, between stages).
-
-    Inside ``trainer.fit`` Lightning's own handler runs too (it calls the one it found) and stops the loop
-    with ``SIGTERMException``; outside, this flag is checked after each step of the run.
-    """
-
-    def __init__(self) -> None:
-        self.received = False
-        self._previous: Any = None
-
-    def __enter__(self) -> _SigtermWatch:
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGTERM, self._note)
-        return self
-
-    def _note(self, signum: int, frame: Any) -> None:
-        self.received = True
-
-    def __exit__(self, *exc: Any) -> None:
-        import signal
-
-        if self._previous is not None:
-            signal.signal(signal.SIGTERM, self._previous)
 
 
 def _interrupted(cfg: DictConfig, run_dir: Path, stage: int, stages: list[int], previous: Path | None, summary: dict[str, Any]) -> None:
@@ -309,7 +200,7 @@ def _interrupted(cfg: DictConfig, run_dir: Path, stage: int, stages: list[int], 
     position = stages.index(stage) + 1
     print(
         f"error: fit stopped by SIGTERM in stage {stage} ({position} of {len(stages)}); exported {exported}\n"
-        f"resume with: {_resume_hint(run_dir)}",
+        f"resume with: {resume_hint(run_dir)}",
         file=sys.stderr,
     )
     raise SystemExit(EXIT_INTERRUPTED)
@@ -321,11 +212,11 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     A SIGTERM (a scheduler's stop, ``kill``) ends the run with :data:`EXIT_INTERRUPTED`: the best
     validated checkpoint so far is exported as ``model.pt`` and the command that resumes the run is printed.
     """
-    with _SigtermWatch() as watch:
+    with SigtermWatch() as watch:
         return _train(cfg, watch)
 
 
-def _train(cfg: DictConfig, watch: _SigtermWatch) -> dict[str, Any]:
+def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
     from lightning.pytorch.utilities.exceptions import SIGTERMException
 
     preflight(cfg)  # before the run folder exists
@@ -359,9 +250,9 @@ def _train(cfg: DictConfig, watch: _SigtermWatch) -> dict[str, Any]:
         final = stage_dir / "final.ckpt"
         settings = cfg.stages[f"stage{stage}"]
         stored = Path(cfg.stage1_store) / f"{key}.ckpt"
-        done = _usable(final, f"stage {stage} final checkpoint {final}")
-        if stage == 1 and not done and cfg.reuse_stage1 and _usable(stored, f"stage-1 store entry {stored}"):
-            _copy_verified(stored, final)
+        done = usable(final, f"stage {stage} final checkpoint {final}")
+        if stage == 1 and not done and cfg.reuse_stage1 and usable(stored, f"stage-1 store entry {stored}"):
+            copy_verified(stored, final)
             log.info("stage 1: reusing %s (same N_D, data and settings)", stored)
             summary["stages"]["stage1"] = {"reused": str(stored)}
             done = True
@@ -394,9 +285,9 @@ def _train(cfg: DictConfig, watch: _SigtermWatch) -> dict[str, Any]:
             "later_epochs_ratio": sum(int(cfg.stages[f"stage{s}"].epochs) for s in later) / max(int(settings.epochs), 1) if stage > 1 else 0.0,
         }
         trainer = _trainer(cfg, run_dir, stage, int(settings.epochs), plan)
-        _describe_tags(trainer)
+        describe_tags(trainer)
         last = stage_dir / "last.ckpt"
-        resume = _usable(last, f"stage {stage} last checkpoint {last}", "restarting that stage from its beginning")
+        resume = usable(last, f"stage {stage} last checkpoint {last}", "restarting that stage from its beginning")
         if watch.received:  # during the feature extraction
             _interrupted(cfg, run_dir, stage, stages, previous, summary)
         try:
@@ -413,7 +304,7 @@ def _train(cfg: DictConfig, watch: _SigtermWatch) -> dict[str, Any]:
         }
         log.info("stage %d: %.1f s, val angle %s", stage, seconds, summary["stages"][f"stage{stage}"]["val_angle"])
         if stage == 1 and cfg.reuse_stage1:
-            _copy_verified(final, stored)
+            copy_verified(final, stored)
         previous = final
 
     if watch.received:  # after the last stage's fit returned: it is complete, export it as usual
@@ -438,21 +329,6 @@ def _train(cfg: DictConfig, watch: _SigtermWatch) -> dict[str, Any]:
     return summary
 
 
-def _remove_if_empty(run_dir: Path) -> None:
-    """Remove a run folder that holds nothing but Hydra's record and the log (a run that failed before training)."""
-    if not run_dir.is_dir():
-        return
-    kept = [p for p in run_dir.iterdir() if p.name != ".hydra" and not (p.suffix == ".log" and p.is_file())]
-    if kept:
-        return
-    shutil.rmtree(run_dir, ignore_errors=True)
-    here = Path.cwd().resolve()
-    for parent in run_dir.resolve().parents:  # outputs/fit/<model>/ of a first attempt, up to the working folder
-        if parent == here or here not in parent.parents or any(parent.iterdir()):
-            break
-        parent.rmdir()
-
-
 @hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="fit")
 def main(cfg: DictConfig) -> None:
     from ._cli import guard
@@ -460,7 +336,7 @@ def main(cfg: DictConfig) -> None:
     try:
         summary = guard(lambda: train(cfg))
     except SystemExit:
-        _remove_if_empty(Path(cfg.run_dir))
+        remove_if_empty(Path(cfg.run_dir))
         raise
     print(json.dumps(summary["stages"], indent=2, default=str))
     d = summary["denoise"]

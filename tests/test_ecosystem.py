@@ -85,12 +85,14 @@ def test_unpacked_wheel_finds_configs_and_zoo(wheel, tmp_path):
     assert probe.returncode == 0, probe.stderr
     module, conf, zoo_dir, default = probe.stdout.split()
     assert module.startswith(str(site)) and conf == str(site / "hypermd" / "_conf") and zoo_dir == str(site / "hypermd" / "_zoo")
-    assert default == "hyper_md.shared_cpu"
+    from hypermd import zoo
+
+    assert default == zoo.default_name()  # the wheel's index is the checkout's
     help_text = run(["-m", "hypermd.fit", "--help"], empty, env)
     assert help_text.returncode == 0, help_text.stderr
     assert "train a registered model" in help_text.stdout and "trainer: cpu, ddp, gpu, smoke" in help_text.stdout
     listed = run(["-m", "hypermd.denoise", "--list"], empty, env)
-    assert "hyper_md.shared_cpu  (default)" in listed.stdout
+    assert f"{zoo.default_name()}  (default)" in listed.stdout
     assert sorted(p.name for p in empty.iterdir()) == []  # --help and --list leave nothing behind
 
 

@@ -1,4 +1,4 @@
-"""The one facet patch extractor, shared by training and denoising.
+"""The one facet patch extractor, shared by training and denoising (one job, just over 300 lines).
 
 A patch of facet i holds the ``N = PATCH_NODES`` facets of its vertex-sharing
 ``r``-ring (``PATCH_RING``) whose centroids lie nearest to the centroid of
