@@ -91,15 +91,23 @@ def rows(batch: dict[str, torch.Tensor], lo: int, hi: int) -> dict[str, torch.Te
     return {k: v[lo:hi] for k, v in batch.items()}
 
 
-def baseline_models(rev: str) -> object:
-    """``hypermd.models`` as it was at git revision ``rev``, imported as ``hypermd_base_<rev>.models``."""
+def baseline_package(rev: str, submodules: tuple[str, ...] = ()) -> object:
+    """``hypermd`` as it was at git revision ``rev``, imported as ``hypermd_base_<rev>`` (with ``submodules`` loaded)."""
     name = "hypermd_base_" + "".join(c if c.isalnum() else "_" for c in rev)
-    root = Path(tempfile.mkdtemp(prefix="bench_network_"))
+    root = Path(tempfile.mkdtemp(prefix="hypermd_baseline_"))
     archive = subprocess.run(["git", "-C", str(REPO), "archive", rev, "hypermd"], check=True, capture_output=True).stdout
     subprocess.run(["tar", "-x", "-C", str(root)], input=archive, check=True)
     (root / "hypermd").rename(root / name)
     sys.path.insert(0, str(root))
-    return importlib.import_module(f"{name}.models")
+    package = importlib.import_module(name)
+    for sub in submodules:
+        importlib.import_module(f"{name}.{sub}")
+    return package
+
+
+def baseline_models(rev: str) -> object:
+    """``hypermd.models`` as it was at git revision ``rev``."""
+    return importlib.import_module(f"{baseline_package(rev).__name__}.models")
 
 
 def matmul_gflops(repeats: int, size: int = 2048) -> float:

@@ -31,14 +31,11 @@ phases and this process's peak RSS (``resource.getrusage``); run it under
 from __future__ import annotations
 
 import argparse
-import importlib
 import multiprocessing as mp
 import os
 import resource
 import statistics
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -50,22 +47,16 @@ from hypermd.baselines import create_baseline
 from hypermd.geometry import add_gaussian_noise, face_normals, load_mesh, normalize_scale
 from hypermd.inference import LearnedDenoiser
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_network  # noqa: E402  (the baseline importer, beside this file)
+
 REPO = Path(__file__).resolve().parents[1]
 PHASES = ("setup", "angles", "patches", "network", "vertex update")
 
 
 def baseline_package(rev: str):
-    """``hypermd`` as it was at git revision ``rev``, imported as ``hypermd_base_<rev>``."""
-    name = "hypermd_base_" + "".join(c if c.isalnum() else "_" for c in rev)
-    root = Path(tempfile.mkdtemp(prefix="bench_phases_"))
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", rev, "hypermd"], check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(root)], input=archive, check=True)
-    (root / "hypermd").rename(root / name)
-    sys.path.insert(0, str(root))
-    package = importlib.import_module(name)
-    for sub in ("models", "data.facets", "inference", "inference.network", "inference.schedule"):
-        importlib.import_module(f"{name}.{sub}")
-    return package
+    """``hypermd`` as it was at git revision ``rev`` with the modules the phase table times (see bench_network)."""
+    return bench_network.baseline_package(rev, ("models", "data.facets", "inference", "inference.network", "inference.schedule"))
 
 
 def _spin() -> None:

@@ -150,9 +150,11 @@ def schedule_search(
                 work, done = vertices, 0
                 for target in steps_wanted:
                     if target > done:
-                        refiner = refiners.setdefault(
-                            schedule.refine_radius, GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
-                        )
+                        if schedule.refine_radius not in refiners:  # (not setdefault: it would build one every time)
+                            refiners[schedule.refine_radius] = GuidedFiltering(
+                                faces, len(vertices), radius=schedule.refine_radius, updater=steps.context.updater
+                            )
+                        refiner = refiners[schedule.refine_radius]
                         work = refine(work, faces, guidance, dataclasses.replace(schedule, refine_iterations=target - done), refiner)
                         done = target
                     record(dataclasses.replace(schedule, refine_iterations=target), work, clean, faces)

@@ -97,3 +97,18 @@ def test_noise_raises_alpha_n(sphere):
     weak = facet_angles(add_gaussian_noise(v, f, 0.05, seed=1), f).alpha_n.mean()
     strong = facet_angles(add_gaussian_noise(v, f, 0.4, seed=1), f).alpha_n.mean()
     assert strong > 2 * weak
+
+
+def test_facet_context_reuses_its_patch_rings_for_the_agent_angles(sphere):
+    # The patch topology's 2-ring rows serve alpha^g too: the angles equal those of facet_angles built from scratch.
+    from hypermd.data.facets import FacetContext, PatchSettings
+    from hypermd.geometry import add_gaussian_noise, facet_angles
+
+    v, f = sphere
+    noisy = add_gaussian_noise(v, f, 0.3, seed=2)
+    expected = facet_angles(noisy, f)
+    for patch in (PatchSettings(32, 2), PatchSettings(20, 3)):
+        got = FacetContext(f, len(v), patch).angles(noisy)
+        np.testing.assert_array_equal(got.alpha_g, expected.alpha_g)
+        np.testing.assert_array_equal(got.alpha_n, expected.alpha_n)
+        np.testing.assert_array_equal(got.category, expected.category)

@@ -4,6 +4,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from conftest import SMALL, make_batch
 from hypermd.models import (
     EdgeConv,
     create_model,
@@ -14,37 +15,7 @@ from hypermd.models import (
 )
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Tiny tensors: one intra-op thread avoids waiting on a busy second core."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
-SMALL = dict(static_widths=(8, 8, 12), dynamic_widths=(12, 12, 16), fusion_width=16, head_widths=(16, 12, 8))
-
-
-def make_batch(real_counts, n=16, c=16, seed=0, dtype=torch.float32):
-    """Contract patches: ``real_counts[b]`` real nodes, random edge-adjacency among them."""
-    g = torch.Generator().manual_seed(seed)
-    b = len(real_counts)
-    real = torch.tensor(real_counts).view(b, 1)
-    mask = torch.arange(n).unsqueeze(0) < real
-    neighbors = (torch.rand(b, n, 3, generator=g) * real.unsqueeze(-1)).long()
-    itself = torch.arange(n).view(1, n, 1).expand(b, n, 3)
-    drop = torch.rand(b, n, 3, generator=g) < 0.2  # missing neighbours point at the node itself
-    neighbors = torch.where(mask.unsqueeze(-1) & ~drop, neighbors, itself)
-    features = torch.randn(b, n, c, generator=g, dtype=dtype) * mask.unsqueeze(-1)
-    return {
-        "features": features,
-        "neighbors": neighbors,
-        "mask": mask,
-        "target": F.normalize(torch.randn(b, 3, generator=g, dtype=dtype), dim=-1),
-        "alpha": torch.rand(b, 2, generator=g, dtype=dtype) * torch.tensor([50.0, 120.0], dtype=dtype),
-        "category": torch.randint(1, 13, (b,), generator=g),
-    }
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def naive_edge_features(layer, x, neighbors):

@@ -204,17 +204,25 @@ class GuidedFiltering:
         Spatial sigma in mean adjacent-centroid distances of the current mesh.
     patches : (F, F) CSR, optional
         Vertex-sharing 1-rings, if already built.
+    updater : VertexUpdater, optional
+        Eq. 5 on these faces, if already built (the denoiser's facet pipeline has one).
     """
 
     def __init__(
-        self, faces: np.ndarray, n_vertices: int, radius: float = 2.0, sigma_s: float = 1.0, patches: sp.csr_matrix | None = None
+        self,
+        faces: np.ndarray,
+        n_vertices: int,
+        radius: float = 2.0,
+        sigma_s: float = 1.0,
+        patches: sp.csr_matrix | None = None,
+        updater: VertexUpdater | None = None,
     ) -> None:
         self.faces = np.asarray(faces, dtype=np.int64)
         self.radius = float(radius)
         self.sigma_s = float(sigma_s)
         self.edge_adjacency = face_edge_adjacency(self.faces)
         self.patches = patches if patches is not None else sp.csr_matrix(vertex_adjacency_faces(self.faces, n_vertices), dtype=np.float64)
-        self.updater = VertexUpdater(self.faces, n_vertices)
+        self.updater = updater if updater is not None else VertexUpdater(self.faces, n_vertices)
         self.neighbourhood: sp.csr_matrix | None = None
 
     def __call__(

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 import torch
 
 from ..geometry import FacetAngles, VertexUpdater, face_edge_adjacency, facet_angles, facet_rings
@@ -87,11 +88,19 @@ class FacetContext:
         """alpha^n, alpha^g and category of every facet of the geometry ``vertices`` (section 3.2)."""
         if self._agent_connectivity is None:  # built on first use: GCN-Denoiser never needs it
             self._agent_connectivity = {
-                "rings2": facet_rings(self.faces, self.n_vertices, 2),
+                "rings2": self._rings2(),
                 "adjacency": face_edge_adjacency(self.faces),
                 "updater": self.updater,
             }
         return facet_angles(vertices, self.faces, **self._agent_connectivity)
+
+    def _rings2(self) -> sp.csr_matrix:
+        """The vertex-sharing 2-rings of alpha^g: the patch topology's own rows when its ring is 2 (built once)."""
+        if self.patch.ring != 2:
+            return facet_rings(self.faces, self.n_vertices, 2)
+        t = self.topology
+        marks = np.ones(len(t.indices), dtype=np.int8)
+        return sp.csr_matrix((marks, t.indices, t.indptr), shape=(len(self.faces), len(self.faces)))
 
     def patches(self, vertices: np.ndarray, facets: np.ndarray | None = None) -> Iterator[PatchBatch]:
         """Patches of ``facets`` (default all) on ``vertices``, chunk by chunk (:func:`~hypermd.data.patches.iter_patches`)."""

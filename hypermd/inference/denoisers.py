@@ -108,7 +108,7 @@ class LearnedDenoiser:
             if guidance is None:  # refinement alone still needs the network's guidance
                 guidance = steps.network(work, report)
                 t0 = time.perf_counter()
-            refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius)
+            refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
             one_step = dataclasses.replace(schedule, refine_iterations=1)
             for j in range(schedule.refine_iterations):
                 work = refine(work, faces, guidance, one_step, refiner)
