@@ -22,6 +22,10 @@ stage1_store: ${oc.env:HYPERMD_CACHE,${oc.env:HOME}/.cache/hypermd}/stage1
 features:
   max_patches: 150000
 seed: 0
+# Torch threads for training; null: the cores not busy when the run starts (cores minus the 1-minute
+# load average, at least 1, capped by OMP_NUM_THREADS): a thread sharing its core with another busy
+# process stalls every operator (issue #13), so a busy 2-core machine trains faster on one thread.
+threads: null
 # Every artefact of a run goes here; rerunning with the same run_dir resumes it.
 run_dir: ${hydra:runtime.output_dir}
 

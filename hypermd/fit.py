@@ -212,7 +212,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     A SIGTERM (a scheduler's stop, ``kill``) ends the run with :data:`EXIT_INTERRUPTED`: the best
     validated checkpoint so far is exported as ``model.pt`` and the command that resumes the run is printed.
     """
-    with SigtermWatch() as watch:
+    from .inference.network import torch_threads
+
+    with SigtermWatch() as watch, torch_threads(cfg.get("threads")) as threads:
+        log.info("training with %d torch thread(s) (threads=%s)", threads, cfg.get("threads"))
         return _train(cfg, watch)
 
 

@@ -14,6 +14,8 @@ last:                 # last.ckpt every 200 steps too, so a killed run resumes l
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: step
+summary:              # one line per stage module: trained here, or frozen and trained in which stage
+  _target_: hypermd.lit.summary.StageSummary
 progress:
   _target_: hypermd.lit.progress.RunProgressBar   # stage k of n, epoch e of E, stage and run ETA
   refresh_rate: 20

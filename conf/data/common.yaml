@@ -9,7 +9,7 @@ category: null         # 1..12 keeps one Table 1 category
 batch_size: 256
 val_fraction: 0.2      # share of meshes held out
 balance: category      # none | category
-samples_per_epoch: null
+samples_per_epoch: 150000  # patches drawn (class-balanced) per stage-1 epoch; null: every training patch once
 val_max_patches: null # a fixed random subset of the validation patches; null keeps all
 num_workers: 0
 build_workers: 2
