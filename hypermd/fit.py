@@ -61,7 +61,7 @@ import lightning as L
 from omegaconf import DictConfig, OmegaConf
 
 from ._resources import conf_dir
-from .atomic import SealedCheckpointIO, atomic_write, check_torch_file
+from .atomic import SealedCheckpointIO, atomic_write, check_torch_file, load_torch
 from .export import load_net_weights, save_model
 from .inference import default_batch_size
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
@@ -257,7 +257,8 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         if stage == 1 and not done and cfg.reuse_stage1 and usable(stored, f"stage-1 store entry {stored}"):
             copy_verified(stored, final)
             log.info("stage 1: reusing %s (same N_D, data and settings)", stored)
-            summary["stages"]["stage1"] = {"reused": str(stored)}
+            cpu = load_torch(stored).get("hypermd_cpu_seconds")  # absent in checkpoints older than the CPU record
+            summary["stages"]["stage1"] = {"reused": str(stored), **({} if cpu is None else {"cpu_minutes": cpu / 60.0})}
             done = True
         if done:
             log.info("stage %d: done (%s), skipping", stage, final)
@@ -304,6 +305,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             "seconds": seconds,
             "val_angle": None if val is None else float(val),
             "train_patches": len(data.train_set) if stage > 1 else len(datamodule.train_dataset),
+            "cpu_minutes": module.cpu_seconds() / 60.0,  # every session of a resumed stage, feature extraction included
         }
         log.info("stage %d: %.1f s, val angle %s", stage, seconds, summary["stages"][f"stage{stage}"]["val_angle"])
         if stage == 1 and cfg.reuse_stage1:

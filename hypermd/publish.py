@@ -128,6 +128,12 @@ def retune(name: str, zoo_dir: Path | None = None, schedule_from: str | None = N
     return updated
 
 
+def _cpu_total(stages: dict[str, Any]) -> float | None:
+    """Training CPU minutes over the stages (a reused stage 1 counts with the run that trained it); None if any is unknown."""
+    minutes = [record.get("cpu_minutes") for record in stages.values()]
+    return None if any(m is None for m in minutes) else float(sum(minutes))
+
+
 def publish(
     run_dir: Path,
     tag: str,
@@ -176,7 +182,7 @@ def publish(
         command=command,
         config=config,
         denoise=dict(net.denoise_defaults),
-        metrics={**metrics, "training": summary["stages"], "iteration_validation": validation},
+        metrics={**metrics, "training": {**summary["stages"], "cpu_minutes_total": _cpu_total(summary["stages"])}, "iteration_validation": validation},
         default=default,
         notes=notes,
     )

@@ -336,6 +336,25 @@ def test_run_progress_bar_names_stage_epoch_and_estimates_the_run(monkeypatch):
     assert progress._clock(3725) == "1:02:05"
 
 
+def test_run_eta_reads_the_batch_size_of_the_real_training_loader(monkeypatch):
+    # fit's loader is built on PatchBatchSampler, so DataLoader.batch_size is None: the estimate must
+    # read the sampler's (with 1 it counted every later patch as a whole batch: an ETA of 2 h for 20 min)
+    import hypermd.lit.progress as progress
+    from torch.utils.data import DataLoader
+
+    from hypermd.data.sampling import PatchBatchSampler
+
+    loader = DataLoader(list(range(1000)), batch_sampler=PatchBatchSampler(np.zeros(1000, int), 100), collate_fn=lambda b: b)
+    assert loader.batch_size is None
+    trainer = _FakeTrainer(10, 10, 6)
+    trainer.train_dataloader = loader
+    bar = RunProgressBar()
+    bar.set_run(stage=1, position=1, stages=3, later_forward_patches=3000)
+    bar._started, bar._done_at_start = 100.0, 0
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: 110.0)
+    assert bar.estimates(trainer)[1] == pytest.approx(50.0 + 30 * progress.FORWARD_SHARE)
+
+
 def test_feature_batches_have_a_length():
     data = np.arange(1000)
     batches = patch_batches(data, batch_size=128, max_patches=300)

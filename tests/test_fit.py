@@ -145,6 +145,12 @@ def test_stage1_is_shared_between_ablations_and_runs_resume(tmp_path, mesh_folde
     assert "seconds" in first["stages"]["stage1"]
     second = train(fit_cfg(tmp_path / "b", mesh_folder, "model=hyper_md_no_fine"))
     assert "reused" in second["stages"]["stage1"]
+    # every stage records its CPU time; a reused stage 1 carries the CPU time of the run that trained it
+    assert all(first["stages"][k]["cpu_minutes"] > 0 for k in first["stages"])
+    trained = torch.load(tmp_path / "a" / "run" / "stage1" / "final.ckpt", weights_only=False)["hypermd_cpu_seconds"]
+    assert second["stages"]["stage1"]["cpu_minutes"] == pytest.approx(trained / 60.0)
+    assert trained / 60.0 <= first["stages"]["stage1"]["cpu_minutes"]  # the summary's is taken after the save
+    assert second["stages"]["stage2"]["cpu_minutes"] > 0
     a = torch.load(tmp_path / "a" / "run" / "stage1" / "final.ckpt", weights_only=True)["state_dict"]
     b = torch.load(tmp_path / "b" / "run" / "stage2" / "final.ckpt", weights_only=True)["state_dict"]
     for key in a:

@@ -125,3 +125,22 @@ def test_remeasure_replaces_only_the_test_metrics(tiny_zoo, tmp_path, capsys):
         with pytest.raises(SystemExit) as info:
             publish_main(argv)
         assert info.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_cpu_total_of_the_stages():
+    from hypermd.publish import _cpu_total
+
+    assert _cpu_total({"stage1": {"cpu_minutes": 30.5}, "stage2": {"cpu_minutes": 2.0, "seconds": 9.0}}) == pytest.approx(32.5)
+    assert _cpu_total({"stage1": {"reused": "x.ckpt"}, "stage2": {"cpu_minutes": 2.0}}) is None  # unknown stays unknown
+
+
+def test_wide_zoo_entries_record_schedule_cpu_time_data_and_command():
+    wide = {n: e for n, e in zoo.entries().items() if n.endswith(".wide_cpu")}
+    assert wide
+    for name, entry in wide.items():
+        training = entry.metrics["training"]
+        stages = [k for k in training if k.startswith("stage")]
+        assert training["cpu_minutes_total"] == pytest.approx(sum(training[k]["cpu_minutes"] for k in stages)), name
+        assert training["cpu_minutes_total"] > 30, name  # stage 1 alone is the ~38 CPU-minute learning-curve run
+        assert entry.denoise["refine_iterations"] >= 0 and entry.denoise["iterations"] >= 1, name
+        assert entry.data == "MixedSource" and "0.7" in entry.noise and "experiment=zoo_wide_cpu" in entry.command, name

@@ -26,6 +26,15 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
 
 
+def _batch_size(loader: Any) -> int:
+    """Patches per training batch: a loader built on a batch sampler has ``batch_size=None``."""
+    for source in (loader, getattr(loader, "batch_sampler", None)):
+        size = getattr(source, "batch_size", None)
+        if size:
+            return int(size)
+    return 1
+
+
 class RunProgressBar(TQDMProgressBar):
     """:class:`~lightning.pytorch.callbacks.TQDMProgressBar` over a multi-stage run (``fit`` calls :meth:`set_run`)."""
 
@@ -66,7 +75,7 @@ class RunProgressBar(TQDMProgressBar):
         total = trainer.num_training_batches * trainer.max_epochs if trainer.max_epochs and trainer.max_epochs > 0 else float("nan")
         left_batches = max(total - trainer.global_step, 0)
         stage_left = left_batches * per_batch
-        batch_size = getattr(trainer.train_dataloader, "batch_size", None) or 1
+        batch_size = _batch_size(trainer.train_dataloader)
         later = self.later_forward_patches * per_batch / batch_size * FORWARD_SHARE
         later += self.later_epochs_ratio * total * per_batch
         return stage_left, stage_left + later
