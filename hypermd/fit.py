@@ -347,9 +347,10 @@ def main(cfg: DictConfig) -> None:
     d = summary["denoise"]
     print(
         f"exported model: {summary['model_file']}\n"
-        f"denoise schedule stored with it: {d['iterations']} iterations x {d['vertex_iterations']} vertex updates "
-        f"(model.denoise of the config, the zoo's validated value for {cfg.model.name}; not validated on this run: "
-        f"override with python -m hypermd.denoise --iterations N, or fit with model.denoise.iterations=N)"
+        f"denoise schedule stored with it: {d['iterations']} network iterations x {d['vertex_iterations']} vertex updates, "
+        f"then {d.get('refine_iterations', 0)} guided refinement steps (sigma_r {d.get('refine_sigma_r', '-')}) "
+        f"(model.denoise of the config, conf/model/{cfg.model.name}.yaml says which zoo entry chose it; not validated on this run: "
+        f"override with python -m hypermd.denoise --iterations N --refine-iterations K, or fit with model.denoise.iterations=N)"
     )
 
 

@@ -273,7 +273,9 @@ def test_sigterm_exits_nonzero_exports_best_and_says_how_to_resume(tmp_path, mes
     net, payload = load_model(run_dir / "model.pt")
     assert payload["model"] == "hyper_md" and payload["meta"]["interrupted"]["stage"] == 2
     assert "stage2/best-" in payload["meta"]["interrupted"]["from"]
-    assert payload["denoise"]["iterations"] == 4
+    # conf/model/hyper_md.yaml stores hyper_md.shared_cpu's validated schedule, refinement included
+    shared = zoo.entries()["hyper_md.shared_cpu"].denoise
+    assert {k: payload["denoise"][k] for k in shared} == shared
     assert not (run_dir / "stage2" / "final.ckpt").exists() and (run_dir / "stage1" / "final.ckpt").exists()
     # the resumed run finishes and overwrites the interim export
     monkeypatch.setattr(fit, "_trainer", made)
