@@ -50,6 +50,9 @@ error_max: 30.0
 scans: false
 scans_dir: ${meshes_root}/scans
 progress: true
+# Worker processes for the missing results: 1 (in this process, one after another), N >= 2 (spawned local
+# processes, each with a share of the torch threads; records say so and the time tables note it) or auto (one per core).
+jobs: 1
 # Also write a results page (tables, pictures, command) there, e.g. docs/results.md.
 report: null
 # Every artefact of a run goes here; rerunning with the same run_dir resumes it.
@@ -69,6 +72,7 @@ hydra:
         methods=[noisy,gnf,hyper_md.shared_cpu,my:PATH/model.pt]   what to compare (default: all)
         tune=grid                     oracle-tune the baselines per case (marked with a dagger)
         max_faces=30000 meshes=[block]   quick runs
+        jobs=4                        compute 4 results at a time in local worker processes (auto: one per core)
         meshes_root=DIR               where test/clean and test/noisy are (or HYPERMD_MESHES)
         report=docs/results.md        also write a results page
         hydra/launcher=slurm -m ...   submit sweeps to SLURM (pip install "hypermd[cluster]")

@@ -1,7 +1,7 @@
 """Shared plumbing of the command-line tools: one error boundary, one-line errors, exit code 2.
 
 Every CLI (``denoise``, ``noise``, ``score`` through :func:`guarded`;
-``prepare`` and ``fit``, Hydra apps, through :func:`guard` and
+``prepare``, ``fit`` and ``evaluate``, Hydra apps, through :func:`guard` and
 :func:`hydra_entry`) turns a bad input into one line on stderr::
 
     error: <file or option>: <what is wrong>
@@ -28,6 +28,8 @@ from typing import Any, NoReturn
 
 from .geometry import MeshError, load_mesh
 
+#: The exceptions that mean "bad input" (exit code 2); anything else is a bug (exit code 1).
+BAD_INPUT = (MeshError, ValueError, OSError, KeyError)
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 1
 DEBUG_ENV = "HYPERMD_DEBUG"
@@ -55,7 +57,7 @@ def describe(exc: BaseException) -> str:
 
 
 def _report(exc: BaseException) -> NoReturn:
-    if isinstance(exc, (MeshError, ValueError, OSError, KeyError)):
+    if isinstance(exc, BAD_INPUT):
         fail(describe(exc))
     print(f"error: internal error ({type(exc).__name__}: {describe(exc)}); rerun with {DEBUG_FLAG} for the traceback", file=sys.stderr)
     raise SystemExit(EXIT_INTERNAL)

@@ -7,6 +7,7 @@ Examples::
     python -m hypermd.evaluate methods=[noisy,bnf,mine:outputs/fit/hyper_md/X/model.pt] max_faces=30000
     python -m hypermd.evaluate run_dir=outputs/evaluate/2026-12-12_08-00-00   # resume
     python -m hypermd.evaluate -m tune=none,grid                 # Hydra multirun: one run dir per job
+    python -m hypermd.evaluate jobs=4                            # 4 worker processes (hypermd.evaluation.jobs)
 
 Run directory (``run_dir``)::
 
@@ -20,6 +21,11 @@ A case is one mesh at one noise level (``bunny_0.2``) or one published pair
 (``bunny``). Finished (case, method) results are reused when their inputs and
 settings are unchanged, so an interrupted run continues where it stopped and
 adding a method to a finished run computes only that method.
+
+``jobs=N`` (N >= 2, or ``auto``: one per CPU core) computes the missing
+results in N local worker processes first (:mod:`hypermd.evaluation.jobs`);
+the run then goes on as a rerun that finds them all stored. ``jobs=1`` (the
+default) computes everything in this process, one result after another.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import logging
 import os
 import platform
 import time
+from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -40,6 +47,7 @@ from tqdm.auto import tqdm
 
 from ._resources import conf_dir
 from .data.sources import resolve_path
+from .evaluation.jobs import Settings, compute_units, missing_units, parse_jobs
 from .evaluation.methods import resolve_methods
 from .evaluation.pictures import summary_plot
 from .evaluation.report import write_report
@@ -88,6 +96,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         (paths); ``seconds``.
     """
     started, start = datetime.now(timezone.utc), time.perf_counter()
+    jobs = parse_jobs(cfg.get("jobs", 1))
     if cfg.pictures:
         _check_matplotlib()
     run_dir = Path(cfg.run_dir)
@@ -106,14 +115,18 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     skipped: list[str] = []
     computed = 0
     with tqdm(total=total, desc="evaluate", unit="run", disable=not cfg.progress) as bar:
+        pooled = _compute_in_workers(cfg, jobs, entries, methods, run_dir, bar) if jobs > 1 else None
+        steps = None if pooled is not None else bar  # the pool has made every step of the bar
         for entry in entries:
             cases = load_cases(entry, int(cfg.seed), cfg.noise_direction, _plain(cfg.kinds), cfg.max_faces)
             if not cases:
                 skipped.append(f"{entry.testset}/{entry.name}")
-                bar.update(len(entry.levels) * (len(methods) if entry.clean is not None else per_scan))
+                if steps is not None:
+                    steps.update(len(entry.levels) * (len(methods) if entry.clean is not None else per_scan))
                 continue
             for case in cases:
-                found, new = evaluate_case(case, methods, run_dir, bool(cfg.surface), cfg.device, bar)
+                found, new = evaluate_case(case, methods, run_dir, bool(cfg.surface), cfg.device, steps)
+                new = [*(pooled or {}).get((case.testset, case.name), []), *new]
                 computed += len(new)
                 (records if case.clean is not None else scans).extend(found)
                 if _wants_pictures(cfg, case.level) and case_methods(case, methods):
@@ -140,6 +153,34 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     return summary
 
 
+def _compute_in_workers(cfg: DictConfig, jobs: int, entries: list, methods: list, run_dir: Path, bar: Any) -> dict | None:
+    """The missing results computed by up to ``jobs`` worker processes: method keys per (test set, case).
+
+    None (nothing done) when fewer than two results are missing: the serial loop computes those in-process.
+    """
+    settings = Settings(
+        run_dir=run_dir,
+        seed=int(cfg.seed),
+        direction=cfg.noise_direction,
+        kinds=_plain(cfg.kinds),
+        max_faces=cfg.max_faces,
+        tune=cfg.tune,
+        tuned=_plain(cfg.tuned_methods),
+        grids=_plain(cfg.grids),
+        iterations=cfg.iterations,
+        surface=bool(cfg.surface),
+        device=cfg.device,
+        workers=jobs,
+    )
+    units, settled = missing_units(entries, methods, settings)
+    workers = min(jobs, len(units))
+    if workers < 2:
+        return None
+    log.info("computing %d results in %d worker processes", len(units), workers)
+    bar.update(settled)
+    return compute_units(units, replace(settings, workers=workers), bar)
+
+
 def _write_run(run_dir: Path, cfg: DictConfig, methods: list, summary: dict[str, Any], started: datetime) -> None:
     """``run.json``: how the run was made (the latest invocation, and every earlier one of a resumed run)."""
     path = run_dir / "run.json"
@@ -151,6 +192,7 @@ def _write_run(run_dir: Path, cfg: DictConfig, methods: list, summary: dict[str,
         "seconds": summary["seconds"],
         "computed": summary["computed"],
         "reused": summary["reused"],
+        "jobs": parse_jobs(cfg.get("jobs", 1)),
     }
     run = {
         **invocation,
@@ -173,11 +215,15 @@ def _write_run(run_dir: Path, cfg: DictConfig, methods: list, summary: dict[str,
 
 @hydra.main(config_path=str(conf_dir()), config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    summary = evaluate(cfg)
+    from ._cli import guard
+
+    summary = guard(lambda: evaluate(cfg))
     print(f"{summary['computed']} results computed, {summary['reused']} reused, in {summary['seconds']:.1f} s; run dir {summary['run_dir']}")
     for layout, path in summary["tables"].items():
         print(f"  {layout}: {path}")
 
 
 if __name__ == "__main__":
-    main()
+    from ._cli import hydra_entry
+
+    hydra_entry(main)

@@ -12,19 +12,20 @@ overwritten. Keys of a record: ``testset``, ``mesh``, ``level``, ``kind``,
 :data:`hypermd.metrics.METRIC_NAMES`, ``seconds``, ``iterations``, ``device``,
 ``params``, ``tuning``, ``tuning_seconds``, ``category_sum`` and
 ``category_count`` (E_a summed and facets counted per Table 1 category 1..12,
-categories of the noisy input), ``mesh_file`` (relative to the run directory)
-and ``identity``.
+categories of the noisy input), ``mesh_file`` (relative to the run directory),
+``identity`` and, for a record computed by ``jobs=N`` worker processes
+(N >= 2, side by side), ``jobs``: N.
 """
 
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..atomic import atomic_write
 from ..geometry.agent import N_CATEGORIES
 from .methods import Method
 from .testsets import Case
@@ -65,11 +66,9 @@ def load_result(path: Path, identity: dict[str, Any]) -> dict[str, Any] | None:
 
 
 def save_result(path: Path, record: dict[str, Any]) -> None:
-    """Write a record atomically (an interrupted run never leaves half a JSON)."""
+    """Write a record atomically (:func:`hypermd.atomic.atomic_write`: an interrupted run never leaves half a JSON)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(record, indent=1, default=_plain) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write(path, json.dumps(record, indent=1, default=_plain) + "\n")
 
 
 def category_errors(angles: np.ndarray, category: np.ndarray) -> tuple[list[float], list[int]]:

@@ -8,6 +8,11 @@ category: categories come from :func:`hypermd.geometry.facet_angles` of the
 A scan has no ground truth: its records hold the time only, ``noisy`` is
 skipped (the input is drawn anyway) and oracle-tuned baselines run with their
 default parameters.
+
+A method that fails on a case raises :class:`CaseError` (the failure was one
+of bad input: a mesh, value or file error) or :class:`CaseFailure` (anything
+else), both naming the case and the method, whether it ran here or in a
+worker process of ``jobs=N`` (:mod:`hypermd.evaluation.jobs`).
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from .._cli import BAD_INPUT, describe
 from ..geometry import facet_angles, load_mesh, save_mesh
 from ..metrics import face_angle_errors, mesh_errors
 from .methods import Method, run_method
@@ -25,6 +31,27 @@ from .results import category_errors, load_result, mesh_path, result_path, save_
 from .testsets import Case
 
 log = logging.getLogger("hypermd.evaluate")
+
+
+class CaseError(ValueError):
+    """A method failed on a case because of its input (a mesh, value or file error); the message names both."""
+
+
+class CaseFailure(RuntimeError):
+    """A method crashed on a case (a bug, or a worker process that died); the message names both."""
+
+
+def failure(where: str, exc: BaseException) -> Exception:
+    """``exc`` as a :class:`CaseError` or :class:`CaseFailure` whose one-line message starts with ``where`` (case and method)."""
+    if isinstance(exc, (CaseError, CaseFailure)):
+        return exc
+    kind = CaseError if isinstance(exc, BAD_INPUT) else CaseFailure
+    return kind(f"{where}: {type(exc).__name__}: {describe(exc)}")
+
+
+def unit_name(testset: str, case: str, method: str) -> str:
+    """How an error names one result: ``case TESTSET/CASE, method LABEL``."""
+    return f"case {testset}/{case}, method {method}"
 
 
 def case_methods(case: Case, methods: Sequence[Method]) -> list[Method]:
@@ -55,13 +82,31 @@ def evaluate_case(
                 category = facet_angles(case.vertices, case.faces).category
             if progress is not None:
                 progress.set_postfix_str(f"{case.testset}/{case.name} {method.label}")
-            record = _run(case, method, run_dir, identity, category, surface, device)
-            save_result(path, record)
+            record = compute_result(case, method, run_dir, identity, category, surface, device)
             computed.append(method.key)
         records.append(record)
         if progress is not None:
             progress.update(1)
     return records, computed
+
+
+def compute_result(
+    case: Case, method: Method, run_dir: Path, identity: dict, category: Any, surface: bool, device: str | None, jobs: int | None = None
+) -> dict[str, Any]:
+    """Run ``method`` on ``case``, save its mesh and record (atomically) and return the record.
+
+    ``jobs``: the size of the worker pool the record was computed in (stored
+    as the record's ``jobs``, so that tables can say its seconds were measured
+    side by side); None when it ran alone. A failure is raised as :func:`failure`.
+    """
+    try:
+        record = _run(case, method, run_dir, identity, category, surface, device)
+        if jobs is not None:
+            record["jobs"] = jobs
+        save_result(result_path(run_dir, case, method), record)
+    except Exception as exc:
+        raise failure(unit_name(case.testset, case.name, method.label), exc) from exc
+    return record
 
 
 def _run(case: Case, method: Method, run_dir: Path, identity: dict, category: Any, surface: bool, device: str | None) -> dict[str, Any]:

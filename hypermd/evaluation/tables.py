@@ -6,7 +6,8 @@ meshes of a kind at one noise level; ``ave`` is the mean of the level means.
 * Table 2 (synthetic test sets): E_a and E_v per noise level and averaged,
   simple vs complex meshes; E_v x1e-3 for simple, x1e-4 for complex.
 * Table 3 (ablations): the Hyper-MD family's E_a and E_v (level averages).
-* Table 4: seconds per mesh and per iteration of every method.
+* Table 4: seconds per mesh and per iteration of every method (with a note
+  when some results were computed side by side by ``jobs=N`` workers; likewise the scans' times).
 * Categories: E_a of the denoised facets per Table 1 category of the noisy input (facets pooled).
 * Pairs (published noisy/clean pairs): E_a and E_v per mesh.
 * Noise levels: E_a per synthetic test set and level, and their mean (the high-noise table with ``testsets=high_noise``).
@@ -102,7 +103,8 @@ def table4(records: Sequence[Mapping], methods: Sequence[Method]) -> Table:
         devices = ", ".join(sorted({r["device"] for r in rec}))
         rows.append([m.label, len(rec), faces, seconds, iterations, per_iteration, per_faces, tuning, devices])
     note = "Seconds of one denoising run (an oracle-tuned baseline: its chosen setting; the whole grid under 'tuning')."
-    return Table("table4", "Table 4 layout: denoising time", columns, rows, _notes(methods, [note]))
+    timed = [r for m in methods if m.kind != "noisy" for r in _of(records, method=m.key)]
+    return Table("table4", "Table 4 layout: denoising time", columns, rows, _notes(methods, [note, *side_by_side(timed)]))
 
 
 def category_table(records: Sequence[Mapping], methods: Sequence[Method], testset: str) -> Table:
@@ -155,7 +157,19 @@ def scan_table(records: Sequence[Mapping], methods: Sequence[Method]) -> Table:
         if rec:
             rows.append([m.label, *[rec.get(mesh) for mesh, _ in scans]])
     note = "Real scans have no ground truth: oracle-tuned baselines run with their default parameters here."
-    return Table("scans", "Real scans: denoising time", columns, rows, [note])
+    return Table("scans", "Real scans: denoising time", columns, rows, [note, *side_by_side(records)])
+
+
+def side_by_side(records: Sequence[Mapping]) -> list[str]:
+    """The note of a time table some of whose results were computed by ``jobs=N`` worker processes at once (none otherwise)."""
+    pooled = [r for r in records if (r.get("jobs") or 1) > 1]
+    if not pooled:
+        return []
+    sizes = "/".join(str(n) for n in sorted({r["jobs"] for r in pooled}))
+    return [
+        f"{len(pooled)} of these {len(records)} results were computed with jobs={sizes} (that many worker processes side by side, "
+        "sharing the cores): their seconds are not those of a run alone."
+    ]
 
 
 def grid_edges(record: Mapping) -> list[tuple[str, Any, str]]:
