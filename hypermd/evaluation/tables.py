@@ -166,10 +166,11 @@ def side_by_side(records: Sequence[Mapping]) -> list[str]:
     if not pooled:
         return []
     sizes = "/".join(str(n) for n in sorted({r["jobs"] for r in pooled}))
-    return [
+    note = (
         f"{len(pooled)} of these {len(records)} results were computed with jobs={sizes} (that many worker processes side by side, "
         "sharing the cores): their seconds are not those of a run alone."
-    ]
+    )
+    return [note]
 
 
 def grid_edges(record: Mapping) -> list[tuple[str, Any, str]]:
