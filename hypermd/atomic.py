@@ -191,24 +191,33 @@ def check_torch_file(path: str | os.PathLike, allow_unsealed: bool = False) -> s
     return None
 
 
-def _checkpoint_io_base() -> type:
+def _sealed_checkpoint_io() -> type:
+    # Built on first use: importing Lightning takes seconds, and denoise, score and the evaluate workers never need it.
     from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
 
-    return TorchCheckpointIO
+    class SealedCheckpointIO(TorchCheckpointIO):
+        """Lightning checkpoint plugin: every checkpoint written sealed and atomically, verified when loaded.
+
+        ``fit`` passes it to its trainers, so ``last.ckpt``, ``best-*.ckpt`` and
+        ``final.ckpt`` are all sealed. Loading (resuming from ``last.ckpt``)
+        refuses a file whose seal does not match; an unsealed file is accepted
+        only if it loads with ``weights_only``.
+        """
+
+        def save_checkpoint(self, checkpoint: dict[str, Any], path: str | os.PathLike, storage_options: Any | None = None) -> None:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            save_torch(checkpoint, path)
+
+        def load_checkpoint(self, path: str | os.PathLike, map_location: Any = None, weights_only: bool | None = None) -> dict[str, Any]:
+            return load_torch(path, allow_unsealed=True)
+
+    SealedCheckpointIO.__module__, SealedCheckpointIO.__qualname__ = __name__, "SealedCheckpointIO"
+    return SealedCheckpointIO
 
 
-class SealedCheckpointIO(_checkpoint_io_base()):  # type: ignore[misc]
-    """Lightning checkpoint plugin: every checkpoint written sealed and atomically, verified when loaded.
-
-    ``fit`` passes it to its trainers, so ``last.ckpt``, ``best-*.ckpt`` and
-    ``final.ckpt`` are all sealed. Loading (resuming from ``last.ckpt``)
-    refuses a file whose seal does not match; an unsealed file is accepted
-    only if it loads with ``weights_only``.
-    """
-
-    def save_checkpoint(self, checkpoint: dict[str, Any], path: str | os.PathLike, storage_options: Any | None = None) -> None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        save_torch(checkpoint, path)
-
-    def load_checkpoint(self, path: str | os.PathLike, map_location: Any = None, weights_only: bool | None = None) -> dict[str, Any]:
-        return load_torch(path, allow_unsealed=True)
+def __getattr__(name: str) -> Any:
+    """``SealedCheckpointIO`` is created when first asked for (PEP 562), so importing this module stays light."""
+    if name == "SealedCheckpointIO":
+        cls = globals()[name] = _sealed_checkpoint_io()
+        return cls
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

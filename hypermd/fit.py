@@ -139,6 +139,7 @@ def _module(cfg: DictConfig, stage: int) -> StageModule:
         lr=float(settings.lr),
         weight_decay=float(settings.get("weight_decay", 0.0)),
         patch={"nodes": int(cfg.data.nodes), "ring": int(cfg.data.ring)},
+        denoise=_container(cfg.model.denoise),
     )
 
 
@@ -257,7 +258,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         if stage == 1 and not done and cfg.reuse_stage1 and usable(stored, f"stage-1 store entry {stored}"):
             copy_verified(stored, final)
             log.info("stage 1: reusing %s (same N_D, data and settings)", stored)
-            cpu = load_torch(stored).get("hypermd_cpu_seconds")  # absent in checkpoints older than the CPU record
+            cpu = load_torch(stored, allow_unsealed=True).get("hypermd_cpu_seconds")  # absent in checkpoints older than the CPU record
             summary["stages"]["stage1"] = {"reused": str(stored), **({} if cpu is None else {"cpu_minutes": cpu / 60.0})}
             done = True
         if done:

@@ -162,7 +162,9 @@ def _from_checkpoint(path: Path) -> tuple[HyperMD, dict[str, Any]]:
     except Exception as exc:
         raise ModelFileError(f"{path}: not a usable hypermd checkpoint ({type(exc).__name__}: {exc})") from None
     net.eval()
-    return net, {"model": arch, "denoise": patch, "meta": {"checkpoint": str(path)}}
+    # the schedule fit stored with the stage (older checkpoints have none: the Schedule defaults apply)
+    schedule = {**dict(hparams.get("denoise") or {}), **patch}
+    return net, {"model": arch, "denoise": schedule, "meta": {"checkpoint": str(path)}}
 
 
 def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Denoiser:

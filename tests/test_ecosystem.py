@@ -417,3 +417,14 @@ def test_sigterm_outside_the_training_loop_still_stops_the_run(tmp_path, mesh_fo
     assert "in stage 3 (3 of 3)" in capsys.readouterr().err
     assert (tmp_path / "run" / "stage2" / "final.ckpt").exists() and not (tmp_path / "run" / "stage3").exists()
     assert load_model(tmp_path / "run" / "model.pt")[1]["meta"]["interrupted"]["from"].endswith("stage2/final.ckpt")
+
+
+def test_denoise_and_score_do_not_import_lightning():
+    # Lightning costs seconds of import; only fit (and the checkpoint plugin it asks for) needs it
+    code = "import sys, hypermd.denoise, hypermd.score, hypermd.evaluation.jobs; print('lightning' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False"
+    from hypermd.atomic import SealedCheckpointIO
+    from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
+
+    assert issubclass(SealedCheckpointIO, TorchCheckpointIO) and SealedCheckpointIO.__name__ == "SealedCheckpointIO"

@@ -112,6 +112,9 @@ def test_checkpoint_model_file_and_zoo_name_denoise_alike(tmp_path, mesh_folder)
     )
     mesh = trimesh.load(mesh_folder / "box.obj", process=False)
     noisy = add_gaussian_noise(mesh.vertices, mesh.faces, 0.3, seed=2)
+    # the checkpoint carries the schedule fit exported with model.pt (refinement included)
+    assert zoo.load(run / "stage3" / "final.ckpt").denoise_defaults == zoo.load(run / "model.pt").denoise_defaults
+    assert zoo.load(run / "model.pt").denoise_defaults["refine_iterations"] > 0
     outputs = []
     for name in (run / "stage3" / "final.ckpt", run / "model.pt", "hyper_md.t"):
         runner = zoo.resolve(zoo.load(name, zoo_dir))
@@ -151,6 +154,14 @@ def test_stage1_is_shared_between_ablations_and_runs_resume(tmp_path, mesh_folde
     assert second["stages"]["stage1"]["cpu_minutes"] == pytest.approx(trained / 60.0)
     assert trained / 60.0 <= first["stages"]["stage1"]["cpu_minutes"]  # the summary's is taken after the save
     assert second["stages"]["stage2"]["cpu_minutes"] > 0
+    # a store entry from before seals and CPU records (plain torch.save, no hypermd_cpu_seconds) is still reused
+    store = tmp_path / "store"
+    (entry,) = store.glob("*.ckpt")
+    legacy = torch.load(entry, weights_only=False)
+    legacy.pop("hypermd_cpu_seconds")
+    torch.save(legacy, entry)
+    third = train(fit_cfg(tmp_path / "c", mesh_folder, "model=hyper_md_no_coarse"))
+    assert "reused" in third["stages"]["stage1"] and "cpu_minutes" not in third["stages"]["stage1"]
     a = torch.load(tmp_path / "a" / "run" / "stage1" / "final.ckpt", weights_only=True)["state_dict"]
     b = torch.load(tmp_path / "b" / "run" / "stage2" / "final.ckpt", weights_only=True)["state_dict"]
     for key in a:

@@ -44,6 +44,9 @@ class StageModule(L.LightningModule):
         Patch settings of the training data (``{"nodes": N, "ring": r}``), kept in
         the checkpoint's hyperparameters so that denoising from a ``.ckpt`` cuts
         the patches the net was trained on.
+    denoise
+        The denoising schedule ``fit`` exports with the model (``model.denoise``),
+        kept too so that a ``.ckpt`` denoises like the ``model.pt`` of its run.
     """
 
     def __init__(
@@ -54,6 +57,7 @@ class StageModule(L.LightningModule):
         weight_decay: float = 0.0,
         betas: tuple[float, float] = (0.9, 0.999),
         patch: Mapping[str, int] | None = None,
+        denoise: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
