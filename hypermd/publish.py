@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import re
 import shutil
 import time
 from pathlib import Path
@@ -204,6 +205,54 @@ def remeasure(name: str, test_dir: Path, zoo_dir: Path | None = None) -> zoo.Zoo
     return updated
 
 
+TABLE_BEGIN, TABLE_END = "<!-- zoo table: python -m hypermd.publish --table README.md -->", "<!-- end of zoo table -->"
+
+
+def _schedule_text(d: dict[str, Any]) -> str:
+    refine = int(d.get("refine_iterations", 0))
+    return f"{d['iterations']} + {refine}" + (f" (σ_r {d.get('refine_sigma_r')})" if refine else "")
+
+
+def _noise_text(noise: str) -> str:
+    """``Gaussian 0.1-0.7, impulsive 10-60 %`` from an entry's noise description."""
+    levels = [[float(x) for x in group.split(",")] for group in re.findall(r"\[([^\]]*)\]", noise)]
+    if len(levels) < 2 or not all(levels[:2]):
+        return noise
+    (g, i) = levels[:2]
+    return f"Gaussian {min(g):g}-{max(g):g}, impulsive {min(i) * 100:g}-{max(i) * 100:g} %"
+
+
+def zoo_table(root: Path | None = None) -> str:
+    """The Markdown table of the zoo, from ``zoo/index.json`` alone (the README's copy is made by this)."""
+    from .models import model_info
+
+    rows = sorted(zoo.entries(root).values(), key=lambda e: (not e.default, e.name.rsplit(".", 1)[-1] != "wide_cpu", e.name))
+    lines = [
+        "| zoo model | what | data | schedule (network + refinement) | training CPU-min | mean E_a, 5 published pairs |",
+        "|---|---|---|---|---|---|",
+    ]
+    for e in rows:
+        cpu = e.metrics.get("training", {}).get("cpu_minutes_total")
+        mean = e.metrics.get("mean_E_a")
+        lines.append(
+            f"| `{e.name}`{' (default)' if e.default else ''} | {model_info(e.arch).summary.replace('``', '`')} | "
+            f"{e.data.split(' ')[0]}, {_noise_text(e.noise)} | {_schedule_text(e.denoise)} | "
+            f"{'-' if cpu is None else f'{cpu:.1f}'} | {'-' if mean is None else f'{mean:.2f}°'} |"
+        )
+    return "\n".join(lines)
+
+
+def write_table(readme: Path, root: Path | None = None) -> None:
+    """Replace the zoo table between :data:`TABLE_BEGIN` and :data:`TABLE_END` in ``readme``."""
+    from .atomic import atomic_write
+
+    text = readme.read_text()
+    if TABLE_BEGIN not in text or TABLE_END not in text:
+        fail(f"{readme}: no zoo table markers ({TABLE_BEGIN} ... {TABLE_END})")
+    head, rest = text.split(TABLE_BEGIN, 1)
+    atomic_write(readme, head + TABLE_BEGIN + "\n" + zoo_table(root) + "\n" + TABLE_END + rest.split(TABLE_END, 1)[1])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = Parser(prog="python -m hypermd.publish", description="Add a finished fit run to the zoo, measured on the test pairs.")
     parser.add_argument("run_dir", nargs="?", help="run directory of `python -m hypermd.fit` (holds model.pt and .hydra/)")
@@ -216,7 +265,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--notes", default="", help="free text stored with the entry")
     parser.add_argument("--no-tune", action="store_true", help="keep the iteration count of the run instead of validating it")
     parser.add_argument("--iterations", type=int, help="set the iteration count instead of validating it (e.g. an ablation takes its full model's)")
+    parser.add_argument("--table", nargs="?", const="-", metavar="README", help="print the zoo's Markdown table, or rewrite it in README between its markers")
     args = parser.parse_args(argv)
+    if args.table is not None:
+        if args.table == "-":
+            print(zoo_table())
+        else:
+            write_table(Path(args.table))
+        return 0
     test_dir = Path(args.test) if args.test else None
     if test_dir is not None and not (test_dir / "noisy").is_dir():
         fail(f"{test_dir}: no noisy/ folder")

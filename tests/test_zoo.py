@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -144,3 +145,22 @@ def test_wide_zoo_entries_record_schedule_cpu_time_data_and_command():
         assert training["cpu_minutes_total"] > 30, name  # stage 1 alone is the ~38 CPU-minute learning-curve run
         assert entry.denoise["refine_iterations"] >= 0 and entry.denoise["iterations"] >= 1, name
         assert entry.data == "MixedSource" and "0.7" in entry.noise and "experiment=zoo_wide_cpu" in entry.command, name
+
+
+def test_readme_zoo_table_is_the_generated_one(tmp_path, capsys):
+    from hypermd.publish import TABLE_BEGIN, TABLE_END, zoo_table
+    from hypermd.publish import main as publish_main
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    block = readme.split(TABLE_BEGIN, 1)[1].split(TABLE_END, 1)[0].strip()
+    assert block == zoo_table(), "README's zoo table is stale: run python -m hypermd.publish --table README.md"
+    assert zoo_table().count("\n") == len(zoo.entries()) + 1  # header, rule, one row per entry
+    # --table FILE rewrites only the block; a file without the markers is refused
+    page = tmp_path / "page.md"
+    page.write_text(f"intro\n{TABLE_BEGIN}\nold\n{TABLE_END}\noutro\n")
+    assert publish_main(["--table", str(page)]) == 0
+    assert page.read_text() == f"intro\n{TABLE_BEGIN}\n{zoo_table()}\n{TABLE_END}\noutro\n"
+    (tmp_path / "bare.md").write_text("no table here\n")
+    with pytest.raises(SystemExit) as info:
+        publish_main(["--table", str(tmp_path / "bare.md")])
+    assert info.value.code == 2 and "no zoo table markers" in capsys.readouterr().err
