@@ -1,6 +1,6 @@
 """Denoising time at about 10k, 30k and 100k faces: a zoo model next to the classical BNF and GNF in the same run.
 
-Run: ``python benchmarks/bench_denoise.py [--model NAME] [--repeats N] [--device D] [--batch-sizes B ...]``.
+Run: ``python benchmarks/bench_denoise.py [--model NAME] [--compare SPEC ...] [--repeats N] [--device D] [--batch-sizes B ...]``.
 Meshes: ``test/noisy/twelve.obj`` (9k faces), a procedurally generated CAD
 part of about 30k faces with Gaussian noise 0.3, and ``test/clean/lucy.obj``
 (100k faces) with Gaussian noise 0.3, from ``$HYPERMD_MESHES`` (default
@@ -9,6 +9,11 @@ Prints the median seconds, seconds per iteration, the time split by phase
 (angles, patch extraction, network, vertex update) and E_a where a ground
 truth exists. ``--batch-sizes`` runs the model once per batch size (patches
 per forward pass; default: the device's :func:`hypermd.denoise.default_batch_size`).
+``--compare SPEC`` adds a model (``NAME`` or ``NAME:key=value,...`` with schedule
+overrides, e.g. ``hyper_md.shared_cpu:iterations=4,refine_iterations=0``, the
+default of 2026-12-15) run side by side, interleaved repeat by repeat, and the
+table gives each model's milliseconds per 1000 faces and its ratio to the
+first model's on the same mesh.
 """
 
 from __future__ import annotations
@@ -48,27 +53,39 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--device", default=None)
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[None], help="patches per forward pass of the model")
+    parser.add_argument("--compare", action="append", default=[], metavar="SPEC", help="another model, NAME[:key=value,...] (schedule overrides)")
+    parser.add_argument("--no-baselines", action="store_true", help="leave out the BNF and GNF references")
     args = parser.parse_args()
     root = Path(os.environ.get("HYPERMD_MESHES", Path(__file__).resolve().parents[1] / ".." / "shared" / "meshes"))
     name = args.model or zoo.default_name()
     net = zoo.load(name)
-    methods = [(name if b is None else f"{name} batch {b}", net, b) for b in args.batch_sizes]
-    methods += [("bnf (reference)", create_baseline("bnf"), None), ("gnf (reference)", create_baseline("gnf"), None)]
-    print(f"model {name}: {net.denoise_defaults}; medians of {args.repeats} runs")
-    print(f"{'mesh':36s} {'faces':>7s} {'method':26s} {'s':>7s} {'s/it':>6s} {'E_a':>6s}  phases (s)")
+    methods = [(name if b is None else f"{name} batch {b}", net, b, {}) for b in args.batch_sizes]
+    for spec in args.compare:
+        other, _, overrides = spec.partition(":")
+        schedule = {k: float(x) if "." in x else int(x) for k, x in (item.split("=", 1) for item in overrides.split(",") if item)}
+        methods.append((spec, zoo.load(other), None, schedule))
+    if not args.no_baselines:
+        methods += [("bnf (reference)", create_baseline("bnf"), None, {}), ("gnf (reference)", create_baseline("gnf"), None, {})]
+    print(f"model {name}: {net.denoise_defaults}; medians of {args.repeats} runs, methods interleaved in every repeat")
+    print(f"{'mesh':36s} {'faces':>7s} {'method':52s} {'s':>7s} {'s/it':>6s} {'ms/kf':>7s} {'x first':>7s} {'E_a':>6s}  phases (s)")
     for label, v, f, gt in meshes(root):
-        print(f"{label:36s} {len(f):7d} {'noisy input':26s} {'':>7s} {'':>6s} {angular_error(v, f, gt):6.2f}")
-        for method_name, model, batch in methods:
-            times, report, out = [], None, None
-            for _ in range(args.repeats):
+        print(f"{label:36s} {len(f):7d} {'noisy input':52s} {'':>7s} {'':>6s} {'':>7s} {'':>7s} {angular_error(v, f, gt):6.2f}")
+        times = {m[0]: [] for m in methods}
+        last = {}
+        for _ in range(args.repeats):
+            for method_name, model, batch, schedule in methods:
                 start = time.perf_counter()
-                (out, _), report = denoise((v, f), model, device=args.device, batch_size=batch, return_report=True)
-                times.append(time.perf_counter() - start)
-            median = statistics.median(times)
+                (out, _), report = denoise((v, f), model, device=args.device, batch_size=batch, return_report=True, **schedule)
+                times[method_name].append(time.perf_counter() - start)
+                last[method_name] = (out, report)
+        first = statistics.median(times[methods[0][0]])
+        for method_name, *_ in methods:
+            median = statistics.median(times[method_name])
+            out, report = last[method_name]
             phases = ", ".join(f"{k} {x:.1f}" for k, x in report.phases.items())
             print(
-                f"{'':36s} {'':7s} {method_name:26s} {median:7.2f} {median / max(report.iterations, 1):6.2f} "
-                f"{angular_error(out, f, gt):6.2f}  {phases}"
+                f"{'':36s} {'':7s} {method_name:52s} {median:7.2f} {median / max(report.iterations, 1):6.2f} "
+                f"{1e6 * median / len(f):7.2f} {median / first:7.2f} {angular_error(out, f, gt):6.2f}  {phases}"
             )
 
 
