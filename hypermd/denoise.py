@@ -76,7 +76,7 @@ def denoise(
     **schedule
         Other :class:`~hypermd.inference.Schedule` fields of a learned model:
         ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
-        ``refine_vertex_iterations``.
+        ``refine_vertex_iterations``, ``refine_flat_angle``.
 
     Returns
     -------
@@ -122,6 +122,10 @@ def _main(argv: list[str]) -> int:
     parser.add_argument("--refine-sigma-r", type=float, help="range sigma of the refinement, in (0, 2] (default: the model's)")
     parser.add_argument("--refine-radius", type=float, help="refinement neighbourhood in mean adjacent-centroid distances (default: the model's)")
     parser.add_argument("--refine-vertex-iterations", type=int, help="vertex updates per refinement step (default: the model's)")
+    parser.add_argument(
+        "--refine-flat-angle", type=float,
+        help="degrees in [0, 40): refine each facet by its 1-ring's share within this angle or across a sharp edge (0: every facet fully; default: the model's)",
+    )
     parser.add_argument("--device", help="cpu, cuda, cuda:1, ... (default: cuda when available)")
     parser.add_argument("--threads", type=int, help="torch threads, 1..64 (default: the cores other processes leave free)")
     parser.add_argument("--list", action="store_true", help="list zoo models and baselines, then exit")

@@ -43,8 +43,16 @@ from .metrics import angular_error
 TUNING_NOISE = (("gaussian", 0.1), ("gaussian", 0.3), ("gaussian", 0.5), ("impulsive", 0.3))
 #: Refinement settings tried by :func:`schedule_search` (product of the value lists).
 #: (A first grid of steps 0/3/6/12 x sigma 0.2/0.3/0.45 chose 3 steps at sigma 0.2 for hyper_md.shared_cpu, both at
-#: the grid's edge, so the grid reaches below them.)
-REFINE_GRID = {"refine_iterations": (0, 1, 2, 4, 8), "refine_sigma_r": (0.1, 0.15, 0.2, 0.3)}
+#: the grid's edge, so the grid reaches below them. The next, steps up to 8 x sigma 0.1-0.3, chose 8 steps at 0.1 for
+#: hyper_md.wide_cpu, again at the edge: on its held-out cases (2 network iterations) 16 steps and sigma 0.05 reach
+#: 6.478 mean E_a against 6.520, and the surface-adaptive refinement, ``refine_flat_angle`` 5
+#: (:func:`hypermd.inference.flat_share`), 6.372 at 16 steps, sigma 0.1. This grid costs about 5x the filtering of
+#: the previous one: 160 refinement steps per case and network iteration count, against 32.)
+REFINE_GRID = {
+    "refine_iterations": (0, 1, 2, 4, 8, 16),
+    "refine_sigma_r": (0.05, 0.1, 0.15, 0.2, 0.3),
+    "refine_flat_angle": (0.0, 5.0),
+}
 
 
 def noisy_cases(

@@ -8,9 +8,10 @@ from hypermd.baselines import create_baseline
 from hypermd import zoo
 from hypermd.denoise import denoise
 from hypermd.denoise import main as denoise_main
-from hypermd.inference import Schedule, default_batch_size, refine
+from hypermd.baselines.guided_normal import GuidedFiltering
+from hypermd.inference import Schedule, default_batch_size, flat_share, refine
 from hypermd.export import save_model
-from hypermd.geometry import add_gaussian_noise, load_mesh, save_mesh
+from hypermd.geometry import add_gaussian_noise, face_normals, load_mesh, normalize_scale, save_mesh
 from hypermd.metrics import angular_error
 from hypermd.models import create_model
 
@@ -108,12 +109,53 @@ def test_refinement_follows_its_guidance(box):
     assert e_guided < 0.2 * e_noisy and e_guided < 0.5 * e_self
 
 
+def test_flat_angle_off_is_the_plain_refinement_and_on_changes_it(sphere):
+    # Zoo entries stored before refine_flat_angle existed must denoise exactly as they did: the default (0) is
+    # GCN-Denoiser's plain loop, here rebuilt by hand from the network's steps and the unmodified filter call.
+    v, f = sphere
+    noisy = add_gaussian_noise(v, f, 0.3, seed=4)
+    net = untrained("hyper_md")
+    plain, _ = denoise((noisy, f), net, refine_iterations=2)
+    explicit, _ = denoise((noisy, f), net, refine_iterations=2, refine_flat_angle=0.0)
+    runner = zoo.resolve(net)
+    schedule = Schedule.from_mapping(runner.defaults, refine_iterations=2)
+    work, normalization = normalize_scale(noisy)
+    steps = runner.network_steps(work, f, schedule)
+    for work, guidance, _ in steps:
+        pass
+    filtering = GuidedFiltering(f, len(work), radius=schedule.refine_radius)
+    for _ in range(2):
+        work = filtering(work, lambda n, x: guidance, schedule.refine_sigma_r, 1, schedule.refine_vertex_iterations)
+    np.testing.assert_array_equal(plain, normalization.invert(work))
+    np.testing.assert_array_equal(explicit, plain)
+    adaptive, _ = denoise((noisy, f), net, refine_iterations=2, refine_flat_angle=5.0)
+    assert np.isfinite(adaptive).all() and not np.allclose(adaptive, plain)
+
+
+def test_flat_share_is_one_on_a_box_and_low_on_a_sphere(box):
+    # Flat faces and 90-degree edges: every 1-ring neighbour is within 5 degrees or beyond the sharp angle.
+    v, f = box
+    share = flat_share(face_normals(v, f), GuidedFiltering(f, len(v)).patches, 5.0)
+    np.testing.assert_array_equal(share, np.ones(len(f)))
+    # A smooth sphere of 1280 faces bends by more than 5 degrees (and less than 40) across most of a 1-ring.
+    m = trimesh.creation.icosphere(subdivisions=3)
+    sv, sf = np.asarray(m.vertices), np.asarray(m.faces, dtype=np.int64)
+    share = flat_share(face_normals(sv, sf), GuidedFiltering(sf, len(sv)).patches, 5.0)
+    assert share.max() <= 0.25 and share.mean() < 0.1
+    # the blend strength follows it: with strength 0 the refinement keeps the mesh
+    noisy = add_gaussian_noise(v, f, 0.3, seed=5)
+    kept = GuidedFiltering(f, len(v))(noisy, lambda n, x: face_normals(v, f), 0.3, 2, 8, strength=np.zeros(len(f)))
+    assert angular_error(kept, f, v) == pytest.approx(angular_error(noisy, f, v), rel=0.02)
+
+
 def test_schedule_is_range_checked_with_the_valid_range():
     for kwargs, message in [
         ({"iterations": -1}, "iterations must be an integer >= 0, got -1"),
         ({"refine_iterations": 1.5}, "refine_iterations must be an integer >= 0"),
         ({"refine_sigma_r": 0.0}, "refine_sigma_r must lie in \\(0, 2\\]"),
         ({"refine_radius": float("nan")}, "refine_radius must lie in"),
+        ({"refine_flat_angle": 40.0}, "refine_flat_angle must lie in \\[0, 40\\) degrees, got 40.0"),
+        ({"refine_flat_angle": -1.0}, "refine_flat_angle must lie in"),
     ]:
         with pytest.raises(ValueError, match=message):
             Schedule(**kwargs)
@@ -145,6 +187,8 @@ def test_cli_runs_model_file_and_refuses_bad_input(tmp_path, sphere, capsys):
         ([str(tmp_path / "missing.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf"], "no such file"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf", "--device", "cuda:7"], "CUDA"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--refine-sigma-r", "3"], "--refine-sigma-r must lie in (0, 2], got 3.0"),
+        ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--refine-flat-angle", "45"], "--refine-flat-angle must lie in [0, 40) degrees, got 45.0"),
+        ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--refine-flat-angle", "nan"], "--refine-flat-angle must lie in [0, 40) degrees"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--vertex-iterations", "-1"], "--vertex-iterations must lie in [0, 1000], got -1"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf", "--iterations", "3"], "apply to learned models only"),
     ]:
@@ -152,6 +196,22 @@ def test_cli_runs_model_file_and_refuses_bad_input(tmp_path, sphere, capsys):
             denoise_main(argv)
         assert info.value.code == 2
         assert message in capsys.readouterr().err
+
+
+def test_cli_refine_flat_angle_reaches_the_schedule(tmp_path, sphere):
+    v, f = sphere
+    noisy = add_gaussian_noise(v, f, 0.2, seed=1)
+    save_mesh(tmp_path / "in.obj", noisy, f)
+    net = untrained("hyper_md")
+    save_model(tmp_path / "model.pt", net, "hyper_md", {}, net.denoise_defaults)
+    base = [str(tmp_path / "in.obj"), "--model", str(tmp_path / "model.pt"), "--refine-iterations", "2"]
+    assert denoise_main([*base, "-o", str(tmp_path / "flat.ply"), "--refine-flat-angle", "5"]) == 0
+    assert denoise_main([*base, "-o", str(tmp_path / "plain.ply")]) == 0
+    (flat, _), (plain, _) = load_mesh(tmp_path / "flat.ply"), load_mesh(tmp_path / "plain.ply")
+    read, _ = load_mesh(tmp_path / "in.obj")
+    expected, _ = denoise((read, f), str(tmp_path / "model.pt"), refine_iterations=2, refine_flat_angle=5.0)
+    np.testing.assert_allclose(flat, expected, atol=1e-6)
+    assert not np.allclose(flat, plain, atol=1e-4)
 
 
 @pytest.mark.slow

@@ -36,6 +36,23 @@ def test_schedule_search_scores_what_denoise_would_produce(box):
         schedule_search("bnf", [("box", v, f)])
 
 
+def test_schedule_search_tries_the_flat_angle_as_denoise_runs_it(box):
+    v, f = box
+    torch.manual_seed(0)
+    net = create_model("hyper_md").eval()
+    net.denoise_defaults = {"iterations": 1, "vertex_iterations": 5}
+    grid = {"refine_iterations": (2,), "refine_sigma_r": (0.2,), "refine_flat_angle": (0.0, 5.0)}
+    search = schedule_search(net, [("box", v, f)], iterations=(1,), grid=grid, noise=[("gaussian", 0.3)])
+    rows = {r["schedule"]["refine_flat_angle"]: r for r in search["settings"]}
+    assert sorted(rows) == [0.0, 5.0]
+    (case,) = noisy_cases([("box", v, f)], [("gaussian", 0.3)])
+    runner = zoo.resolve(net)
+    for angle, row in rows.items():
+        out, _ = runner.run(case["noisy"], f, iterations=1, refine_iterations=2, refine_sigma_r=0.2, refine_flat_angle=angle)
+        assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
+    assert "refine_flat_angle" in choose_schedule(search)  # what publish --retune stores in the entry's denoise defaults
+
+
 def test_choose_schedule_takes_the_cheapest_near_the_best():
     def row(iterations, refine, e_a):
         return {"schedule": {"iterations": iterations, "refine_iterations": refine}, "mean_E_a": e_a}

@@ -226,9 +226,21 @@ class GuidedFiltering:
         self.neighbourhood: sp.csr_matrix | None = None
 
     def __call__(
-        self, vertices: np.ndarray, guidance: Guidance, sigma_r: float, iterations: int, vertex_iterations: int
+        self,
+        vertices: np.ndarray,
+        guidance: Guidance,
+        sigma_r: float,
+        iterations: int,
+        vertex_iterations: int,
+        strength: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Filtered vertices (V, 3) float64 after ``iterations`` guided steps."""
+        """Filtered vertices (V, 3) float64 after ``iterations`` guided steps.
+
+        ``strength`` (F,) in [0, 1], optional: each filtered normal becomes
+        ``normalize(s f + (1 - s) n)`` of the filtered f and the current n
+        before the vertices follow (0 keeps a facet's normal; None, the
+        default, is the plain filter).
+        """
         v = np.array(vertices, dtype=np.float64, copy=True)
         if self.neighbourhood is None:
             reach = self.radius * mean_adjacent_centroid_distance(v, self.faces, self.edge_adjacency)
@@ -237,6 +249,8 @@ class GuidedFiltering:
             n = face_normals(v, self.faces)
             c, a = face_centroids(v, self.faces), face_areas(v, self.faces)
             spatial = self.sigma_s * mean_adjacent_centroid_distance(v, self.faces, self.edge_adjacency)
-            n = joint_bilateral_normals(n, guidance(n, v), c, a, self.neighbourhood, spatial, sigma_r)
-            v = self.updater(v, n, vertex_iterations)
+            filtered = joint_bilateral_normals(n, guidance(n, v), c, a, self.neighbourhood, spatial, sigma_r)
+            if strength is not None:
+                filtered = normalize_rows(strength[:, None] * filtered + (1.0 - strength[:, None]) * n, fallback=filtered)
+            v = self.updater(v, filtered, vertex_iterations)
         return v

@@ -24,7 +24,10 @@ A learned model (:class:`LearnedDenoiser`) runs its :class:`Schedule`:
    updates. It is the one :class:`~hypermd.baselines.guided_normal.GuidedFiltering`
    loop that GNF runs with its own guidance. The network removes the noise;
    the filter removes the low residual mottle it leaves on flat regions
-   without crossing the edges the network has recovered.
+   without crossing the edges the network has recovered. With
+   ``refine_flat_angle`` > 0 each facet is filtered only by its
+   piecewise-flat share (:func:`flat_share`): flat regions and sharp edges
+   fully, smoothly curved surfaces less (off by default).
 
 Every connectivity-only structure (rings, patch topology, edge adjacency,
 vertex updater, refinement neighbourhood) is built once per mesh. The mesh is
@@ -37,7 +40,7 @@ keeps its current normal, as GCN-Denoiser does for invalid patches.
 
 from __future__ import annotations
 
-from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, refine
+from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, flat_share, refine
 from .network import MIN_PATCH_NODES, NetworkNormals, NetworkSteps
 from .schedule import BATCH_SIZES, DenoiseReport, Schedule, default_batch_size, pick_device
 
@@ -53,6 +56,7 @@ __all__ = [
     "NetworkSteps",
     "Schedule",
     "default_batch_size",
+    "flat_share",
     "pick_device",
     "refine",
 ]

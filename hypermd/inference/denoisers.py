@@ -8,15 +8,17 @@ from collections.abc import Callable, Mapping
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+import scipy.sparse as sp
 import torch
 
 from ..baselines import Baseline
 from ..baselines.guided_normal import GuidedFiltering
+from ..baselines.neighbourhood import rows_of
 from ..data.facets import PatchSettings
 from ..geometry import normalize_scale
 from ..models import HyperMD
 from .network import NetworkSteps, torch_threads
-from .schedule import DenoiseReport, Schedule, pick_device
+from .schedule import REFINE_SHARP_ANGLE, DenoiseReport, Schedule, pick_device
 
 Callback = Callable[[int, np.ndarray], None]
 
@@ -145,7 +147,55 @@ def refine(
     built on the first call, from that call's vertices).
     """
     refiner = refiner or GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
-    return refiner(vertices, lambda n, v: guidance, schedule.refine_sigma_r, schedule.refine_iterations, schedule.refine_vertex_iterations)
+    strength = flat_share(guidance, refiner.patches, schedule.refine_flat_angle) if schedule.refine_flat_angle else None
+    return refiner(
+        vertices, lambda n, v: guidance, schedule.refine_sigma_r, schedule.refine_iterations, schedule.refine_vertex_iterations, strength
+    )
+
+
+def flat_share(guidance: np.ndarray, patches: sp.csr_matrix, flat_angle: float, sharp_angle: float = REFINE_SHARP_ANGLE) -> np.ndarray:
+    """Piecewise-flat share of every facet, (F,) in [0, 1]: the refinement strength of ``refine_flat_angle``.
+
+    The share of a facet's vertex-sharing 1-ring (``patches``, the refinement's
+    own :attr:`GuidedFiltering.patches`; the facet itself not counted) whose
+    guidance normal lies within ``flat_angle`` degrees of the facet's, or more
+    than ``sharp_angle`` away: 1 on a flat region and along a sharp edge
+    between flat ones, lower where the guidance bends smoothly (a facet
+    without neighbours: 1).
+
+    :class:`GuidedFiltering` blends each filtered normal with the facet's
+    current one by this share (``strength``): flat regions and sharp edges get
+    the full filter, smoothly curved regions less. The measure is angular per
+    1-ring, so it depends on the tessellation: an icosphere of 1280 faces
+    scores 0.09 on average, one of 5120 faces (neighbours under 5 degrees
+    apart) 0.91.
+
+    Chosen on the held-out *training* meshes of ``hyper_md.wide_cpu`` only
+    (cad, dragon, mechanical2, nefertiti, organic_blob_000007_s0,
+    cad_flange_000012_s0 x Gaussian 0.1/0.3/0.5 and impulsive 0.3, the 24
+    cases of :func:`hypermd.tune.schedule_search`; refinement from the
+    network's 2-iteration output; mean E_a in degrees, CAD-like / organic /
+    all): no refinement 4.364 / 9.648 / 7.006; the plain filter the zoo chose
+    (8 steps, sigma_r 0.1) 3.280 / 9.759 / 6.520 (it hurts the organic meshes:
+    dragon 19.07 -> 20.03); the best plain one of steps up to 16 and sigma_r
+    down to 0.05 (16 steps, 0.05) 3.291 / 9.665 / 6.478; this blend with
+    ``flat_angle`` 5 (16 steps, 0.1) 3.230 / 9.513 / 6.372, better at every
+    noise level. The optimum is flat: the best setting of every flat angle
+    3-8 and sharp angle 15-60 tried lies within 6.37-6.42 (at sigma_r
+    0.075-0.1, 16 steps; sharp 25: 6.388, 40: 6.372, 60: 6.403, hence
+    :data:`REFINE_SHARP_ANGLE` 40; flat 8: 6.371, 3: 6.416). Leave
+    one mesh out (the best setting of 5 meshes measured on the 6th): 6.501
+    with the blend against 6.739 for the plain filter on the same grid and
+    6.829 on the zoo's earlier grid. Blending towards the network's normal
+    instead of the current one did worse (6.65), the share squared too (6.42).
+    """
+    n = len(guidance)
+    rows = rows_of(patches)
+    other = rows != patches.indices
+    cos = np.einsum("ij,ij->i", guidance[rows], guidance[patches.indices])
+    clear = other & ((cos > np.cos(np.radians(flat_angle))) | (cos < np.cos(np.radians(sharp_angle))))
+    count = np.bincount(rows, weights=other, minlength=n)
+    return np.divide(np.bincount(rows, weights=clear, minlength=n), count, out=np.ones(n), where=count > 0)
 
 
 class BaselineDenoiser:

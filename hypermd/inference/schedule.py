@@ -12,6 +12,8 @@ import torch
 
 #: Patches per forward pass by device type (:func:`default_batch_size`).
 BATCH_SIZES = {"cpu": 256, "cuda": 8192}
+#: Angle (degrees) beyond which two guidance normals of a 1-ring lie across a sharp edge (``refine_flat_angle``).
+REFINE_SHARP_ANGLE = 40.0
 
 
 @dataclass
@@ -73,6 +75,13 @@ class Schedule:
         Neighbourhood radius in mean adjacent-centroid distances, > 0 (GCN-Denoiser: 2).
     refine_vertex_iterations
         Eq. 5 steps after each refinement step (>= 0; GCN-Denoiser: 16).
+    refine_flat_angle
+        Degrees, in [0, :data:`REFINE_SHARP_ANGLE`); 0 (the default) filters
+        every facet fully, as GCN-Denoiser does. Above 0 each facet's filtered
+        normal is blended with its current one by the facet's piecewise-flat
+        share (:func:`~hypermd.inference.denoisers.flat_share`): flat facets and
+        sharp edges get the full filter, smoothly curved facets less (5 was
+        chosen on the held-out training meshes; see that function).
     """
 
     iterations: int = 10
@@ -81,6 +90,7 @@ class Schedule:
     refine_sigma_r: float = 0.3
     refine_radius: float = 2.0
     refine_vertex_iterations: int = 16
+    refine_flat_angle: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations"):
@@ -91,6 +101,8 @@ class Schedule:
             raise ValueError(f"refine_sigma_r must lie in (0, 2], got {self.refine_sigma_r!r}")
         if not 0.0 < float(self.refine_radius) <= 100.0:
             raise ValueError(f"refine_radius must lie in (0, 100] mean adjacent-centroid distances, got {self.refine_radius!r}")
+        if not 0.0 <= float(self.refine_flat_angle) < REFINE_SHARP_ANGLE:
+            raise ValueError(f"refine_flat_angle must lie in [0, {REFINE_SHARP_ANGLE:g}) degrees, got {self.refine_flat_angle!r}")
 
     @classmethod
     def fields(cls) -> tuple[str, ...]:
