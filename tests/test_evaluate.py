@@ -358,3 +358,27 @@ def test_high_noise_sets_add_impulsive_cases_and_a_noise_level_table(folder, tmp
     columns = [float(rows["laplacian"][c]) for c in header[1:4]]
     assert float(rows["laplacian"]["mean"]) == pytest.approx(np.mean(columns), rel=1e-5)
     assert float(rows["laplacian"]["high_gaussian 0.7"]) < float(rows["noisy"]["high_gaussian 0.7"])
+
+
+def test_a_retuned_zoo_entry_does_not_reuse_its_old_results(tmp_path, monkeypatch):
+    # same model file, another stored schedule: another identity, so evaluate computes it again
+    from hypermd import zoo as zoo_module
+    from hypermd.evaluation.methods import resolve_methods
+
+    root = tmp_path / "zoo"
+    root.mkdir()
+    torch.manual_seed(0)
+    save_model(root / "gcn_denoiser.t.pt", create_model("gcn_denoiser"), "gcn_denoiser", {}, MODEL_DEFAULTS)
+    entry = zoo_module.ZooEntry(
+        name="gcn_denoiser.t", arch="gcn_denoiser", kwargs={}, file="gcn_denoiser.t.pt",
+        sha256=zoo_module.sha256_of(root / "gcn_denoiser.t.pt"), data="test", noise="test", command="test",
+        denoise={"iterations": 2, "vertex_iterations": 5},
+    )
+    zoo_module.add_entry(entry, root)
+    monkeypatch.setattr(zoo_module, "ZOO_DIR", root)
+    (before,) = resolve_methods(["gcn_denoiser.t"], "none", [], {}, None)
+    zoo_module.add_entry(zoo_module.ZooEntry(**{**entry.__dict__, "denoise": {**entry.denoise, "refine_iterations": 4}}), root)
+    (after,) = resolve_methods(["gcn_denoiser.t"], "none", [], {}, None)
+    assert before.identity["sha256"] == after.identity["sha256"]
+    assert before.identity["schedule"] == {"iterations": 2, "vertex_iterations": 5}
+    assert after.identity["schedule"]["refine_iterations"] == 4 and before.identity != after.identity

@@ -26,6 +26,7 @@ from .. import zoo
 from ..baselines import core_baselines, create_baseline, list_baselines
 from ..data.sources import resolve_path
 from ..export import read_model_file
+from ..inference import Schedule
 from ..metrics import angular_error
 
 ORACLE_MARK = "\u2020"
@@ -107,19 +108,25 @@ def _grid(name: str, override: Mapping[str, Sequence[Any]] | None) -> list[dict[
     return [create_baseline(name, **s).params for s in settings]  # validates the parameter names
 
 
+def _stored_schedule(net: Any) -> dict[str, Any]:
+    # Part of a model's identity: a zoo entry retuned after its results were stored (same file, new schedule)
+    # must not reuse them. Only the stored fields count, so a new Schedule field with its default changes nothing.
+    return {k: v for k, v in sorted(getattr(net, "denoise_defaults", {}).items()) if k in Schedule.fields()}
+
+
 def _model_method(spec: str, iterations: int | None) -> Method:
     label, _, target = spec.rpartition(":")
     known = zoo.entries()
     if target in known:
-        entry = known[target]
-        identity = {"model": target, "sha256": entry.sha256, "iterations": iterations}
-        return Method(spec, label or target, _safe(label or target), "model", entry.arch, identity, zoo.load(target))
+        entry, net = known[target], zoo.load(target)
+        identity = {"model": target, "sha256": entry.sha256, "iterations": iterations, "schedule": _stored_schedule(net)}
+        return Method(spec, label or target, _safe(label or target), "model", entry.arch, identity, net)
     path = resolve_path(target)
     net = zoo.load(path)
     arch = read_model_file(path)["model"] if path.suffix == ".pt" else None
     if not label:
         label = f"{path.parent.name}-{path.stem}" if path.stem in _GENERIC_STEMS else path.stem
-    identity = {"model": str(path), "sha256": zoo.sha256_of(path), "iterations": iterations}
+    identity = {"model": str(path), "sha256": zoo.sha256_of(path), "iterations": iterations, "schedule": _stored_schedule(net)}
     return Method(spec, label, _safe(label), "model", arch, identity, net)
 
 
