@@ -109,7 +109,7 @@ def test_refinement_follows_its_guidance(box):
     assert e_guided < 0.2 * e_noisy and e_guided < 0.5 * e_self
 
 
-def test_flat_angle_off_is_the_plain_refinement_and_on_changes_it(sphere):
+def test_flat_angle_off_is_the_plain_refinement_and_on_changes_it(sphere, one_thread):
     # Zoo entries stored before refine_flat_angle existed must denoise exactly as they did: the default (0) is
     # GCN-Denoiser's plain loop, here rebuilt by hand from the network's steps and the unmodified filter call.
     v, f = sphere
