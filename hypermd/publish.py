@@ -107,7 +107,7 @@ def retune(name: str, zoo_dir: Path | None = None, schedule_from: str | None = N
     entry = zoo.entries(root)[name]
     if schedule_from is not None:
         source = zoo.entries(root)[schedule_from]
-        chosen = {k: v for k, v in source.denoise.items() if k in Schedule.fields()}
+        chosen = Schedule.stored(source.denoise)
         validation: dict[str, Any] = {"how": f"taken from {schedule_from}", "chosen": chosen}
     else:
         meshes = validation_meshes(entry.config)

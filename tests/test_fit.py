@@ -14,6 +14,7 @@ import trimesh
 from hydra import compose, initialize_config_dir
 
 from hypermd import zoo
+from hypermd.atomic import load_torch
 from hypermd.data.facets import PatchSettings
 from hypermd.export import load_model
 from hypermd.fit import stage1_key, train
@@ -150,16 +151,16 @@ def test_stage1_is_shared_between_ablations_and_runs_resume(tmp_path, mesh_folde
     assert "reused" in second["stages"]["stage1"]
     # every stage records its CPU time; a reused stage 1 carries the CPU time of the run that trained it
     assert all(first["stages"][k]["cpu_minutes"] > 0 for k in first["stages"])
-    trained = torch.load(tmp_path / "a" / "run" / "stage1" / "final.ckpt", weights_only=False)["hypermd_cpu_seconds"]
+    trained = load_torch(tmp_path / "a" / "run" / "stage1" / "final.ckpt")["hypermd_cpu_seconds"]  # seal verified
     assert second["stages"]["stage1"]["cpu_minutes"] == pytest.approx(trained / 60.0)
     assert trained / 60.0 <= first["stages"]["stage1"]["cpu_minutes"]  # the summary's is taken after the save
     assert second["stages"]["stage2"]["cpu_minutes"] > 0
     # a store entry from before seals and CPU records (plain torch.save, no hypermd_cpu_seconds) is still reused
     store = tmp_path / "store"
     (entry,) = store.glob("*.ckpt")
-    legacy = torch.load(entry, weights_only=False)
+    legacy = load_torch(entry)
     legacy.pop("hypermd_cpu_seconds")
-    torch.save(legacy, entry)
+    torch.save(legacy, entry)  # written the way checkpoints were before seals: plain and unsealed
     third = train(fit_cfg(tmp_path / "c", mesh_folder, "model=hyper_md_no_coarse"))
     assert "reused" in third["stages"]["stage1"] and "cpu_minutes" not in third["stages"]["stage1"]
     a = torch.load(tmp_path / "a" / "run" / "stage1" / "final.ckpt", weights_only=True)["state_dict"]

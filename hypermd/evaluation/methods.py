@@ -111,7 +111,7 @@ def _grid(name: str, override: Mapping[str, Sequence[Any]] | None) -> list[dict[
 def _stored_schedule(net: Any) -> dict[str, Any]:
     # Part of a model's identity: a zoo entry retuned after its results were stored (same file, new schedule)
     # must not reuse them. Only the stored fields count, so a new Schedule field with its default changes nothing.
-    return {k: v for k, v in sorted(getattr(net, "denoise_defaults", {}).items()) if k in Schedule.fields()}
+    return Schedule.stored(getattr(net, "denoise_defaults", {}))
 
 
 def _model_method(spec: str, iterations: int | None) -> Method:

@@ -109,6 +109,14 @@ class Schedule:
         return tuple(f.name for f in dataclasses.fields(cls))
 
     @classmethod
+    def stored(cls, mapping: Mapping[str, Any] | None) -> dict[str, Any]:
+        """The schedule fields of a stored defaults mapping (a model file's or zoo entry's ``denoise``), in name order.
+
+        Other keys (the patch settings) are left out, and so are fields the mapping does not set.
+        """
+        return {k: v for k, v in sorted((mapping or {}).items()) if k in cls.fields()}
+
+    @classmethod
     def from_mapping(cls, defaults: Mapping[str, Any] | None, **overrides: Any) -> Schedule:
         """Stored defaults (other keys such as patch settings ignored), then the non-None ``overrides``.
 
@@ -120,7 +128,7 @@ class Schedule:
         unknown = sorted(set(overrides) - set(cls.fields()))
         if unknown:
             raise ValueError(f"unknown schedule settings {unknown}; valid: {list(cls.fields())}")
-        values = {k: v for k, v in (defaults or {}).items() if k in cls.fields()}
+        values = cls.stored(defaults)
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)
 
