@@ -428,3 +428,45 @@ def test_denoise_and_score_do_not_import_lightning():
     from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
 
     assert issubclass(SealedCheckpointIO, TorchCheckpointIO) and SealedCheckpointIO.__name__ == "SealedCheckpointIO"
+
+
+class _TinyModule(__import__("lightning").pytorch.LightningModule):
+    def __init__(self) -> None:
+        super().__init__()
+        self.layer = torch.nn.Linear(2, 1)
+
+    def training_step(self, batch, _):
+        return self.layer(batch).pow(2).mean()
+
+    def train_dataloader(self):
+        return torch.utils.data.DataLoader(torch.randn(10, 2), batch_size=1)
+
+    def configure_optimizers(self):
+        return torch.optim.SGD(self.parameters(), lr=0.01)
+
+
+def test_a_run_resumed_inside_an_epoch_names_stage_and_epoch(tmp_path):
+    # Lightning calls no on_train_epoch_start when it resumes mid-epoch; the bar must still say where it is
+    from lightning.pytorch import Trainer
+    from lightning.pytorch.callbacks import ModelCheckpoint
+
+    def trainer(**kwargs):
+        bar = RunProgressBar()
+        bar.set_run(stage=1, position=1, stages=3)
+        every = ModelCheckpoint(dirpath=tmp_path, save_last=True, save_top_k=0, every_n_train_steps=3)
+        return bar, Trainer(callbacks=[bar, every], logger=False, enable_model_summary=False, max_epochs=2, **kwargs)
+
+    _, first = trainer(max_steps=14)  # stops inside epoch 2 (batch 4 of 10); last.ckpt at step 12
+    first.fit(_TinyModule())
+    bar, again = trainer()
+    descriptions = []
+    original = bar.on_train_batch_end
+
+    def record(trainer_, *args):
+        descriptions.append((bar.train_progress_bar.desc.rstrip(": "), bar.train_progress_bar.total))
+        return original(trainer_, *args)
+
+    bar.on_train_batch_end = record
+    again.fit(_TinyModule(), ckpt_path=tmp_path / "last.ckpt")
+    assert again.fit_loop.epoch_loop.batch_progress.current.completed == 10
+    assert descriptions and descriptions[0] == ("stage 1 (1 of 3), epoch 2 of 2", 10)

@@ -61,6 +61,10 @@ class RunProgressBar(TQDMProgressBar):
         super().on_train_start(trainer, pl_module)
         self._started = time.perf_counter()
         self._done_at_start = trainer.global_step
+        if getattr(trainer.fit_loop, "restarted_mid_epoch", False):
+            # Lightning skips on_train_epoch_start when it resumes inside an epoch (a run killed and
+            # resumed from last.ckpt): without this the bar reads "Training: 60/?" until the next epoch.
+            self.on_train_epoch_start(trainer, pl_module)
 
     def on_train_epoch_start(self, trainer: Any, *_: Any) -> None:
         super().on_train_epoch_start(trainer)
