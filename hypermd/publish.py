@@ -25,6 +25,7 @@ import json
 import re
 import shutil
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -94,13 +95,22 @@ def validation_meshes(config: Any) -> list[tuple[str, Any, Any]]:
     return held_out_meshes(source, float(data.val_fraction), int(data.seed))
 
 
-def retune(name: str, zoo_dir: Path | None = None, schedule_from: str | None = None, progress: bool = True) -> zoo.ZooEntry:
+def retune(
+    name: str,
+    zoo_dir: Path | None = None,
+    schedule_from: str | None = None,
+    progress: bool = True,
+    iterations: Sequence[int] | None = None,
+) -> zoo.ZooEntry:
     """Choose the zoo model ``name``'s schedule (network iterations + guided refinement) on its held-out training meshes.
 
     With ``schedule_from``, take that zoo model's schedule instead (the
     ablations take their full model's, so that Table 3 compares networks, not
     schedules). Only the entry's ``denoise`` defaults and its
     ``schedule_validation`` record change; the model file is untouched.
+    ``iterations``: the network iteration counts searched (default
+    :func:`~hypermd.tune.schedule_search`'s 2, 3, 4); one count searches the
+    refinement alone, a third of the cost of the default search.
     """
     root = zoo_dir or zoo.ZOO_DIR
     net = zoo.load(name, root)
@@ -112,7 +122,7 @@ def retune(name: str, zoo_dir: Path | None = None, schedule_from: str | None = N
     else:
         meshes = validation_meshes(entry.config)
         start = time.perf_counter()
-        search = schedule_search(net, meshes, progress=progress)
+        search = schedule_search(net, meshes, progress=progress, **({"iterations": iterations} if iterations else {}))
         chosen = choose_schedule(search)
         validation = {
             "how": "hypermd.tune.schedule_search on the held-out training meshes",
@@ -264,7 +274,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")
     parser.add_argument("--no-tune", action="store_true", help="keep the iteration count of the run instead of validating it")
-    parser.add_argument("--iterations", type=int, help="set the iteration count instead of validating it (e.g. an ablation takes its full model's)")
+    parser.add_argument(
+        "--iterations", type=int,
+        help="set the iteration count instead of validating it (e.g. an ablation takes its full model's); with --retune: search only this count",
+    )
     parser.add_argument("--table", nargs="?", const="-", metavar="README", help="print the zoo's Markdown table, or rewrite it in README between its markers")
     args = parser.parse_args(argv)
     if args.table is not None:
@@ -282,8 +295,10 @@ def main(argv: list[str] | None = None) -> int:
         for name in [*args.retune, *([args.schedule_from] if args.schedule_from else [])]:
             if name not in zoo.entries():
                 fail(f"{name}: not in the zoo (known: {', '.join(zoo.list())})")
+        if args.iterations is not None and args.iterations < 1:
+            fail(f"--iterations must be >= 1, got {args.iterations}")
         for name in args.retune:
-            entry = retune(name, schedule_from=args.schedule_from)
+            entry = retune(name, schedule_from=args.schedule_from, iterations=[args.iterations] if args.iterations else None)
             print(f"{entry.name}: schedule {entry.metrics['schedule_validation']['chosen']}")
             if test_dir is not None:
                 entry = remeasure(name, test_dir)

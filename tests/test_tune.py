@@ -80,3 +80,33 @@ def test_one_seed_rule_for_training_tuning_and_evaluation(box):
     (case,) = noisy_cases([("m", v, f)], [("impulsive", 0.2)], seed=0)
     normalized, _ = normalize_scale(v)
     np.testing.assert_array_equal(case["noisy"], dict(NoiseProtocol(seed=0).apply("m", normalized, f))["impulsive0.2#0"])
+
+
+def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monkeypatch, box):
+    # `publish --retune NAME --iterations 2`: the network count is fixed, the refinement alone is searched
+    import hypermd.publish as publish
+    from hypermd.export import save_model
+
+    v, f = box
+    root = tmp_path / "zoo"
+    root.mkdir()
+    torch.manual_seed(0)
+    save_model(root / "gcn_denoiser.t.pt", create_model("gcn_denoiser"), "gcn_denoiser", {}, {"iterations": 3, "vertex_iterations": 5})
+    zoo.add_entry(
+        zoo.ZooEntry(
+            name="gcn_denoiser.t", arch="gcn_denoiser", kwargs={}, file="gcn_denoiser.t.pt",
+            sha256=zoo.sha256_of(root / "gcn_denoiser.t.pt"), data="test", noise="test", command="test",
+            denoise={"iterations": 3, "vertex_iterations": 5},
+        ),
+        root,
+    )
+    monkeypatch.setattr(zoo, "ZOO_DIR", root)
+    monkeypatch.setattr(publish, "validation_meshes", lambda config: [("box", v, f)])
+    small = {"refine_iterations": (0, 1), "refine_sigma_r": (0.2,), "refine_flat_angle": (0.0,)}
+    monkeypatch.setattr(publish, "schedule_search", lambda *a, **k: schedule_search(*a, **{"grid": small, "noise": [("gaussian", 0.3)], **k}))
+    assert publish.main(["--retune", "gcn_denoiser.t", "--iterations", "2"]) == 0
+    record = zoo.entries(root)["gcn_denoiser.t"].metrics["schedule_validation"]
+    assert {row["schedule"]["iterations"] for row in record["best"]} == {2} and record["chosen"]["iterations"] == 2
+    assert zoo.entries(root)["gcn_denoiser.t"].denoise["iterations"] == 2
+    with pytest.raises(SystemExit):
+        publish.main(["--retune", "gcn_denoiser.t", "--iterations", "0"])
