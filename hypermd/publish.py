@@ -26,6 +26,7 @@ import re
 import shutil
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -132,11 +133,11 @@ def retune(
             "best": [{k: v for k, v in row.items() if k != "per_case"} for row in search["settings"][:8]],
             "seconds": round(time.perf_counter() - start, 1),
         }
-    updated = zoo.ZooEntry(
-        **{**entry.__dict__, "denoise": {**entry.denoise, **chosen}, "metrics": {**entry.metrics, "schedule_validation": validation}}
+    return zoo.update_entry(
+        name,
+        lambda now: replace(now, denoise={**now.denoise, **chosen}, metrics={**now.metrics, "schedule_validation": validation}),
+        root,
     )
-    zoo.add_entry(updated, root)
-    return updated
 
 
 def _cpu_total(stages: dict[str, Any]) -> float | None:
@@ -197,11 +198,7 @@ def publish(
         default=default,
         notes=notes,
     )
-    if default:
-        for other in zoo.entries(root).values():
-            if other.default and other.name != name:
-                zoo.add_entry(zoo.ZooEntry(**{**other.__dict__, "default": False}), root)
-    zoo.add_entry(entry, root)
+    zoo.add_entry(entry, root, only_default=default)
     return entry
 
 
@@ -209,10 +206,8 @@ def remeasure(name: str, test_dir: Path, zoo_dir: Path | None = None) -> zoo.Zoo
     """Measure the zoo model ``name`` again on ``test_dir``; only its test metrics change in the index."""
     root = zoo_dir or zoo.ZOO_DIR
     net = zoo.load(name, root)  # unknown name, bad file or sha256 mismatch: a clear error here
-    entry = zoo.entries(root)[name]
-    updated = zoo.ZooEntry(**{**entry.__dict__, "metrics": {**entry.metrics, **measure(net, test_dir)}})
-    zoo.add_entry(updated, root)
-    return updated
+    metrics = measure(net, test_dir)
+    return zoo.update_entry(name, lambda now: replace(now, metrics={**now.metrics, **metrics}), root)
 
 
 TABLE_BEGIN, TABLE_END = "<!-- zoo table: python -m hypermd.publish --table README.md -->", "<!-- end of zoo table -->"

@@ -13,11 +13,18 @@ tampered or truncated file, or weights that do not fit the architecture.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+try:
+    import fcntl
+except ImportError:  # Windows: no advisory locks; parallel publishing is not supported there
+    fcntl = None  # type: ignore[assignment]
 
 from ._resources import zoo_dir
 from .atomic import sha256_of
@@ -203,12 +210,57 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
     raise ZooError(f"cannot denoise with a {type(model).__name__}: give a zoo name, a model file, a baseline name or a net")
 
 
-def add_entry(entry: ZooEntry, zoo_dir: str | os.PathLike | None = None) -> None:
-    """Insert or replace an entry in the index (used by the zoo training scripts)."""
-    root = Path(zoo_dir) if zoo_dir else ZOO_DIR
-    current = entries(root)
-    current[entry.name] = entry
+@contextlib.contextmanager
+def _index_lock(root: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``root``'s index for one read-modify-write (a no-op where ``fcntl`` is missing).
+
+    The zoo scripts publish and retune several models in parallel processes;
+    without the lock two of them read the same index and the later write drops
+    the other's entry.
+    """
+    with open(root / f".{INDEX}.lock", "a+") as handle:
+        if fcntl is not None:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            if fcntl is not None:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _write_index(current: dict[str, ZooEntry], root: Path) -> None:
     rows = [asdict(e) for e in sorted(current.values(), key=lambda e: e.name)]
-    tmp = root / f".{INDEX}.tmp"
+    tmp = root / f".{INDEX}.{os.getpid()}.tmp"
     tmp.write_text(json.dumps(rows, indent=2) + "\n")
     os.replace(tmp, root / INDEX)
+
+
+def add_entry(entry: ZooEntry, zoo_dir: str | os.PathLike | None = None, *, only_default: bool = False) -> None:
+    """Insert or replace an entry in the index (used by the zoo training scripts).
+
+    ``only_default``: the entry becomes the zoo's one default (every other entry's ``default`` is cleared
+    in the same locked update). Safe against other processes updating the index at the same time.
+    """
+    root = Path(zoo_dir) if zoo_dir else ZOO_DIR
+    with _index_lock(root):
+        current = entries(root)
+        if only_default:
+            current = {name: replace(e, default=False) for name, e in current.items()}
+        current[entry.name] = entry
+        _write_index(current, root)
+
+
+def update_entry(name: str, change: Callable[[ZooEntry], ZooEntry], zoo_dir: str | os.PathLike | None = None) -> ZooEntry:
+    """Replace entry ``name`` by ``change(entry)``, applied to the index as it is now, under the index lock.
+
+    For updates computed over minutes (a retune, a remeasure): whatever another
+    process wrote to the index meanwhile stays.
+    """
+    root = Path(zoo_dir) if zoo_dir else ZOO_DIR
+    with _index_lock(root):
+        current = entries(root)
+        if name not in current:
+            raise ZooError(f"{name!r} is no longer in {root / INDEX}")
+        current[name] = updated = change(current[name])
+        _write_index(current, root)
+    return updated

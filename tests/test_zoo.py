@@ -1,4 +1,5 @@
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -164,3 +165,47 @@ def test_readme_zoo_table_is_the_generated_one(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         publish_main(["--table", str(tmp_path / "bare.md")])
     assert info.value.code == 2 and "no zoo table markers" in capsys.readouterr().err
+
+
+def _add_many(root: str, prefix: str, count: int) -> None:
+    for i in range(count):
+        zoo.add_entry(
+            zoo.ZooEntry(name=f"{prefix}.t{i}", arch="gcn_denoiser", kwargs={}, file="x.pt", sha256="0", data="", noise="", command=""),
+            root,
+        )
+
+
+def test_two_writers_at_once_lose_no_entry(tmp_path, monkeypatch):
+    # the zoo scripts publish and retune models in parallel processes. Writer A reads the index and
+    # stalls; writer B writes meanwhile. Unlocked, A's stale write drops B's entry; locked, B waits
+    # for A (flock excludes separate open files even inside one process, so threads show it).
+    import threading
+
+    read, stalled = zoo.entries, threading.Event()
+
+    def slow_read(root):
+        current = read(root)
+        if threading.current_thread().name == "A":
+            stalled.set()
+            time.sleep(1.0)
+        return current
+
+    monkeypatch.setattr(zoo, "entries", slow_read)
+    a = threading.Thread(target=_add_many, args=(str(tmp_path), "a", 1), name="A")
+    a.start()
+    assert stalled.wait(10)
+    _add_many(str(tmp_path), "b", 1)
+    a.join(10)
+    assert set(read(tmp_path)) == {"a.t0", "b.t0"}
+    assert not list(tmp_path.glob(".index.json.*.tmp"))
+
+
+def test_update_entry_changes_the_index_as_it_is_now(tiny_zoo):
+    root, _ = tiny_zoo
+    _add_many(str(root), "other", 1)  # written after the retune-like update began, kept by it
+    updated = zoo.update_entry("hyper_md.test", lambda e: zoo.ZooEntry(**{**e.__dict__, "notes": "changed"}), root)
+    assert updated.notes == "changed" and set(zoo.entries(root)) == {"hyper_md.test", "other.t0"}
+    with pytest.raises(zoo.ZooError, match="no longer in"):
+        zoo.update_entry("gone.t", lambda e: e, root)
+    zoo.add_entry(zoo.ZooEntry(**{**zoo.entries(root)["other.t0"].__dict__, "default": True}), root, only_default=True)
+    assert zoo.default_name(root) == "other.t0" and not zoo.entries(root)["hyper_md.test"].default
