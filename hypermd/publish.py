@@ -131,6 +131,10 @@ def retune(
             "noise": search["noise"],
             "chosen": chosen,
             "best": [{k: v for k, v in row.items() if k != "per_case"} for row in search["settings"][:8]],
+            # the network alone, per iteration count: what the refinement adds, and how models compare before it
+            "without_refinement": {
+                str(row["schedule"]["iterations"]): row["mean_E_a"] for row in search["settings"] if row["schedule"]["refine_iterations"] == 0
+            },
             "seconds": round(time.perf_counter() - start, 1),
         }
     return zoo.update_entry(

@@ -151,10 +151,9 @@ def _from_checkpoint(path: Path) -> tuple[HyperMD, dict[str, Any]]:
     A stage-1 checkpoint has trained N_D only, so it denoises as ``gcn_denoiser``
     whatever model it was the first stage of.
     """
+    from .atomic import load_torch
     from .export import load_net_weights
     from .models import create_model
-
-    from .atomic import load_torch
 
     if not path.is_file():
         raise ModelFileError(f"{path}: no such checkpoint")

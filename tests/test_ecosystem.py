@@ -16,13 +16,13 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from lightning.pytorch.callbacks import Callback
+from test_fit import fit_cfg, mesh_folder  # noqa: F401  (mesh_folder is a fixture)
 
 from hypermd import _resources, zoo
 from hypermd.export import load_model
 from hypermd.geometry import load_mesh
 from hypermd.lit.features import patch_batches
 from hypermd.lit.progress import RunProgressBar
-from test_fit import fit_cfg, mesh_folder  # noqa: F401  (mesh_folder is a fixture)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = str(ROOT / "conf")
@@ -341,9 +341,9 @@ def test_run_progress_bar_names_stage_epoch_and_estimates_the_run(monkeypatch):
 def test_run_eta_reads_the_batch_size_of_the_real_training_loader(monkeypatch):
     # fit's loader is built on PatchBatchSampler, so DataLoader.batch_size is None: the estimate must
     # read the sampler's (with 1 it counted every later patch as a whole batch: an ETA of 2 h for 20 min)
-    import hypermd.lit.progress as progress
     from torch.utils.data import DataLoader
 
+    import hypermd.lit.progress as progress
     from hypermd.data.sampling import PatchBatchSampler
 
     loader = DataLoader(list(range(1000)), batch_sampler=PatchBatchSampler(np.zeros(1000, int), 100), collate_fn=lambda b: b)
@@ -424,8 +424,9 @@ def test_denoise_and_score_do_not_import_lightning():
     code = "import sys, hypermd.denoise, hypermd.score, hypermd.evaluation.jobs; print('lightning' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "False"
-    from hypermd.atomic import SealedCheckpointIO
     from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
+
+    from hypermd.atomic import SealedCheckpointIO
 
     assert issubclass(SealedCheckpointIO, TorchCheckpointIO) and SealedCheckpointIO.__name__ == "SealedCheckpointIO"
 

@@ -13,7 +13,12 @@ from hypermd.data.sources import NoiseProtocol, noise_seed
 from hypermd.geometry import normalize_scale
 from hypermd.metrics import angular_error
 from hypermd.models import create_model
-from hypermd.tune import choose_iterations, choose_schedule, noisy_cases, schedule_search
+from hypermd.tune import (
+    choose_iterations,
+    choose_schedule,
+    noisy_cases,
+    schedule_search,
+)
 
 
 def test_schedule_search_scores_what_denoise_would_produce(box):
@@ -108,5 +113,7 @@ def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monke
     record = zoo.entries(root)["gcn_denoiser.t"].metrics["schedule_validation"]
     assert {row["schedule"]["iterations"] for row in record["best"]} == {2} and record["chosen"]["iterations"] == 2
     assert zoo.entries(root)["gcn_denoiser.t"].denoise["iterations"] == 2
+    no_refinement = [r["mean_E_a"] for r in schedule_search(zoo.load("gcn_denoiser.t", root), [("box", v, f)], iterations=(2,), grid={"refine_iterations": (0,)}, noise=[("gaussian", 0.3)])["settings"]]
+    assert record["without_refinement"] == {"2": no_refinement[0]}
     with pytest.raises(SystemExit):
         publish.main(["--retune", "gcn_denoiser.t", "--iterations", "0"])

@@ -8,9 +8,9 @@ import trimesh
 
 from hypermd import zoo
 from hypermd.denoise import denoise
-from hypermd.inference import default_batch_size, pick_device
 from hypermd.export import ModelFileError, load_model, save_model
 from hypermd.geometry import add_gaussian_noise, load_mesh, save_mesh
+from hypermd.inference import default_batch_size, pick_device
 from hypermd.metrics import mesh_errors
 from hypermd.models import create_model
 from hypermd.publish import main as publish_main
