@@ -22,6 +22,9 @@ Gaussian noise) with their alpha angles and categories.
 git revision ``REV`` (imported under another name, weights copied from the
 current models) and times both implementations interleaved in this process,
 repeat by repeat, so a busy machine slows both alike; the ratio is the figure.
+``--compile`` adds a third training row, the current model with its EdgeConv
+training path compiled (:func:`hypermd.models.compile.compile_training`),
+timed in the same interleaving, and prints its compile time (the first pass).
 Times are medians of ``--repeats``; ``--threads`` defaults to 1 because on a
 shared machine a second thread mostly waits.
 """
@@ -29,6 +32,7 @@ shared machine a second thread mostly waits.
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib
 import os
 import statistics
@@ -47,6 +51,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from hypermd.data.patches import PatchTopology, iter_patches
 from hypermd.geometry import add_gaussian_noise, facet_angles, load_mesh, normalize_scale
 from hypermd.models import create_model
+from hypermd.models.compile import compile_training
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -198,6 +203,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--baseline", default=None, help="git revision to time side by side with the working tree")
+    parser.add_argument("--compile", action="store_true", help="also time stage-1 training with the compiled EdgeConv path")
     parser.add_argument("--profile-rows", type=int, default=12)
     parser.add_argument("--no-profile", action="store_true")
     args = parser.parse_args()
@@ -228,11 +234,20 @@ def main() -> None:
         }
         for phase, (make, count) in phases.items():
             steps = {impl: make(model) for impl, model in models.items()}
+            shown = list(impls)
+            if args.compile and phase.startswith("train"):
+                compiled = copy.deepcopy(models["current"])
+                compile_training(compiled)
+                steps["compiled"] = make(compiled)
+                start = time.perf_counter()
+                steps["compiled"]()  # compiles every layer shape (forward and backward)
+                print(f"{'':<14} {'':<22} {'compile + first pass':<20} {time.perf_counter() - start:>9.1f}s", flush=True)
+                shown.insert(1, "compiled")
             seconds = interleaved(steps, args.repeats)
             # FLOP of the work itself: counted on the baseline when there is one (a faster path may
             # add small products, e.g. the statistics' weighted sums, that are not the network's work).
             flop = counted_flop(steps[impls[-1]]) / count
-            for impl in impls:
+            for impl in shown:
                 rate = count / seconds[impl]
                 gflops = rate * flop / 1e9
                 print(
@@ -241,8 +256,14 @@ def main() -> None:
                 )
             if base is not None:
                 print(f"{'':<14} {'':<22} {'speed-up':<20} {seconds[impls[1]] / seconds['current']:>9.2f}x")
+            if "compiled" in seconds:
+                reference = impls[-1]  # the baseline when there is one
+                print(f"{'':<14} {'':<22} {'compiled speed-up':<20} {seconds[reference] / seconds['compiled']:>9.2f}x (vs {reference})")
+                if base is not None:
+                    print(f"{'':<14} {'':<22} {'compiled / current':<20} {seconds['current'] / seconds['compiled']:>9.2f}x")
             if not args.no_profile:
-                tables.append((f"{name} {phase} (current)", profile_table(steps["current"], args.profile_rows)))
+                for impl in [i for i in ("current", "compiled") if i in steps]:
+                    tables.append((f"{name} {phase} ({impl})", profile_table(steps[impl], args.profile_rows)))
         models["current"].set_stage(None)
     for title, table in tables:
         print(f"\n== top operators: {title}\n{table}")

@@ -26,6 +26,11 @@ seed: 0
 # load average, at least 1, capped by OMP_NUM_THREADS): a thread sharing its core with another busy
 # process stalls every operator (issue #13), so a busy 2-core machine trains faster on one thread.
 threads: null
+# Stage 1 through torch.compile (the EdgeConv training path; eager with a warning if compiling fails):
+# 1.4x the eager patches/s on one CPU thread after 30-40 s of compiling (docs/speed.md). Off by default:
+# the compile time is most of a smoke run, and a run resumed with another setting would change its float32
+# rounding and its CPU-minutes per epoch (the x axis of the learning curves) midway.
+compile: false
 # Every artefact of a run goes here; rerunning with the same run_dir resumes it.
 run_dir: ${hydra:runtime.output_dir}
 
@@ -50,6 +55,7 @@ hydra:
         trainer=cpu | gpu | ddp | smoke                    smoke: about a minute, a few batches per stage
         stages.stage1.epochs=N  data.samples_per_epoch=N   shorter or longer runs
         run_dir=outputs/fit/hyper_md/<time>                resume an interrupted run
+        compile=true                                       stage 1 through torch.compile (about 1.4x on CPU)
         stage=2 init_from=PATH.ckpt                        one stage from a checkpoint
         experiment=zoo_shared_cpu                          the zoo's recipe
         hydra/launcher=slurm -m ...                        submit to SLURM (pip install "hypermd[cluster]")

@@ -140,6 +140,7 @@ def _module(cfg: DictConfig, stage: int) -> StageModule:
         weight_decay=float(settings.get("weight_decay", 0.0)),
         patch={"nodes": int(cfg.data.nodes), "ring": int(cfg.data.ring)},
         denoise=_container(cfg.model.denoise),
+        compiled=bool(cfg.get("compile", False)),
     )
 
 

@@ -27,6 +27,7 @@ from torch import Tensor, nn
 
 from ..metrics import NormalAngleError
 from ..models import create_model, decode_normal
+from ..models.compile import compile_training
 
 
 class StageModule(L.LightningModule):
@@ -47,6 +48,11 @@ class StageModule(L.LightningModule):
     denoise
         The denoising schedule ``fit`` exports with the model (``model.denoise``),
         kept too so that a ``.ckpt`` denoises like the ``model.pt`` of its run.
+    compiled
+        Train the EdgeConv layers through ``torch.compile``
+        (:func:`hypermd.models.compile.compile_training`; eager with a warning if
+        compiling fails). Only stage 1 trains EdgeConvs; validation and the
+        exported net stay eager.
     """
 
     def __init__(
@@ -58,6 +64,7 @@ class StageModule(L.LightningModule):
         betas: tuple[float, float] = (0.9, 0.999),
         patch: Mapping[str, int] | None = None,
         denoise: Mapping[str, Any] | None = None,
+        compiled: bool = False,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -65,6 +72,7 @@ class StageModule(L.LightningModule):
         if self.stage not in self.net.needs_stages:
             raise ValueError(f"model {model!r} has no training stage {self.stage}; its stages are {self.net.needs_stages}")
         self.net.set_stage(self.stage)
+        compile_training(self.net, compiled)
         self.train_angle = NormalAngleError()
         self.val_angle = NormalAngleError()
         self._epoch_start = 0.0

@@ -46,6 +46,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from .compile import CompiledOrEager
+
 
 def fold_batch_norm(norm: nn.BatchNorm1d) -> tuple[Tensor, Tensor]:
     """The eval-mode BatchNorm as ``x * scale + shift``.
@@ -218,6 +220,9 @@ class EdgeConv(nn.Module):
         self.linear = nn.Linear(2 * in_channels, out_channels, bias=False)
         self.norm = nn.BatchNorm1d(out_channels)
 
+    #: Training through :data:`_COMPILED_STATISTICS` (:func:`hypermd.models.compile.compile_training`).
+    compile_training: bool = False
+
     def forward(self, x: Tensor, neighbors: Tensor, mask: Tensor) -> Tensor:
         b, n, _ = x.shape
         k = neighbors.shape[-1]
@@ -226,7 +231,8 @@ class EdgeConv(nn.Module):
         weight = torch.cat([w_self - w_neighbor, w_neighbor])  # (2 O, C): [q_i ; p_j]
         rows = neighbors + n * torch.arange(b, device=x.device).view(b, 1, 1)
         if self.norm.training or self.norm.running_mean is None:
-            return self._batch_statistics_forward(x, rows.view(b * n, k), mask, weight)
+            statistics = _COMPILED_STATISTICS if self.compile_training else EdgeConv._batch_statistics_forward
+            return statistics(self, x, rows.view(b * n, k), mask, weight)
         # Padded nodes get unspecified values here: no real node reads them, and
         # kNN, BatchNorm statistics and pooling all skip them.
         scale, shift = fold_batch_norm(self.norm)
@@ -265,13 +271,13 @@ class EdgeConv(nn.Module):
         weight = torch.cat([weight[:o], weight[o:] * sign.unsqueeze(1)])
         y = F.linear(x.reshape(b * n, -1), weight)  # (B N, 2 O): [q | sign p]
         q, signed_p = y.split(o, dim=-1)
-        flat_mask = mask.reshape(-1)
-        real = flat_mask.to(y.dtype)
+        real = mask.reshape(-1).to(y.dtype)
         nodes = real.sum()
         edges = nodes * k
+        # In-degree from real nodes: every slot of node i counts real_i (no data-dependent branch or
+        # gather, so torch.compile traces the layer as one graph).
         degree = torch.zeros(b * n, dtype=y.dtype, device=y.device)
-        ends = rows.reshape(-1) if bool(flat_mask.all()) else rows[flat_mask].reshape(-1)
-        degree.index_add_(0, ends, torch.ones((), dtype=y.dtype, device=y.device).expand(ends.shape[0]))
+        degree.index_add_(0, rows.reshape(-1), real.unsqueeze(1).expand(b * n, k).reshape(-1))
         peak, total = _SlotMaxSum.apply(signed_p, rows.t().contiguous())  # max and sum of sign p over the slots
         # Weighted column sums as broadcast products: their backward is one contiguous product,
         # where a (2, B N) @ (B N, O) matmul's would be a slow skinny matmul.
@@ -298,3 +304,7 @@ class EdgeConv(nn.Module):
         shift = norm.bias - scale * mean
         out = torch.addcmul(torch.addcmul(shift, q, scale), peak, scale.abs())
         return F.leaky_relu(out, self.negative_slope).view(b, n, o)
+
+
+# One compiled function for every layer: layers of equal shapes share its graphs.
+_COMPILED_STATISTICS = CompiledOrEager(EdgeConv._batch_statistics_forward)
