@@ -1,0 +1,3 @@
+- experiment=learning_curve
+- model.kwargs.preset=mid
+- run_dir=runs/curve/mid
