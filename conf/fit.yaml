@@ -10,9 +10,11 @@ defaults:
   - stages: default
   - experiment: null
 
-# null runs every stage the model needs; 1, 2 or 3 runs that stage only (with init_from for 2 and 3).
+# null runs every stage the model needs; 1, 2 or 3 runs that stage only (with init_from for 2 and 3);
+# cascade trains GCN-Denoiser's second network on the first one's output (hypermd/cascade.py, stages.cascade).
 stage: null
-# Checkpoint of the previous stage, for `stage=2` / `stage=3`.
+# Checkpoint of the previous stage, for `stage=2` / `stage=3`; for `stage=cascade` the first network
+# (a zoo name or model file; default: run_dir/model.pt).
 init_from: null
 # Reuse a finished stage 1 with the same N_D, data and stage-1 settings from the shared store
 # (all Hyper-MD ablations and gcn_denoiser train the same N_D in stage 1).
@@ -51,6 +53,7 @@ hydra:
         stages.stage1.epochs=N  data.samples_per_epoch=N   shorter or longer runs
         run_dir=outputs/fit/hyper_md/<time>                resume an interrupted run
         stage=2 init_from=PATH.ckpt                        one stage from a checkpoint
+        stage=cascade init_from=ZOO_NAME|MODEL.pt          a second network on the first's output (model.pt with both)
         experiment=zoo_shared_cpu                          the zoo's recipe
         hydra/launcher=slurm -m ...                        submit to SLURM (pip install "hypermd[cluster]")
       Errors are one line; add --debug for the traceback.

@@ -2,7 +2,7 @@
 
 Command line::
 
-    python -m hypermd.denoise INPUT -o OUTPUT [--model NAME|FILE] [--iterations N] [--refine-iterations K] [--device D]
+    python -m hypermd.denoise INPUT -o OUTPUT [--model NAME|FILE] [--iterations N] [--refine-iterations K] [--cascade] [--device D]
 
 ``--model`` takes a zoo name (``python -m hypermd.denoise --list``), an exported
 model file (``model.pt`` of a ``fit`` run), a stage checkpoint (``.ckpt``) or a
@@ -14,6 +14,7 @@ its schedule is stored with it and every part can be overridden here.
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable
 from typing import Any
 
@@ -76,7 +77,8 @@ def denoise(
     **schedule
         Other :class:`~hypermd.inference.Schedule` fields of a learned model:
         ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
-        ``refine_vertex_iterations``, ``refine_flat_angle``.
+        ``refine_vertex_iterations``, ``refine_flat_angle``, ``cascade`` (the
+        second network of a model trained with ``fit stage=cascade``).
 
     Returns
     -------
@@ -126,6 +128,10 @@ def _main(argv: list[str]) -> int:
         "--refine-flat-angle", type=float,
         help="degrees in [0, 40): refine each facet by its 1-ring's share within this angle or across a sharp edge (0: every facet fully; default: the model's)",
     )
+    parser.add_argument(
+        "--cascade", action=argparse.BooleanOptionalAction, default=None,
+        help="run the model's second network from iteration 2 on (a model trained with fit stage=cascade; default: the model's)",
+    )
     parser.add_argument("--device", help="cpu, cuda, cuda:1, ... (default: cuda when available)")
     parser.add_argument("--threads", type=int, help="torch threads, 1..64 (default: the cores other processes leave free)")
     parser.add_argument("--list", action="store_true", help="list zoo models and baselines, then exit")
@@ -159,6 +165,7 @@ def _main(argv: list[str]) -> int:
     if many:
         try:
             model = zoo.resolve(args.model)  # loaded once for every file
+            model.planned_steps(**overrides)  # a schedule the model cannot run fails here, not once per file
         except (zoo.ZooError, KeyError, ValueError) as exc:
             fail(str(exc).strip("'\""))
         return denoise_many(args, model, args.model or model.label, overrides)
@@ -185,8 +192,9 @@ def _main(argv: list[str]) -> int:
     save_mesh(args.output, out, faces)
     refine = report.schedule.get("refine_iterations", 0)
     refined = f" + {refine} refinement steps" if refine else ""
+    cascade = " (cascade: the second network from iteration 2)" if report.schedule.get("cascade") else ""
     print(
-        f"{args.output}: {report.faces} faces, model {label}, {report.iterations} iterations x "
+        f"{args.output}: {report.faces} faces, model {label}{cascade}, {report.iterations} iterations x "
         f"{report.vertex_iterations} vertex updates{refined}, {report.seconds:.2f} s on {report.device}"
     )
     return 0

@@ -8,7 +8,12 @@ and dicts only, so loading a model never runs code from the file::
      "model": registry name, "kwargs": factory kwargs,
      "state_dict": net weights,
      "denoise": {"iterations": ..., "vertex_iterations": ...},
-     "meta": {free-form provenance: data, command, metrics, ...}}
+     "meta": {free-form provenance: data, command, metrics, ...},
+     "cascade": {"state_dict": second net weights}}      # optional
+
+``cascade`` is present only in a model whose cascade was trained
+(:mod:`hypermd.cascade`): the second network, of the same architecture and
+kwargs. Readers that predate it ignore the key and get the first network.
 
 Every file is written sealed and atomically (:func:`hypermd.atomic.save_torch`):
 the sha256 of all its bytes is stored in the file itself (the zip comment),
@@ -46,19 +51,39 @@ def save_model(
     kwargs: Mapping[str, Any],
     denoise: Mapping[str, Any],
     meta: Mapping[str, Any] | None = None,
+    cascade: HyperMD | None = None,
 ) -> Path:
-    """Write ``net`` with its registry name, kwargs, denoising defaults and provenance (atomically)."""
+    """Write ``net`` with its registry name, kwargs, denoising defaults and provenance (atomically).
+
+    ``cascade``: the cascade's second network (same architecture), stored with it.
+    """
     path = Path(path)
     payload = {
         "format": FORMAT,
         "model": model,
         "kwargs": dict(kwargs),
-        "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()},
+        "state_dict": _weights(net),
         "denoise": dict(denoise),
         "meta": dict(meta or {}),
     }
+    if cascade is not None:
+        payload["cascade"] = {"state_dict": _weights(cascade)}
     write_model_file(path, payload)
     return path
+
+
+def _weights(net: torch.nn.Module) -> dict[str, torch.Tensor]:
+    return {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+
+
+def attach_cascade(net: HyperMD, second: HyperMD | None) -> HyperMD:
+    """Give ``net`` its cascade's second network as ``net.cascade`` (None: it has none); returns ``net``.
+
+    Kept out of ``net``'s submodules on purpose: its ``state_dict`` (and every
+    file written from it) stays the first network's alone.
+    """
+    net.__dict__["cascade"] = second
+    return net
 
 
 def write_model_file(path: str | os.PathLike, payload: Mapping[str, Any]) -> None:
@@ -85,13 +110,16 @@ def read_model_file(path: str | os.PathLike, trusted: bool = False) -> dict[str,
     missing = [k for k in ("model", "kwargs", "state_dict", "denoise") if k not in payload]
     if missing:
         raise ModelFileError(f"{path}: model file lacks {missing}")
+    if "cascade" in payload and not (isinstance(payload["cascade"], dict) and "state_dict" in payload["cascade"]):
+        raise ModelFileError(f"{path}: model file's cascade lacks its state_dict")
     return payload
 
 
 def load_model(path: str | os.PathLike, trusted: bool = False) -> tuple[HyperMD, dict[str, Any]]:
-    """Rebuild the net of an exported file in eval mode; returns ``(net, payload without state_dict)``.
+    """Rebuild the net of an exported file in eval mode; returns ``(net, payload without the weights)``.
 
-    ``trusted`` as in :func:`read_model_file`.
+    ``trusted`` as in :func:`read_model_file`. The net carries ``cascade``
+    (:func:`attach_cascade`): the file's second network in eval mode, or None.
 
     Raises
     ------
@@ -99,17 +127,21 @@ def load_model(path: str | os.PathLike, trusted: bool = False) -> tuple[HyperMD,
         Unreadable file, unknown architecture, or weights that do not fit the architecture.
     """
     payload = read_model_file(path, trusted)
+    net = _build(path, payload, payload["state_dict"])
+    second = _build(path, payload, payload["cascade"]["state_dict"], "cascade ") if "cascade" in payload else None
+    return attach_cascade(net, second), {k: v for k, v in payload.items() if k not in ("state_dict", "cascade")}
+
+
+def _build(path: Path, payload: dict[str, Any], state: dict[str, torch.Tensor], what: str = "") -> HyperMD:
     try:
         net = create_model(payload["model"], **payload["kwargs"])
     except (KeyError, ValueError, TypeError) as exc:
         raise ModelFileError(f"{path}: cannot build architecture {payload['model']!r} ({exc})") from None
     try:
-        net.load_state_dict(payload["state_dict"])
+        net.load_state_dict(state)
     except RuntimeError as exc:
-        raise ModelFileError(f"{path}: weights do not match architecture {payload['model']!r}: {str(exc).splitlines()[0]}") from None
-    net.eval()
-    return net, {k: v for k, v in payload.items() if k != "state_dict"}
-
+        raise ModelFileError(f"{path}: {what}weights do not match architecture {payload['model']!r}: {str(exc).splitlines()[0]}") from None
+    return net.eval()
 
 
 

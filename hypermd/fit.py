@@ -11,6 +11,7 @@ Examples::
     python -m hypermd.fit model=gcn_denoiser data=shared      # stage 1 only, on ../shared/meshes/train
     python -m hypermd.fit model=hyper_md stage=2 init_from=outputs/.../stage1/final.ckpt
     python -m hypermd.fit model=hyper_md run_dir=outputs/fit/hyper_md/2026-12-12_08-00-00   # resume
+    python -m hypermd.fit experiment=zoo_wide_cpu stage=cascade init_from=hyper_md.wide_cpu_adaptive   # a second network
     python -m hypermd.fit -m model=hyper_md,hyper_md_no_coarse,hyper_md_no_fine,hyper_md_no_alpha_n,hyper_md_no_alpha_g
 
 Run directory (``run_dir``)::
@@ -37,6 +38,11 @@ from it); a ``last.ckpt`` that fails the same check (also one refused by
 ``weights_only``) is moved aside the same way and that stage **restarts from
 its beginning** rather than resuming, since nothing in it can be trusted.
 
+The cascade (``stage=cascade``, optional; :mod:`hypermd.cascade`): a second
+network of the first one's architecture, fine-tuned on patches of the first
+network's output (``init_from``: a zoo name or model file; default the run's
+``model.pt``), in ``stage4/``; ``model.pt`` is exported again with both.
+
 Sharing stage 1: every registered model trains the same N_D in stage 1 (the
 ablations differ only in the head), so a finished stage 1 is stored under
 ``stage1_store`` keyed by a hash of everything that determines it (model
@@ -62,11 +68,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from ._resources import conf_dir
 from .atomic import SealedCheckpointIO, atomic_write, check_torch_file, load_torch
+from .cascade import is_cascade, train_cascade
 from .export import load_net_weights, save_model
 from .inference import default_batch_size
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
 from .models import create_model
 from .run_folder import EXIT_INTERRUPTED, SigtermWatch, copy_verified, describe_tags, read_torch_stage, remove_if_empty, resume_hint, usable
+from .zoo import entries as zoo_entries
 
 log = logging.getLogger("hypermd.fit")
 # Stages 2 and 3 keep the frozen parts of the net in eval mode on purpose.
@@ -164,7 +172,7 @@ def preflight(cfg: DictConfig) -> None:
 
         if not torch.cuda.is_available():
             raise ValueError(f"trainer.accelerator={accelerator}: CUDA is not available on this machine (use trainer=cpu)")
-    if cfg.init_from is not None:
+    if cfg.init_from is not None and not (is_cascade(cfg.stage) and str(cfg.init_from) in zoo_entries()):
         problem = check_torch_file(Path(cfg.init_from), allow_unsealed=True)
         if problem is not None:
             raise ValueError(f"init_from={problem}")
@@ -224,6 +232,8 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
     from lightning.pytorch.utilities.exceptions import SIGTERMException
 
     preflight(cfg)  # before the run folder exists
+    if is_cascade(cfg.stage):
+        return train_cascade(cfg, watch, _trainer)
     run_dir = Path(cfg.run_dir)
     needs = create_model(cfg.model.name, **_container(cfg.model.kwargs)).needs_stages
     stages = [int(cfg.stage)] if cfg.stage is not None else list(needs)
@@ -346,6 +356,12 @@ def main(cfg: DictConfig) -> None:
         raise
     print(json.dumps(summary["stages"], indent=2, default=str))
     d = summary["denoise"]
+    if is_cascade(cfg.stage):
+        print(
+            f"exported model: {summary['model_file']} (both networks)\n"
+            f"denoise schedule stored with it: {d['source']}; python -m hypermd.denoise --cascade / --no-cascade chooses per call"
+        )
+        return
     print(
         f"exported model: {summary['model_file']}\n"
         f"denoise schedule stored with it: {d['iterations']} network iterations x {d['vertex_iterations']} vertex updates, "

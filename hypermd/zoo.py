@@ -94,6 +94,7 @@ def default_name(zoo_dir: str | os.PathLike | None = None) -> str:
 
 def _attach(net: HyperMD, payload: dict[str, Any], name: str, index_defaults: dict[str, Any] | None = None) -> HyperMD:
     net.arch = payload["model"]
+    net.model_kwargs = dict(payload.get("kwargs") or {})
     # The index is the zoo's record: a schedule validated after export lives there.
     net.denoise_defaults = {**payload.get("denoise", {}), **(index_defaults or {})}
     net.zoo_name = name
@@ -104,7 +105,8 @@ def _attach(net: HyperMD, payload: dict[str, Any], name: str, index_defaults: di
 def load(name_or_path: str | os.PathLike, zoo_dir: str | os.PathLike | None = None) -> HyperMD:
     """A zoo model (by name) or an exported model file (by path), in eval mode, ready for ``denoise``.
 
-    The returned net carries ``arch`` (registry name), ``denoise_defaults`` (iterations), ``zoo_name`` and ``meta``.
+    The returned net carries ``arch`` (registry name), ``model_kwargs``, ``denoise_defaults`` (iterations),
+    ``zoo_name``, ``meta`` and ``cascade`` (the second network of a trained cascade, or None).
     """
     known = entries(zoo_dir)
     key = str(name_or_path)
@@ -144,15 +146,17 @@ def _from_checkpoint(path: Path) -> tuple[HyperMD, dict[str, Any]]:
     A stage-1 checkpoint has trained N_D only, so it denoises as ``gcn_denoiser``
     whatever model it was the first stage of.
     """
-    from .export import load_net_weights
-    from .models import create_model
-
     from .atomic import load_torch
+    from .cascade import CASCADE_STAGE
+    from .export import attach_cascade, load_net_weights
+    from .models import create_model
 
     if not path.is_file():
         raise ModelFileError(f"{path}: no such checkpoint")
     try:
         payload = load_torch(path, allow_unsealed=True)  # a seal, where there is one, is verified
+        if int(payload.get("hypermd_stage", 3)) == CASCADE_STAGE:
+            raise ValueError("a cascade-stage checkpoint holds the second network alone; denoise with its run's model.pt")
         hparams = payload["hyper_parameters"]
         arch = "gcn_denoiser" if int(payload.get("hypermd_stage", 3)) == 1 else hparams["model"]
         net = create_model(arch, **dict(hparams.get("model_kwargs") or {}))
@@ -164,7 +168,8 @@ def _from_checkpoint(path: Path) -> tuple[HyperMD, dict[str, Any]]:
     net.eval()
     # the schedule fit stored with the stage (older checkpoints have none: the Schedule defaults apply)
     schedule = {**dict(hparams.get("denoise") or {}), **patch}
-    return net, {"model": arch, "denoise": schedule, "meta": {"checkpoint": str(path)}}
+    kwargs = dict(hparams.get("model_kwargs") or {})
+    return attach_cascade(net, None), {"model": arch, "kwargs": kwargs, "denoise": schedule, "meta": {"checkpoint": str(path)}}
 
 
 def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Denoiser:
@@ -192,12 +197,13 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
     if isinstance(model, Denoiser):
         return model
     if isinstance(model, HyperMD):
-        return LearnedDenoiser(model, getattr(model, "denoise_defaults", {}), getattr(model, "zoo_name", "model"))
+        defaults, label = getattr(model, "denoise_defaults", {}), getattr(model, "zoo_name", "model")
+        return LearnedDenoiser(model, defaults, label, getattr(model, "cascade", None))
     if isinstance(model, (str, os.PathLike)):
         if isinstance(model, str) and model in list_baselines():
             return BaselineDenoiser(create_baseline(model))
         net = load(model, zoo_dir)
-        return LearnedDenoiser(net, net.denoise_defaults, net.zoo_name)
+        return LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade)
     if callable(model):
         return BaselineDenoiser(model)
     raise ZooError(f"cannot denoise with a {type(model).__name__}: give a zoo name, a model file, a baseline name or a net")

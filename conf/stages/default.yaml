@@ -3,3 +3,8 @@
 stage1: {epochs: 6, lr: 2.0e-3, weight_decay: 0.0}
 stage2: {epochs: 6, lr: 5.0e-4, batch_size: 1024, weight_decay: 0.0}
 stage3: {epochs: 6, lr: 1.0e-3, batch_size: 1024, weight_decay: 0.0}
+# The optional cascade (stage=cascade): a copy of the trained net, every parameter, fine-tuned on patches of the
+# first network's output after `first_iterations` iterations, on `copies_per_mesh` of each mesh's noisy copies
+# (null: all; spread over the noise levels); samples_per_epoch null keeps data.samples_per_epoch. `use_by_default`
+# is the exported model's stored `cascade` (denoise runs the second network unless --no-cascade).
+cascade: {epochs: 3, lr: 2.0e-4, weight_decay: 0.0, first_iterations: 1, copies_per_mesh: 2, samples_per_epoch: null, use_by_default: true}

@@ -56,12 +56,19 @@ class LearnedDenoiser:
         settings (``nodes``, ``ring``) it was trained with.
     label
         How messages and tables name it (zoo name or file).
+    cascade
+        The cascade's second network (same architecture, trained on ``net``'s
+        output; :mod:`hypermd.cascade`), run when the schedule's ``cascade``
+        is on; None when the model has none.
     """
 
     kind = "model"
 
-    def __init__(self, net: HyperMD, defaults: Mapping[str, Any] | None = None, label: str = "model") -> None:
+    def __init__(
+        self, net: HyperMD, defaults: Mapping[str, Any] | None = None, label: str = "model", cascade: HyperMD | None = None
+    ) -> None:
         self.net = net
+        self.cascade = cascade
         self.defaults = dict(defaults or {})
         self.patch = PatchSettings.from_mapping(self.defaults)
         self.schedule = Schedule.from_mapping(self.defaults)
@@ -70,8 +77,27 @@ class LearnedDenoiser:
     def __repr__(self) -> str:
         return f"LearnedDenoiser({self.label!r}, {self.schedule}, {self.patch})"
 
+    def schedule_of(self, **overrides: Any) -> Schedule:
+        """The stored schedule with ``overrides`` (None keeps a stored value).
+
+        Raises
+        ------
+        ValueError
+            A value out of range, or ``cascade`` on for a model without a second network.
+        """
+        schedule = Schedule.from_mapping(self.defaults, **overrides)
+        self._check_cascade(schedule)
+        return schedule
+
+    def _check_cascade(self, schedule: Schedule) -> None:
+        if schedule.cascade and self.cascade is None:
+            raise ValueError(
+                f"cascade: model {self.label!r} has no second network (train one with python -m hypermd.fit stage=cascade "
+                f"init_from=MODEL, or denoise with --no-cascade / cascade=False)"
+            )
+
     def planned_steps(self, **overrides: Any) -> int:
-        return Schedule.from_mapping(self.defaults, **overrides).steps
+        return self.schedule_of(**overrides).steps
 
     def run(
         self,
@@ -96,7 +122,7 @@ class LearnedDenoiser:
             return self._run(vertices, faces, device, batch_size, callback, overrides)
 
     def _run(self, vertices, faces, device, batch_size, callback, overrides) -> tuple[np.ndarray, DenoiseReport]:
-        schedule = Schedule.from_mapping(self.defaults, **overrides)
+        schedule = self.schedule_of(**overrides)
         faces = np.asarray(faces, dtype=np.int64)
         start = time.perf_counter()
         work, normalization = normalize_scale(vertices)
@@ -133,8 +159,10 @@ class LearnedDenoiser:
         Iterating the result yields ``(vertices, predicted normals, report)``
         after each iteration; schedule tuning (:mod:`hypermd.tune`) uses it to
         try every refinement setting on the output of every iteration count.
+        ``schedule.cascade`` runs the second network from iteration 2 on.
         """
-        return NetworkSteps(self.net, vertices, faces, schedule, self.patch, pick_device(device), batch_size)
+        self._check_cascade(schedule)
+        return NetworkSteps(self.net, vertices, faces, schedule, self.patch, pick_device(device), batch_size, self.cascade)
 
 
 def refine(

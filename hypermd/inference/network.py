@@ -142,10 +142,16 @@ class NetworkNormals:
 class NetworkSteps:
     """Iterator over the network iterations of one mesh (see :meth:`LearnedDenoiser.network_steps`).
 
+    With ``schedule.cascade`` the first iteration runs ``net`` and every
+    later one ``second`` (the cascade's second network), on the same facet
+    pipeline.
+
     Attributes
     ----------
     network : NetworkNormals
-        The net bound to this mesh (its predictions of any geometry).
+        The (first) net bound to this mesh (its predictions of any geometry).
+    second : NetworkNormals or None
+        The second net bound to this mesh, when the schedule runs the cascade.
     report : DenoiseReport
         Filled in as the iterations run.
     """
@@ -159,19 +165,24 @@ class NetworkSteps:
         patch: PatchSettings,
         device: torch.device,
         batch_size: int | None,
+        second: HyperMD | None = None,
     ) -> None:
+        if schedule.cascade and second is None:
+            raise ValueError("schedule.cascade needs the second network")
         self.schedule = schedule
         self.vertices = np.asarray(vertices, dtype=np.float64)
         self.report = DenoiseReport(len(faces), schedule.iterations, schedule.vertex_iterations, str(device), schedule=schedule.asdict())
         t0 = time.perf_counter()
         self.context = FacetContext(faces, len(self.vertices), patch)
         self.network = NetworkNormals(net, self.context, device, batch_size)
+        self.second = NetworkNormals(second, self.context, device, batch_size) if schedule.cascade else None
         self.report.add("setup", time.perf_counter() - t0)
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, np.ndarray, DenoiseReport]]:
         work = self.vertices
-        for _ in range(self.schedule.iterations):
-            predicted = self.network(work, self.report)
+        for i in range(self.schedule.iterations):
+            network = self.second if self.second is not None and i > 0 else self.network
+            predicted = network(work, self.report)
             t0 = time.perf_counter()
             work = self.context.updater(work, predicted, self.schedule.vertex_iterations)
             self.report.add("vertex update", time.perf_counter() - t0)

@@ -82,6 +82,13 @@ class Schedule:
         share (:func:`~hypermd.inference.denoisers.flat_share`): flat facets and
         sharp edges get the full filter, smoothly curved facets less (5 was
         chosen on the held-out training meshes; see that function).
+    cascade
+        Run the model's second network (GCN-Denoiser's cascade, trained on
+        the first network's output by ``fit stage=cascade``) from the second
+        network iteration on: iteration 1 runs the first network, every later
+        one the second, and the refinement is guided by the second's
+        prediction. Needs ``iterations >= 2`` and a model that has a second
+        network; off by default.
     """
 
     iterations: int = 10
@@ -91,6 +98,7 @@ class Schedule:
     refine_radius: float = 2.0
     refine_vertex_iterations: int = 16
     refine_flat_angle: float = 0.0
+    cascade: bool = False
 
     def __post_init__(self) -> None:
         for name in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations"):
@@ -103,6 +111,13 @@ class Schedule:
             raise ValueError(f"refine_radius must lie in (0, 100] mean adjacent-centroid distances, got {self.refine_radius!r}")
         if not 0.0 <= float(self.refine_flat_angle) < REFINE_SHARP_ANGLE:
             raise ValueError(f"refine_flat_angle must lie in [0, {REFINE_SHARP_ANGLE:g}) degrees, got {self.refine_flat_angle!r}")
+        if not isinstance(self.cascade, (bool, np.bool_)):
+            raise ValueError(f"cascade must be True or False, got {self.cascade!r}")
+        object.__setattr__(self, "cascade", bool(self.cascade))  # a numpy bool stored as a plain one
+        if self.cascade and self.iterations < 2:
+            raise ValueError(
+                f"cascade needs iterations >= 2 (iteration 1 runs the first network, the later ones the second), got {self.iterations}"
+            )
 
     @classmethod
     def fields(cls) -> tuple[str, ...]:

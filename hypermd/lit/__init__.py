@@ -2,12 +2,13 @@
 
 from .base import StageModule
 from .features import FeatureDataModule, FeatureDataset, extract_features, patch_batches
-from .stages import STAGES, DenoiserStage, CandidateStage, HyperNetStage
+from .stages import STAGES, CandidateStage, CascadeStage, DenoiserStage, HyperNetStage
 
 __all__ = [
     "STAGES",
     "DenoiserStage",
     "CandidateStage",
+    "CascadeStage",
     "FeatureDataModule",
     "FeatureDataset",
     "HyperNetStage",

@@ -62,9 +62,9 @@ class StageModule(L.LightningModule):
         super().__init__()
         self.save_hyperparameters()
         self.net = create_model(model, **dict(model_kwargs or {}))
-        if self.stage not in self.net.needs_stages:
+        if self.net_stage() is not None and self.stage not in self.net.needs_stages:
             raise ValueError(f"model {model!r} has no training stage {self.stage}; its stages are {self.net.needs_stages}")
-        self.net.set_stage(self.stage)
+        self.net.set_stage(self.net_stage())
         self.train_angle = NormalAngleError()
         self.val_angle = NormalAngleError()
         self._epoch_start = 0.0
@@ -80,12 +80,17 @@ class StageModule(L.LightningModule):
         """(B, 3) outputs in (0, 1) space for a batch."""
         raise NotImplementedError
 
+    def net_stage(self) -> int | None:
+        """The net's stage (:meth:`~hypermd.models.HyperMD.set_stage`) whose modules this module trains; None: all of them."""
+        return self.stage
+
     def trainable_parameters(self) -> list[nn.Parameter]:
         """The parameters this stage optimizes; the net keeps every other module frozen in eval mode."""
-        return self.net.stage_parameters(self.stage)
+        stage = self.net_stage()
+        return list(self.net.parameters()) if stage is None else self.net.stage_parameters(stage)
 
     def on_fit_start(self) -> None:
-        self.net.set_stage(self.stage)
+        self.net.set_stage(self.net_stage())
 
     def cpu_seconds(self) -> float:
         """CPU seconds this stage has used so far, over every session of a resumed run (all threads of the process)."""

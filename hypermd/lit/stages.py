@@ -9,8 +9,13 @@
 3. :class:`HyperNetStage` trains N_M with N_D and the candidates frozen, on the
    same cached features.
 
+An optional fourth, :class:`CascadeStage` (``fit stage=cascade``,
+:mod:`hypermd.cascade`), fine-tunes a copy of the whole trained net, every
+parameter, on patches of the first network's output: GCN-Denoiser's
+cascaded second network.
+
 Stages 2 and 3 consume feature batches (``"h"``, ``"target"``, ``"alpha"``,
-``"category"``); stage 1 consumes patch batches of the data contract.
+``"category"``); stages 1 and 4 consume patch batches of the data contract.
 """
 
 from __future__ import annotations
@@ -49,4 +54,17 @@ class HyperNetStage(StageModule):
         return self.net.head_forward(batch["h"], batch["alpha"], batch["category"])
 
 
+class CascadeStage(StageModule):
+    """Stage 4 (optional): the cascade's second network, the full net trained end to end on first-pass patches."""
+
+    stage = 4  # hypermd.cascade.CASCADE_STAGE
+
+    def net_stage(self) -> None:
+        return None
+
+    def predict(self, batch: Mapping[str, Tensor]) -> Tensor:
+        return self.net(batch)
+
+
+#: The stages every model runs in order (the cascade, optional, is run by ``stage=cascade`` alone).
 STAGES: dict[int, type[StageModule]] = {1: DenoiserStage, 2: CandidateStage, 3: HyperNetStage}

@@ -28,15 +28,18 @@ def _count(n: int) -> str:
     return f"{n / 1e6:.2f} M" if n >= 1e6 else f"{n / 1e3:.1f} K" if n >= 1e3 else str(n)
 
 
-def stage_rows(net: Any, stage: int) -> list[tuple[str, int, str]]:
-    """``(module, parameters, role)`` per module of ``net`` that some stage trains, in stage order."""
+def stage_rows(net: Any, stage: int, everything: bool = False) -> list[tuple[str, int, str]]:
+    """``(module, parameters, role)`` per module of ``net`` that some stage trains, in stage order.
+
+    ``everything``: the stage trains every module (the cascade, :class:`~hypermd.lit.stages.CascadeStage`).
+    """
     rows = []
     for s, name in sorted(STAGE_MODULES.items()):
         module = getattr(net, name, None)
         if module is None:
             continue
         n = sum(p.numel() for p in module.parameters())
-        if s == stage:
+        if s == stage or everything:
             role = "trained in this stage"
         elif s < stage:
             role = f"frozen: trained in stage {s}"
@@ -46,9 +49,9 @@ def stage_rows(net: Any, stage: int) -> list[tuple[str, int, str]]:
     return rows
 
 
-def describe_stage(net: Any, stage: int) -> str:
-    """The summary text of ``stage`` (a few lines, one per module)."""
-    rows = stage_rows(net, stage)
+def describe_stage(net: Any, stage: int, everything: bool = False) -> str:
+    """The summary text of ``stage`` (a few lines, one per module); ``everything`` as in :func:`stage_rows`."""
+    rows = stage_rows(net, stage, everything)
     trained = sum(n for _, n, role in rows if role == "trained in this stage")
     lines = [f"stage {stage} trains {_count(trained)} of {_count(sum(n for _, n, _ in rows))} parameters:"]
     width = max(len(name) for name, _, _ in rows)
@@ -69,4 +72,4 @@ class StageSummary(ModelSummary):
         if net is None or stage is None:
             return super().on_fit_start(trainer, pl_module)
         if trainer.is_global_zero:
-            log.info("%s", describe_stage(net, stage))
+            log.info("%s", describe_stage(net, stage, pl_module.net_stage() is None))
