@@ -241,3 +241,27 @@ def test_cascade_stage_trains_every_parameter():
     assert all(m.training for m in lit.net.modules())  # nothing kept frozen in eval mode
     text = describe_stage(lit.net, 4, lit.net_stage() is None)
     assert text.count("trained in this stage") == 3 and "frozen" not in text
+
+
+def test_zoo_entry_and_evaluate_use_a_stored_cascade(tmp_path, box, one_thread):
+    from hypermd.evaluation.methods import resolve_methods
+
+    first, second = untrained("gcn_denoiser", 0), untrained("gcn_denoiser", 1)
+    zoo_dir = tmp_path / "zoo"
+    zoo_dir.mkdir()
+    save_model(zoo_dir / "g.pt", first, "gcn_denoiser", {}, DEFAULTS, cascade=second)
+    zoo.add_entry(
+        zoo.ZooEntry(
+            name="gcn_denoiser.t", arch="gcn_denoiser", kwargs={}, file="g.pt", sha256=zoo.sha256_of(zoo_dir / "g.pt"),
+            data="test", noise="test", command="test", denoise={**DEFAULTS, "cascade": True},
+        ),
+        zoo_dir,
+    )
+    runner = zoo.resolve("gcn_denoiser.t", zoo_dir)  # the index's schedule turns the file's cascade on
+    assert runner.schedule.cascade and runner.cascade is not None
+    v, f = box
+    noisy = add_gaussian_noise(v, f, 0.3, seed=9)
+    expected, _ = LearnedDenoiser(first, DEFAULTS, cascade=second).run(noisy, f, cascade=True)
+    np.testing.assert_array_equal(runner.run(noisy, f)[0], expected)
+    (method,) = resolve_methods([str(zoo_dir / "g.pt")])
+    assert zoo.resolve(method.runner).cascade is not None and method.identity["schedule"] == Schedule.stored(DEFAULTS)
