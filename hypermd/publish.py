@@ -277,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
         "--iterations", type=int,
         help="set the iteration count instead of validating it (e.g. an ablation takes its full model's); with --retune: search only this count",
     )
+    parser.add_argument("--set-default", metavar="NAME", help="make this zoo model the default (the one denoise uses without --model)")
     parser.add_argument("--table", nargs="?", const="-", metavar="README", help="print the zoo's Markdown table, or rewrite it in README between its markers")
     args = parser.parse_args(argv)
     if args.table is not None:
@@ -284,6 +285,12 @@ def main(argv: list[str] | None = None) -> int:
             print(zoo_table())
         else:
             write_table(Path(args.table))
+        return 0
+    if args.set_default is not None:
+        if args.set_default not in zoo.entries():
+            fail(f"{args.set_default}: not in the zoo (known: {', '.join(zoo.list())})")
+        zoo.add_entry(replace(zoo.entries()[args.set_default], default=True), only_default=True)
+        print(f"{args.set_default}: now the zoo's default")
         return 0
     test_dir = Path(args.test) if args.test else None
     if test_dir is not None and not (test_dir / "noisy").is_dir():

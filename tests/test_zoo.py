@@ -209,3 +209,14 @@ def test_update_entry_changes_the_index_as_it_is_now(tiny_zoo):
         zoo.update_entry("gone.t", lambda e: e, root)
     zoo.add_entry(zoo.ZooEntry(**{**zoo.entries(root)["other.t0"].__dict__, "default": True}), root, only_default=True)
     assert zoo.default_name(root) == "other.t0" and not zoo.entries(root)["hyper_md.test"].default
+
+
+def test_publish_set_default_moves_the_default(tiny_zoo, monkeypatch):
+    root, _ = tiny_zoo
+    _add_many(str(root), "other", 1)
+    monkeypatch.setattr(zoo, "ZOO_DIR", root)
+    assert publish_main(["--set-default", "other.t0"]) == 0
+    assert zoo.default_name(root) == "other.t0" and not zoo.entries(root)["hyper_md.test"].default
+    with pytest.raises(SystemExit):
+        publish_main(["--set-default", "missing.t"])
+    assert zoo.default_name(root) == "other.t0"
