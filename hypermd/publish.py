@@ -218,8 +218,13 @@ TABLE_BEGIN, TABLE_END = "<!-- zoo table: python -m hypermd.publish --table READ
 
 
 def _schedule_text(d: dict[str, Any]) -> str:
+    """``network iterations + refinement steps (σ_r, flat angle)``, and ``cascade`` when the second network runs."""
     refine = int(d.get("refine_iterations", 0))
-    return f"{d['iterations']} + {refine}" + (f" (σ_r {d.get('refine_sigma_r')})" if refine else "")
+    details = [f"σ_r {d.get('refine_sigma_r')}"] if refine else []
+    if refine and float(d.get("refine_flat_angle", 0.0)) > 0:
+        details.append(f"flat {float(d['refine_flat_angle']):g}°")
+    text = f"{d['iterations']} + {refine}" + (f" ({', '.join(details)})" if details else "")
+    return text + (", cascade" if d.get("cascade") else "")
 
 
 def _noise_text(noise: str) -> str:

@@ -220,3 +220,12 @@ def test_publish_set_default_moves_the_default(tiny_zoo, monkeypatch):
     with pytest.raises(SystemExit):
         publish_main(["--set-default", "missing.t"])
     assert zoo.default_name(root) == "other.t0"
+
+
+def test_zoo_table_schedule_names_the_flat_angle_and_the_cascade():
+    from hypermd.publish import _schedule_text
+
+    assert _schedule_text({"iterations": 4}) == "4 + 0"
+    assert _schedule_text({"iterations": 2, "refine_iterations": 8, "refine_sigma_r": 0.1}) == "2 + 8 (σ_r 0.1)"
+    stored = {"iterations": 2, "refine_iterations": 16, "refine_sigma_r": 0.1, "refine_flat_angle": 5.0, "cascade": True}
+    assert _schedule_text(stored) == "2 + 16 (σ_r 0.1, flat 5°), cascade"
