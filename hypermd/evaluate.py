@@ -149,7 +149,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     }
     _write_run(run_dir, cfg, methods, summary, started)
     if cfg.report:
-        write_report(run_dir, resolve_path(cfg.report))
+        # pictures=false: no pictures on the page (those in run_dir may be another invocation's methods and test sets)
+        write_report(run_dir, resolve_path(cfg.report), **({} if cfg.pictures else {"pictures": 0, "scans": 0}))
     return summary
 
 

@@ -92,10 +92,14 @@ def test_cascade_runs_the_second_network_from_iteration_two(box, one_thread, nam
 
 
 def test_zoo_entries_denoise_as_before(box, one_thread):
-    # every shipped entry leaves the cascade off; the default model's output is the plain loop of its first network
+    # only the *_cascade entries carry and run a second network; the default model's output is the
+    # plain loop of its networks (iteration 1 the first, later ones the second when its cascade is on)
     for name in zoo.list():
         runner = zoo.resolve(name)
-        assert runner.cascade is None and runner.schedule.cascade is False, name
+        if name.endswith("_cascade"):
+            assert runner.cascade is not None and runner.schedule.cascade is True, name
+        else:
+            assert runner.cascade is None and runner.schedule.cascade is False, name
     v, f = box
     noisy = add_gaussian_noise(v, f, 0.3, seed=6)
     runner = zoo.resolve(zoo.default_name())
@@ -103,15 +107,19 @@ def test_zoo_entries_denoise_as_before(box, one_thread):
     schedule = runner.schedule
     work, normalization = normalize_scale(noisy)
     context = FacetContext(f, len(work), runner.patch)
-    network = NetworkNormals(runner.net, context, torch.device("cpu"))
-    for _ in range(schedule.iterations):
-        guidance = network(work)
+    networks = [NetworkNormals(net, context, torch.device("cpu")) for net in (runner.net, runner.cascade) if net is not None]
+    for i in range(schedule.iterations):
+        guidance = networks[min(i, len(networks) - 1) if schedule.cascade else 0](work)
         work = context.updater(work, guidance, schedule.vertex_iterations)
     refiner = GuidedFiltering(f, len(work), radius=schedule.refine_radius, updater=context.updater)
     for _ in range(schedule.refine_iterations):
         work = refine(work, f, guidance, Schedule.from_mapping(runner.defaults, refine_iterations=1), refiner)
     np.testing.assert_array_equal(out, normalization.invert(work))
-    np.testing.assert_array_equal(runner.run(noisy, f, device="cpu", cascade=False)[0], out)
+    plain = runner.run(noisy, f, device="cpu", cascade=False)[0]
+    if schedule.cascade:
+        assert not np.allclose(plain, out)  # the second network really ran
+    else:
+        np.testing.assert_array_equal(plain, out)
 
 
 def test_model_file_round_trips_the_second_network(tmp_path, box, one_thread):

@@ -231,10 +231,16 @@ def test_second_run_reuses_everything_and_a_changed_grid_recomputes_only_its_met
     assert again["computed"] == 0 and again["reused"] == first["computed"]
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
     assert all(p.read_text(encoding="utf-8") == text for p, text in tables.items() if "table4" not in p.name)
-    changed = evaluate(eval_cfg(folder, run_dir, "grids={laplacian:{iterations:[1,2]}}", "pictures=false"))
+    drawn = {p: p.stat().st_mtime_ns for p in (run_dir / "pictures").rglob("*_errors.png")}
+    page = tmp_path / "page.md"
+    changed = evaluate(eval_cfg(folder, run_dir, "grids={laplacian:{iterations:[1,2]}}", "pictures=false", f"report={page}"))
     assert changed["computed"] == 2 * len(LEVELS) + 2
+    assert "![" not in page.read_text(encoding="utf-8") and not (tmp_path / "page_pictures").exists()
+    assert {p: p.stat().st_mtime_ns for p in drawn} == drawn
     assert {r["method"] for r in changed["records"] if r["params"].get("iterations") == 2} <= {"laplacian+grid"}
     assert json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["history"][-1]["computed"] == changed["computed"]
+    evaluate(eval_cfg(folder, run_dir, "grids={laplacian:{iterations:[1,2]}}"))  # all reused: the stale pictures are redrawn
+    assert all(p.stat().st_mtime_ns > drawn[p] for p in drawn)
 
 
 def test_max_faces_mesh_filter_and_scans(folder, tmp_path):

@@ -28,6 +28,8 @@ SECTIONS = {
 
 def _pictures(run_dir: Path, count: int, scans: int) -> list[Path]:
     """The summary chart, the heatmap and render of the first ``count`` cases (published pairs first), the first ``scans`` scan renders."""
+    if count <= 0 and scans <= 0:
+        return []  # no pictures asked for: not even the summary chart
     folder = run_dir / "pictures"
     chosen = [folder / "summary_E_a.png"] if (folder / "summary_E_a.png").exists() else []
     heatmaps = sorted(folder.glob("*/*_errors.png"), key=lambda p: (p.parent.name != "published", str(p)))

@@ -149,12 +149,16 @@ def case_pictures(
     """Before/after renders (and, with ground truth, per-facet error heatmaps) of one case.
 
     Written to ``pictures/<testset>/<case>_shaded.png`` and ``..._errors.png``;
-    existing pictures are kept unless ``redraw`` (some result of the case is new).
+    existing pictures are kept unless ``redraw`` (some result of the case is new)
+    or a result's mesh is newer than them (computed by an invocation that drew
+    no pictures, e.g. ``pictures=false``).
     """
     folder = run_dir / "pictures" / case.testset
     shaded, errors = folder / f"{case.name}_shaded.png", folder / f"{case.name}_errors.png"
     wanted = [shaded] if case.clean is None else [shaded, errors]
-    if not redraw and all(p.exists() for p in wanted):
+    meshes = [run_dir / r["mesh_file"] for r in records]
+    newest = max((m.stat().st_mtime_ns for m in meshes if m.exists()), default=0)
+    if not redraw and all(p.exists() and p.stat().st_mtime_ns >= newest for p in wanted):
         return wanted
     outputs = [(r, load_mesh(run_dir / r["mesh_file"])[0]) for r in records]
     keep = crop(case.vertices if case.clean is None else case.clean, case.faces, cap)
