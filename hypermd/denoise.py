@@ -155,6 +155,8 @@ def _main(argv: list[str]) -> int:
         fail("--clean-dir needs --output-dir (folder mode); for one mesh use python -m hypermd.score")
     for option in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations"):
         number_in_range("--" + option.replace("_", "-"), getattr(args, option), 0, MAX_CLI_ITERATIONS)
+    if args.cascade and args.iterations is not None and args.iterations < 2:
+        fail(f"--cascade needs --iterations >= 2 (iteration 1 runs the first network, the later ones the second), got {args.iterations}")
     overrides = {name: getattr(args, name) for name in Schedule.fields()}
     try:
         Schedule.from_mapping({}, **overrides)  # every range checked before any work
@@ -192,7 +194,7 @@ def _main(argv: list[str]) -> int:
     save_mesh(args.output, out, faces)
     refine = report.schedule.get("refine_iterations", 0)
     refined = f" + {refine} refinement steps" if refine else ""
-    cascade = " (cascade: the second network from iteration 2)" if report.schedule.get("cascade") else ""
+    cascade = " (cascade: the second network from iteration 2)" if report.schedule.get("cascade") and report.iterations >= 2 else ""
     print(
         f"{args.output}: {report.faces} faces, model {label}{cascade}, {report.iterations} iterations x "
         f"{report.vertex_iterations} vertex updates{refined}, {report.seconds:.2f} s on {report.device}"

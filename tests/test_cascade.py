@@ -40,12 +40,11 @@ def test_cascade_field_is_validated_and_off_by_default():
     for kwargs, message in [
         ({"cascade": 1}, "cascade must be True or False, got 1"),
         ({"cascade": "yes"}, "cascade must be True or False"),
-        ({"cascade": True, "iterations": 1}, "cascade needs iterations >= 2 .* got 1"),
-        ({"cascade": True, "iterations": 0}, "cascade needs iterations >= 2"),
     ]:
         with pytest.raises(ValueError, match=message):
             Schedule(**kwargs)
     assert Schedule(cascade=np.bool_(True)).cascade is True
+    assert Schedule(cascade=True, iterations=1).cascade is True  # allowed: the second network just never runs
     assert Schedule.from_mapping({**DEFAULTS, "cascade": True}).cascade is True
     assert Schedule.from_mapping({**DEFAULTS, "cascade": True}, cascade=False).cascade is False
     # a stored mapping without the field keeps its identity (evaluation's model key, publish --schedule-from)
@@ -63,6 +62,16 @@ def test_cascade_of_a_model_without_second_network_is_a_clear_error(box):
     ):
         with pytest.raises(ValueError, match="cascade: model 'plain' has no second network .*stage=cascade"):
             call()
+
+
+def test_one_iteration_of_a_cascade_model_is_its_first_network_alone(box, one_thread):
+    # the default zoo model has its cascade on: denoise(..., iterations=1) must still work, with net 1 only
+    v, f = box
+    noisy = add_gaussian_noise(v, f, 0.3, seed=4)
+    first, second = untrained("gcn_denoiser", 0), untrained("gcn_denoiser", 1)
+    pair = LearnedDenoiser(first, {**DEFAULTS, "cascade": True}, "pair", cascade=second)
+    alone = LearnedDenoiser(first, DEFAULTS, "alone")
+    np.testing.assert_array_equal(pair.run(noisy, f, iterations=1, device="cpu")[0], alone.run(noisy, f, iterations=1, device="cpu")[0])
 
 
 @pytest.mark.parametrize("name", ["gcn_denoiser", "hyper_md"])
@@ -154,7 +163,7 @@ def test_cli_cascade_flag(tmp_path, sphere, capsys):
     assert "(cascade:" not in capsys.readouterr().out
     for argv, message in [
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.ply"), "--model", str(tmp_path / "single.pt"), "--cascade"], "has no second network"),
-        ([*base, "-o", str(tmp_path / "x.ply"), "--cascade", "--iterations", "1"], "--cascade needs iterations >= 2"),
+        ([*base, "-o", str(tmp_path / "x.ply"), "--cascade", "--iterations", "1"], "--cascade needs --iterations >= 2"),
     ]:
         with pytest.raises(SystemExit) as info:
             denoise_main(argv)

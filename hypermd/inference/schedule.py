@@ -87,8 +87,10 @@ class Schedule:
         the first network's output by ``fit stage=cascade``) from the second
         network iteration on: iteration 1 runs the first network, every later
         one the second, and the refinement is guided by the second's
-        prediction. Needs ``iterations >= 2`` and a model that has a second
-        network; off by default.
+        prediction. Needs a model that has a second network; off by default.
+        With fewer than 2 iterations the second network does not run (so
+        ``iterations=1`` on a cascade model is its first network alone; the
+        CLI refuses an explicit ``--cascade`` with ``--iterations`` below 2).
     """
 
     iterations: int = 10
@@ -114,10 +116,6 @@ class Schedule:
         if not isinstance(self.cascade, (bool, np.bool_)):
             raise ValueError(f"cascade must be True or False, got {self.cascade!r}")
         object.__setattr__(self, "cascade", bool(self.cascade))  # a numpy bool stored as a plain one
-        if self.cascade and self.iterations < 2:
-            raise ValueError(
-                f"cascade needs iterations >= 2 (iteration 1 runs the first network, the later ones the second), got {self.iterations}"
-            )
 
     @classmethod
     def fields(cls) -> tuple[str, ...]:
