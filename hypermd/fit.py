@@ -97,14 +97,21 @@ def _container(node: Any) -> Any:
 
 
 def stage1_key(cfg: DictConfig) -> str:
-    """Hash of everything that determines a stage-1 result."""
+    """Hash of everything that determines a stage-1 result.
+
+    A stage 1 that starts from ``init_from`` (a continued training, e.g. more epochs of a
+    finished N_D at a lower learning rate) also hashes that file's content, so it is never
+    confused with a stage 1 trained from scratch with the same settings; without
+    ``init_from`` the key is what it always was (existing store entries stay valid).
+    """
     trainer = {k: v for k, v in _container(cfg.trainer).items() if k not in ("enable_progress_bar",)}
     data = {k: v for k, v in _container(cfg.data).items() if k not in ("progress", "num_workers", "build_workers", "cache_dir")}
-    blob = json.dumps(
-        {"kwargs": _container(cfg.model.kwargs), "data": data, "stage1": _container(cfg.stages.stage1), "trainer": trainer, "seed": cfg.seed},
-        sort_keys=True,
-        default=str,
-    )
+    what = {"kwargs": _container(cfg.model.kwargs), "data": data, "stage1": _container(cfg.stages.stage1), "trainer": trainer, "seed": cfg.seed}
+    if cfg.get("init_from") is not None:
+        from .atomic import sha256_of
+
+        what["init_from"] = sha256_of(Path(cfg.init_from))
+    blob = json.dumps(what, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -241,9 +248,12 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
     wrong = [s for s in stages if s not in needs]
     if wrong:
         raise ValueError(f"model {cfg.model.name!r} has stages {needs}; cannot run {wrong}")
-    if stages[0] != 1 and cfg.init_from is None:
+    start_from: Path | None = Path(cfg.init_from) if cfg.init_from else None
+    if stages[0] != 1 and start_from is None:
+        # a single later stage in a run folder continues from the stage before it there
         before = needs[needs.index(stages[0]) - 1]
-        if not (run_dir / f"stage{before}" / "final.ckpt").exists():
+        start_from = run_dir / f"stage{before}" / "final.ckpt"
+        if not start_from.exists():
             raise ValueError(f"stage {stages[0]} starts from stage {before}: give init_from=PATH of its checkpoint")
     run_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True)
@@ -252,7 +262,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
     datamodule.setup("fit")
     summary: dict[str, Any] = {"model": cfg.model.name, "kwargs": _container(cfg.model.kwargs), "stages": {}}
     earlier = json.loads((run_dir / "summary.json").read_text())["stages"] if (run_dir / "summary.json").exists() else {}
-    previous: Path | None = Path(cfg.init_from) if cfg.init_from else None
+    previous = start_from
     features: tuple | None = None
     key = stage1_key(cfg)
     cap = cfg.features.max_patches

@@ -194,6 +194,38 @@ def test_single_stage_from_checkpoint(tmp_path, mesh_folder):
     assert list(summary["stages"]) == ["stage2"]
 
 
+def _weights(path: Path, prefix: str) -> dict[str, torch.Tensor]:
+    state = load_torch(path, allow_unsealed=True)["state_dict"]
+    return {k: v for k, v in state.items() if k.startswith(prefix)}
+
+
+def test_a_later_stage_alone_continues_from_the_run_folders_stage_before(tmp_path, mesh_folder):
+    # stage=2 then stage=3 in one run folder: stage 3 starts from stage 2's weights, not from a fresh net
+    cfg = lambda *o: fit_cfg(tmp_path, mesh_folder, "model=hyper_md", "reuse_stage1=false", *o)
+    train(cfg("stage=1"))
+    train(cfg("stage=2"))
+    train(cfg("stage=3"))
+    run = tmp_path / "run"
+    s1, s2, s3 = (run / f"stage{k}" / "final.ckpt" for k in (1, 2, 3))
+    for prefix in ("net.denoiser.", "net.candidates."):
+        before, after = _weights(s2, prefix), _weights(s3, prefix)  # both frozen in stage 3
+        assert before and all(torch.equal(before[k], after[k]) for k in before), prefix
+    first, second = _weights(s1, "net.denoiser."), _weights(s2, "net.denoiser.")
+    assert all(torch.equal(first[k], second[k]) for k in first)
+
+
+def test_stage1_key_of_a_continued_stage_1_hashes_its_start(tmp_path, mesh_folder):
+    base = stage1_key(fit_cfg(tmp_path, mesh_folder))
+    a, b = tmp_path / "a.ckpt", tmp_path / "b.ckpt"
+    a.write_bytes(b"first")
+    b.write_bytes(b"second")
+    key_a = stage1_key(fit_cfg(tmp_path, mesh_folder, f"init_from={a}"))
+    assert key_a != base
+    assert key_a != stage1_key(fit_cfg(tmp_path, mesh_folder, f"init_from={b}"))
+    shutil.copyfile(a, tmp_path / "c.ckpt")  # the content counts, not the path
+    assert key_a == stage1_key(fit_cfg(tmp_path, mesh_folder, f"init_from={tmp_path / 'c.ckpt'}"))
+
+
 def test_stage1_key_ignores_progress_but_not_data(tmp_path, mesh_folder):
     base = stage1_key(fit_cfg(tmp_path, mesh_folder))
     assert stage1_key(fit_cfg(tmp_path, mesh_folder, "data.progress=true")) == base
