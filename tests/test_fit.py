@@ -226,6 +226,19 @@ def test_stage1_key_of_a_continued_stage_1_hashes_its_start(tmp_path, mesh_folde
     assert key_a == stage1_key(fit_cfg(tmp_path, mesh_folder, f"init_from={tmp_path / 'c.ckpt'}"))
 
 
+@pytest.mark.parametrize("experiment", sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml")))
+def test_run_dir_override_moves_hydras_record_with_every_experiment(experiment, tmp_path):
+    # an experiment's own run folder must not win over run_dir=: Hydra's record (.hydra/, which publish reads)
+    # would land in the experiment's folder, another run's, while the artefacts went to run_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        given = compose("fit", overrides=[f"experiment={experiment}", f"run_dir={tmp_path}"], return_hydra_config=True)
+        plain = compose("fit", overrides=[f"experiment={experiment}"], return_hydra_config=True)
+    assert OmegaConf.select(given, "hydra.run.dir") == str(tmp_path)
+    assert OmegaConf.select(plain, "hydra.run.dir").startswith("runs/")
+
+
 def test_stage1_key_ignores_progress_but_not_data(tmp_path, mesh_folder):
     base = stage1_key(fit_cfg(tmp_path, mesh_folder))
     assert stage1_key(fit_cfg(tmp_path, mesh_folder, "data.progress=true")) == base

@@ -18,4 +18,4 @@ stages:
   stage1: {epochs: 40, lr: 2.0e-3, weight_decay: 0.0}
 hydra:
   run:
-    dir: runs/curve/${model.kwargs.preset}
+    dir: ${hypermd_run_dir:${hydra.overrides.task},'runs/curve/${model.kwargs.preset}'}

@@ -17,4 +17,4 @@ stages:
   stage3: {epochs: 8, lr: 1.0e-3, batch_size: 1024, weight_decay: 0.0}
 hydra:
   run:
-    dir: runs/zoo_wide/${model.name}
+    dir: ${hypermd_run_dir:${hydra.overrides.task},'runs/zoo_wide/${model.name}'}

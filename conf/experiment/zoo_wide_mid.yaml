@@ -12,4 +12,4 @@ model:
     preset: mid
 hydra:
   run:
-    dir: runs/zoo_wide_mid/${model.name}
+    dir: ${hypermd_run_dir:${hydra.overrides.task},'runs/zoo_wide_mid/${model.name}'}
