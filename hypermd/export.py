@@ -15,6 +15,13 @@ and dicts only, so loading a model never runs code from the file::
 (:mod:`hypermd.cascade`): the second network, of the same architecture and
 kwargs. Readers that predate it ignore the key and get the first network.
 
+The zoo stores a cascade without copying its first network: the entry names
+the first network's file (shared with that network's own entry) and a
+*second-network file* (:func:`save_second`), a model file whose weights are
+the second network's and which is bound to its first network by that file's
+sha256 (``"second_of": {"sha256": ...}``). Such a file is not a model by
+itself: :func:`load_model` refuses it, :func:`load_second` reads it.
+
 Every file is written sealed and atomically (:func:`hypermd.atomic.save_torch`):
 the sha256 of all its bytes is stored in the file itself (the zip comment),
 and :func:`read_model_file` checks it before anything is unpickled, so a
@@ -72,6 +79,50 @@ def save_model(
     return path
 
 
+def save_second(
+    path: str | os.PathLike,
+    second: HyperMD,
+    model: str,
+    kwargs: Mapping[str, Any],
+    first_sha256: str,
+    meta: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write a cascade's second network alone, bound to the first network's file by its sha256 (atomically)."""
+    path = Path(path)
+    payload = {
+        "format": FORMAT,
+        "model": model,
+        "kwargs": dict(kwargs),
+        "state_dict": _weights(second),
+        "denoise": {},
+        "meta": dict(meta or {}),
+        "second_of": {"sha256": str(first_sha256)},
+    }
+    write_model_file(path, payload)
+    return path
+
+
+def load_second(path: str | os.PathLike, first_sha256: str, trusted: bool = False) -> HyperMD:
+    """The second network of a second-network file (:func:`save_second`), in eval mode.
+
+    Raises
+    ------
+    ModelFileError
+        Not a second-network file, or one bound to another first network than
+        the file with sha256 ``first_sha256``, or weights that do not fit.
+    """
+    payload = read_model_file(path, trusted)
+    bound = payload.get("second_of", {}).get("sha256")
+    if bound is None:
+        raise ModelFileError(f"{path}: not a cascade's second-network file (it has no second_of record)")
+    if bound != first_sha256:
+        raise ModelFileError(
+            f"{path}: the second network of another first network (its file's sha256 {bound[:12]}..., "
+            f"this entry's first network {first_sha256[:12]}...)"
+        )
+    return _build(Path(path), payload, payload["state_dict"], "second network's ")
+
+
 def _weights(net: torch.nn.Module) -> dict[str, torch.Tensor]:
     return {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
 
@@ -112,6 +163,8 @@ def read_model_file(path: str | os.PathLike, trusted: bool = False) -> dict[str,
         raise ModelFileError(f"{path}: model file lacks {missing}")
     if "cascade" in payload and not (isinstance(payload["cascade"], dict) and "state_dict" in payload["cascade"]):
         raise ModelFileError(f"{path}: model file's cascade lacks its state_dict")
+    if "second_of" in payload and not (isinstance(payload["second_of"], dict) and isinstance(payload["second_of"].get("sha256"), str)):
+        raise ModelFileError(f"{path}: second-network file's second_of lacks the first network's sha256")
     return payload
 
 
@@ -127,6 +180,11 @@ def load_model(path: str | os.PathLike, trusted: bool = False) -> tuple[HyperMD,
         Unreadable file, unknown architecture, or weights that do not fit the architecture.
     """
     payload = read_model_file(path, trusted)
+    if "second_of" in payload:
+        raise ModelFileError(
+            f"{path}: holds a cascade's second network only, not a model by itself; load the zoo entry that names it "
+            f"(its first network is the file with sha256 {payload['second_of']['sha256'][:12]}...)"
+        )
     net = _build(path, payload, payload["state_dict"])
     second = _build(path, payload, payload["cascade"]["state_dict"], "cascade ") if "cascade" in payload else None
     return attach_cascade(net, second), {k: v for k, v in payload.items() if k not in ("state_dict", "cascade")}

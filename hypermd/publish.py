@@ -11,6 +11,15 @@ folder of the run), the training data and noise protocol, the denoising
 defaults, and E_a / E_v per mesh and on average over the published noisy/clean
 pairs of the test folder (``test/noisy/NAME`` against ``test/clean/NAME``).
 
+A cascade run (``python -m hypermd.fit stage=cascade init_from=ZOO_NAME|MODEL.pt``,
+whose ``model.pt`` holds both networks) is published the same way. Its entry
+shares the first network's file with the zoo entry of that network (found by
+its weights; publish it first) and adds ``zoo/<model>.<tag>.second.pt``, the
+second network alone; the recorded command is the first entry's followed by
+the cascade run's, and the training record adds the cascade stage to the
+first entry's. Its schedule starts as the first entry's with ``cascade`` on:
+choose it with ``--retune``.
+
 ``--remeasure`` measures zoo models again (after a change to ``denoise``,
 e.g. of its batch size, which moves the seconds, and the errors only by
 float32 rounding) and
@@ -160,12 +169,18 @@ def publish(
     tune_on: list[tuple[str, Any, Any]] | None = None,
     iterations: int | None = None,
 ) -> zoo.ZooEntry:
-    """Copy a run's model into the zoo, tune its iteration count on ``tune_on`` meshes, measure it on ``test_dir``."""
+    """Copy a run's model into the zoo, tune its iteration count on ``tune_on`` meshes, measure it on ``test_dir``.
+
+    A cascade run goes to :func:`publish_cascade` (``tune_on`` and ``iterations`` do not apply to it).
+    """
     root = zoo_dir or zoo.ZOO_DIR
     summary = json.loads((run_dir / "summary.json").read_text())
+    if "cascade" in summary["stages"]:
+        return publish_cascade(run_dir, tag, test_dir, default, notes, zoo_dir)
     arch = summary["model"]
     name = f"{arch}.{tag}"
     target = root / f"{name}.pt"
+    _refuse_shared_file(target.name, name, root)
     shutil.copyfile(run_dir / "model.pt", target)
     command, config = fit_command(run_dir)
     data = config.get("data", {})
@@ -203,6 +218,75 @@ def publish(
         notes=notes,
     )
     zoo.add_entry(entry, root, only_default=default)
+    return entry
+
+
+def _refuse_shared_file(file: str, name: str, root: Path) -> None:
+    """Refuse to overwrite a zoo file that another entry (a cascade sharing its first network) reads."""
+    readers = sorted(e.name for e in zoo.entries(root).values() if e.name != name and file in zoo.files_of(e))
+    if readers:
+        raise ValueError(f"{root / file} is also read by the zoo entries {readers}; publish under another tag, or remove those entries first")
+
+
+def publish_cascade(
+    run_dir: Path, tag: str, test_dir: Path | None, default: bool, notes: str = "", zoo_dir: Path | None = None
+) -> zoo.ZooEntry:
+    """Add a cascade run to the zoo as ``<arch>.<tag>``: its first network's zoo file plus a second-network file."""
+    from .cascade import weights_digest
+    from .export import ModelFileError, load_model, save_second
+
+    root = zoo_dir or zoo.ZOO_DIR
+    record = json.loads((run_dir / "summary.json").read_text())["stages"]["cascade"]
+    try:
+        net, payload = load_model(run_dir / "model.pt")
+    except ModelFileError as exc:
+        raise ValueError(str(exc)) from None
+    if net.cascade is None:
+        raise ValueError(f"{run_dir / 'model.pt'}: no second network (did the cascade stage finish?)")
+    if not (run_dir / ".hydra" / "overrides.yaml").is_file():
+        raise ValueError(f"{run_dir}: no .hydra/overrides.yaml, so the cascade's fit command is unknown (not a fit run folder)")
+    digest, known = weights_digest(net), zoo.entries(root)
+    # the entry the run names first (a zoo name), then any other entry of the architecture with the same weights
+    candidates = sorted(known.values(), key=lambda e: e.name != record.get("first"))
+    first = next(
+        (e for e in candidates if e.arch == payload["model"] and not e.second_file and weights_digest(zoo.load(e.name, root)) == digest), None
+    )
+    if first is None:
+        raise ValueError(
+            f"{run_dir}: the cascade's first network ({record.get('first')}) is not in the zoo; publish its run first "
+            f"(python -m hypermd.publish FIRST_RUN_DIR --tag TAG), so that the cascade entry can share its file"
+        )
+    name = f"{first.arch}.{tag}"
+    if name == first.name:
+        raise ValueError(f"--tag {tag}: {name} is the first network's own entry; give the cascade its own tag (e.g. {first.tag}_cascade)")
+    second_file = f"{name}.second.pt"
+    _refuse_shared_file(second_file, name, root)
+    save_second(root / second_file, net.cascade, first.arch, first.kwargs, first.sha256, meta={"first": first.name, "cascade": payload["meta"].get("cascade", {})})
+    command, config = fit_command(run_dir)
+    training = {**first.metrics.get("training", {}), "cascade": record}
+    before = training.get("cpu_minutes_total")
+    extra = [record.get("cpu_minutes"), record.get("first_pass_cpu_minutes")]
+    training["cpu_minutes_total"] = None if before is None or None in extra else round(before + sum(extra), 2)
+    entry = zoo.ZooEntry(
+        name=name,
+        arch=first.arch,
+        kwargs=first.kwargs,
+        file=first.file,
+        sha256=first.sha256,
+        second_file=second_file,
+        second_sha256=zoo.sha256_of(root / second_file),
+        data=first.data,
+        noise=first.noise,
+        command=f"{first.command} && {command}",
+        config=config,
+        denoise={**first.denoise, "cascade": True},
+        metrics={"training": training},
+        default=default,
+        notes=notes or f"{first.name} with GCN-Denoiser's cascaded second network; schedule not yet retuned with the cascade",
+    )
+    zoo.add_entry(entry, root, only_default=default)
+    if test_dir is not None:
+        entry = remeasure(name, test_dir, zoo_dir)
     return entry
 
 
@@ -333,9 +417,16 @@ def main(argv: list[str] | None = None) -> int:
         fail(f"{run_dir}: no model.pt (is it a finished fit run?)")
     if args.iterations is not None and args.iterations < 1:
         fail(f"--iterations must be >= 1, got {args.iterations}")
-    tune_on = None if args.no_tune or args.iterations is not None else validation_meshes(fit_command(run_dir)[1])
-    entry = publish(run_dir, args.tag, test_dir, args.default, args.notes, tune_on=tune_on, iterations=args.iterations)
-    print(f"{entry.name}: {entry.file} sha256 {entry.sha256[:16]}... mean E_a {entry.metrics.get('mean_E_a')}")
+    cascade = (run_dir / "summary.json").is_file() and "cascade" in json.loads((run_dir / "summary.json").read_text()).get("stages", {})
+    tune_on = None if cascade or args.no_tune or args.iterations is not None else validation_meshes(fit_command(run_dir)[1])
+    try:
+        entry = publish(run_dir, args.tag, test_dir, args.default, args.notes, tune_on=tune_on, iterations=None if cascade else args.iterations)
+    except ValueError as exc:
+        fail(str(exc))
+    files = " + ".join(zoo.files_of(entry))
+    print(f"{entry.name}: {files} sha256 {entry.sha256[:16]}... mean E_a {entry.metrics.get('mean_E_a')}")
+    if cascade:
+        print(f"choose its schedule with: python -m hypermd.publish --retune {entry.name} --test TEST_DIR")
     return 0
 
 

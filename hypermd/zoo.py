@@ -5,6 +5,11 @@ architecture and its kwargs, the file and its sha256, the training data and
 noise protocol, the exact ``fit`` command and config, the denoising iteration
 defaults, and E_a / E_v measured on ``../shared/meshes/test``.
 
+A cascade entry (GCN-Denoiser's second network, :mod:`hypermd.cascade`)
+shares its first network's file with that network's own entry and adds a
+second-network file (``second_file`` / ``second_sha256``;
+:func:`hypermd.export.save_second`), so the zoo holds each network once.
+
 Loading reads the file with ``torch.load(..., weights_only=True)`` (a
 checkpoint never runs code), verifies the sha256 first, and raises
 :class:`ZooError` with a clear message for an unknown name, a missing,
@@ -29,7 +34,7 @@ except ImportError:  # Windows: no advisory locks; parallel publishing is not su
 from ._resources import zoo_dir
 from .atomic import sha256_of
 from .data.facets import PatchSettings
-from .export import ModelFileError, load_model
+from .export import ModelFileError, attach_cascade, load_model, load_second
 from .models import HyperMD
 
 if TYPE_CHECKING:
@@ -61,6 +66,9 @@ class ZooEntry:
     metrics: dict[str, Any] = field(default_factory=dict)
     default: bool = False
     notes: str = ""
+    #: a cascade's second network: its own file, bound to ``file`` (the first network) by ``sha256``; empty: none
+    second_file: str = ""
+    second_sha256: str = ""
 
     @property
     def tag(self) -> str:
@@ -119,14 +127,13 @@ def load(name_or_path: str | os.PathLike, zoo_dir: str | os.PathLike | None = No
     key = str(name_or_path)
     if key in known:
         entry = known[key]
-        path = (Path(zoo_dir) if zoo_dir else ZOO_DIR) / entry.file
-        if not path.exists():
-            raise ZooError(f"zoo model {key!r}: file {path} is missing")
-        actual = sha256_of(path)
-        if actual != entry.sha256:
-            raise ZooError(f"zoo model {key!r}: {path} is corrupted or tampered with (sha256 {actual[:12]}..., index says {entry.sha256[:12]}...)")
+        root = Path(zoo_dir) if zoo_dir else ZOO_DIR
+        path = _verified(key, root / entry.file, entry.sha256)
         try:
             net, payload = load_model(path, trusted=True)  # its sha256 matched the index
+            if entry.second_file:  # the file's own second network, if it has one, gives way to the entry's
+                second = load_second(_verified(key, root / entry.second_file, entry.second_sha256), entry.sha256, trusted=True)
+                attach_cascade(net, second)
         except ModelFileError as exc:
             raise ZooError(f"zoo model {key!r}: {exc}") from None
         if payload["model"] != entry.arch:
@@ -147,6 +154,21 @@ def load(name_or_path: str | os.PathLike, zoo_dir: str | os.PathLike | None = No
     raise ZooError(f"unknown zoo model {key!r}; known: {list(zoo_dir=zoo_dir)} (or give a .pt model file or a .ckpt checkpoint)")
 
 
+def _verified(name: str, path: Path, sha256: str) -> Path:
+    """``path`` if it exists with the sha256 the index records for it, else a :class:`ZooError` naming the model."""
+    if not path.exists():
+        raise ZooError(f"zoo model {name!r}: file {path} is missing")
+    actual = sha256_of(path)
+    if actual != sha256:
+        raise ZooError(f"zoo model {name!r}: {path} is corrupted or tampered with (sha256 {actual[:12]}..., index says {sha256[:12]}...)")
+    return path
+
+
+def files_of(entry: ZooEntry) -> list[str]:
+    """The zoo files an entry reads: its (first) network's, and its second network's when it has one."""
+    return [entry.file, *([entry.second_file] if entry.second_file else [])]
+
+
 def _from_checkpoint(path: Path) -> tuple[HyperMD, dict[str, Any]]:
     """A net from a stage checkpoint of ``fit`` (its hyperparameters name the architecture).
 
@@ -155,7 +177,7 @@ def _from_checkpoint(path: Path) -> tuple[HyperMD, dict[str, Any]]:
     """
     from .atomic import load_torch
     from .cascade import CASCADE_STAGE
-    from .export import attach_cascade, load_net_weights
+    from .export import load_net_weights
     from .models import create_model
 
     if not path.is_file():

@@ -282,3 +282,72 @@ def test_zoo_entry_and_evaluate_use_a_stored_cascade(tmp_path, box, one_thread):
     np.testing.assert_array_equal(runner.run(noisy, f)[0], expected)
     (method,) = resolve_methods([str(zoo_dir / "g.pt")])
     assert zoo.resolve(method.runner).cascade is not None and method.identity["schedule"] == Schedule.stored(DEFAULTS)
+
+
+def _hydra_record(run: Path, overrides: list[str], cfg) -> None:
+    """What Hydra's app runner writes into a run folder (train() called directly writes none)."""
+    from omegaconf import OmegaConf
+
+    (run / ".hydra").mkdir(exist_ok=True)
+    (run / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in overrides))
+    (run / ".hydra" / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+
+
+def test_publish_a_cascade_run_shares_its_first_networks_zoo_file(tmp_path, box, one_thread):
+    import shutil
+
+    from hypermd.publish import publish
+
+    cfg = cascade_cfg(tmp_path)
+    train(cfg)
+    run, zoo_dir = tmp_path / "run", tmp_path / "zoo"
+    zoo_dir.mkdir()
+    _hydra_record(run, ["model=gcn_denoiser"], cfg)
+    shutil.copytree(run, tmp_path / "plain")
+    train(cascade_cfg(tmp_path, "stage=cascade"))  # on the run's own model.pt, which then holds both networks
+    _hydra_record(run, ["model=gcn_denoiser", "stage=cascade"], cfg)
+    with pytest.raises(ValueError, match="not in the zoo; publish its run first"):
+        publish(run, "t_cascade", None, False, zoo_dir=zoo_dir)
+    first = publish(tmp_path / "plain", "t", None, False, zoo_dir=zoo_dir)
+    with pytest.raises(ValueError, match="first network's own entry"):
+        publish(run, "t", None, False, zoo_dir=zoo_dir)
+    entry = publish(run, "t_cascade", None, False, zoo_dir=zoo_dir)
+    # one copy of each network: the first entry's file, and the second network alone
+    assert (entry.file, entry.sha256, entry.second_file) == (first.file, first.sha256, "gcn_denoiser.t_cascade.second.pt")
+    assert sorted(p.name for p in zoo_dir.glob("*.pt")) == sorted([first.file, entry.second_file])
+    assert entry.second_sha256 == zoo.sha256_of(zoo_dir / entry.second_file)
+    assert entry.denoise["cascade"] is True and entry.command == f"{first.command} && python -m hypermd.fit model=gcn_denoiser stage=cascade"
+    assert entry.metrics["training"]["cascade"]["train_patches"] > 0
+    # it denoises as the run's own two-network model.pt, and its first entry is unchanged
+    v, f = box
+    noisy = add_gaussian_noise(v, f, 0.3, seed=10)
+    runner, own = zoo.resolve(entry.name, zoo_dir), LearnedDenoiser(*(lambda n: (n, n.denoise_defaults, "own", n.cascade))(zoo.load(run / "model.pt")))
+    np.testing.assert_array_equal(runner.run(noisy, f, device="cpu")[0], own.run(noisy, f, device="cpu", cascade=True)[0])
+    assert zoo.resolve(first.name, zoo_dir).cascade is None
+    # the second file alone is no model; a tampered one is refused; the shared first file is not overwritten
+    with pytest.raises(zoo.ZooError, match="second network only"):
+        zoo.load(zoo_dir / entry.second_file)
+    with pytest.raises(ValueError, match=r"also read by the zoo entries \['gcn_denoiser.t_cascade'\]"):
+        publish(tmp_path / "plain", "t", None, False, zoo_dir=zoo_dir)
+    data = bytearray((zoo_dir / entry.second_file).read_bytes())
+    data[len(data) // 2] ^= 1
+    (zoo_dir / entry.second_file).write_bytes(bytes(data))
+    with pytest.raises(zoo.ZooError, match="corrupted or tampered"):
+        zoo.load(entry.name, zoo_dir)
+
+
+def test_a_second_network_file_is_bound_to_its_first(tmp_path):
+    from hypermd.export import ModelFileError, load_second, save_second
+
+    second = untrained("gcn_denoiser", 1)
+    save_second(tmp_path / "s.pt", second, "gcn_denoiser", {}, "a" * 64)
+    net = load_second(tmp_path / "s.pt", "a" * 64)
+    for key, value in second.state_dict().items():
+        torch.testing.assert_close(net.state_dict()[key], value)
+    with pytest.raises(ModelFileError, match="another first network"):
+        load_second(tmp_path / "s.pt", "b" * 64)
+    save_model(tmp_path / "m.pt", second, "gcn_denoiser", {}, DEFAULTS)
+    with pytest.raises(ModelFileError, match="not a cascade's second-network file"):
+        load_second(tmp_path / "m.pt", "a" * 64)
+    with pytest.raises(ModelFileError, match="second network only"):
+        load_model(tmp_path / "s.pt")

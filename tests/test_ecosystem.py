@@ -69,7 +69,7 @@ def test_wheel_carries_every_config_and_zoo_file(wheel):
     configs = {f"hypermd/_conf/{p.relative_to(ROOT / 'conf').as_posix()}" for p in (ROOT / "conf").rglob("*.yaml")}
     assert configs and configs <= names, sorted(configs - names)
     assert "hypermd/_conf/hydra/launcher/slurm.yaml" in names
-    zoo_files = {"hypermd/_zoo/index.json", *(f"hypermd/_zoo/{e.file}" for e in zoo.entries(ROOT / "zoo").values())}
+    zoo_files = {"hypermd/_zoo/index.json", *(f"hypermd/_zoo/{f}" for e in zoo.entries(ROOT / "zoo").values() for f in zoo.files_of(e))}
     assert zoo_files <= names, sorted(zoo_files - names)
     assert not any(n.startswith(("conf/", "zoo/", "tests/")) for n in names)
 

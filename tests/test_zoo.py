@@ -97,9 +97,15 @@ def test_committed_zoo_index_is_complete():
         assert name == f"{entry.arch}.{entry.tag}"
         assert (zoo.ZOO_DIR / entry.file).exists()
         assert zoo.sha256_of(zoo.ZOO_DIR / entry.file) == entry.sha256
+        if entry.second_file:  # a cascade: its second network's file, bound to the first network's
+            assert zoo.sha256_of(zoo.ZOO_DIR / entry.second_file) == entry.second_sha256
+            assert entry.denoise["cascade"] is True and zoo.load(name).cascade is not None
         assert entry.command.startswith("python -m hypermd.fit")
         assert entry.denoise["iterations"] >= 1
         assert "mean_E_a" in entry.metrics
+    # every file in the zoo folder is read by some entry (no orphan after a removal or a split)
+    read = {f for e in zoo.entries().values() for f in zoo.files_of(e)}
+    assert {p.name for p in zoo.ZOO_DIR.glob("*.pt")} == read
 
 
 def test_remeasure_replaces_only_the_test_metrics(tiny_zoo, tmp_path, capsys):

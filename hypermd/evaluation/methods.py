@@ -120,6 +120,8 @@ def _model_method(spec: str, iterations: int | None) -> Method:
     if target in known:
         entry, net = known[target], zoo.load(target)
         identity = {"model": target, "sha256": entry.sha256, "iterations": iterations, "schedule": _stored_schedule(net)}
+        if entry.second_file:  # a cascade entry: its second network is part of what computed the result
+            identity["second_sha256"] = entry.second_sha256
         return Method(spec, label or target, _safe(label or target), "model", entry.arch, identity, net)
     path = resolve_path(target)
     net = zoo.load(path)
