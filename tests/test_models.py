@@ -7,6 +7,7 @@ import torch.nn.functional as F
 from conftest import SMALL, make_batch
 from hypermd.models import (
     EdgeConv,
+    HyperMD,
     create_model,
     decode_normal,
     knn_indices,
@@ -278,3 +279,16 @@ def test_every_model_trains_every_stage(name, preset):
         assert all(g is not None and torch.isfinite(g).all() for g in grads)
         assert any(g.abs().sum() > 0 for g in grads)
         model.zero_grad(set_to_none=True)
+
+
+def test_head_retrained_control_is_one_candidate_started_as_the_stage1_head():
+    # before stage 2 its prediction is N_D's; stage 2 trains that one candidate only; no angles or category needed
+    torch.manual_seed(0)
+    net = randomize(create_model("gcn_denoiser_head_retrained", **SMALL)).double().eval()
+    assert net.needs_stages == (1, 2) and net.candidates.n == 1 and net.hypernet is None
+    net.init_candidates_from_base()
+    h = torch.randn(7, net.denoiser.head.linears[0].in_features, dtype=torch.float64)
+    torch.testing.assert_close(net.head_forward(h), net.denoiser.head(h))
+    assert {id(p) for p in net.stage_parameters(2)} == {id(p) for p in net.candidates.parameters()}
+    with pytest.raises(ValueError, match="retrains_head"):
+        HyperMD(net.config, uses_candidates=True, uses_offsets=False, retrains_head=True)

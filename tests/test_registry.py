@@ -14,6 +14,7 @@ TABLE3 = {
     "w/o fine-grained": (True, False, (1, 2), None),
     "w/o alpha^n": (True, True, (1, 2, 3), ("g",)),
     "w/o alpha^g": (True, True, (1, 2, 3), ("n",)),
+    "w/o N_M, M_NI retrained (control)": (False, False, (1, 2), None),  # not the paper's: the head budget's control
 }
 TINY = dict(static_widths=(4, 4, 4), dynamic_widths=(4, 4, 4), fusion_width=4, head_widths=(4, 4, 4), hyper_width=4, hyper_rank=2)
 
@@ -57,8 +58,8 @@ def test_factories_configure_one_class(name):
         if angles is not None:
             assert tuple(ANGLES[c] for c in model.hypernet.columns) == angles
     # every variant: the modules exist exactly as its switches say, and each stage trains its STAGE_MODULES entry
-    assert model.needs_stages == (1,) + ((2,) if model.uses_candidates else ()) + ((3,) if model.uses_offsets else ())
-    assert (model.candidates is not None) == (model.uses_candidates or model.uses_offsets)
+    assert model.needs_stages == (1,) + ((2,) if model.uses_candidates or model.retrains_head else ()) + ((3,) if model.uses_offsets else ())
+    assert (model.candidates is not None) == (model.uses_candidates or model.uses_offsets or model.retrains_head)
     assert (model.hypernet is not None) == model.uses_offsets
     if model.candidates is not None:
         assert model.candidates.n == (12 if model.uses_candidates else 1)

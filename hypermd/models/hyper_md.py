@@ -7,10 +7,17 @@ that differ in two switches and in N_M's inputs:
 variant                   uses_candidates  uses_offsets  needs_stages
 ========================  ===============  ============  ============
 N_D alone (GCN, w/o N_M)  False            False         (1,)
+N_D, M_NI retrained       False            False         (1, 2)
 w/o fine-grained          True             False         (1, 2)
 w/o coarse-grained        False            True          (1, 3)
 Hyper-MD (and w/o alpha)  True             True          (1, 2, 3)
 ========================  ===============  ============  ============
+
+"M_NI retrained" (``retrains_head``, the registry's ``gcn_denoiser_head_retrained``)
+is not in the paper: a control for Table 3. It runs stage 2 with one candidate,
+the stage-1 M_NI trained on for more epochs on the cached features, so that
+what stages 2-3 add through the category candidates and N_M can be told apart
+from what more training of the head alone adds.
 
 Training stages (paper section 3.3), for the LightningModules:
 
@@ -65,6 +72,9 @@ class HyperMD(nn.Module):
         they are added to a single base (the stage-1 M_NI).
     angles
         N_M's inputs, a subset of ``("n", "g")``.
+    retrains_head
+        Without candidates and offsets: a single candidate, the stage-1 M_NI,
+        trained on in stage 2 (the control described above).
     """
 
     def __init__(
@@ -73,21 +83,25 @@ class HyperMD(nn.Module):
         uses_candidates: bool,
         uses_offsets: bool,
         angles: Sequence[str] = ANGLES,
+        retrains_head: bool = False,
     ) -> None:
         super().__init__()
         self.config = config
         self.uses_candidates = uses_candidates
         self.uses_offsets = uses_offsets
+        self.retrains_head = retrains_head
         self.denoiser = Denoiser(config)
         self.candidates: CandidateBank | None = None
         self.hypernet: HyperNet | None = None
-        if uses_candidates or uses_offsets:
+        if retrains_head and (uses_candidates or uses_offsets):
+            raise ValueError("retrains_head is the control without candidates and offsets")
+        if uses_candidates or uses_offsets or retrains_head:
             self.candidates = CandidateBank(self.denoiser.head, config.n_categories if uses_candidates else 1)
         if uses_offsets:
             self.hypernet = HyperNet(
                 self.candidates.shapes, angles, config.hyper_width, config.hyper_rank, config.negative_slope
             )
-        self.needs_stages = (1,) + ((2,) if uses_candidates else ()) + ((3,) if uses_offsets else ())
+        self.needs_stages = (1,) + ((2,) if uses_candidates or retrains_head else ()) + ((3,) if uses_offsets else ())
         self._stage: int | None = None
 
     def extract(self, features: Tensor, neighbors: Tensor, mask: Tensor) -> Tensor:

@@ -118,6 +118,12 @@ def hyper_md_no_hypernet(preset: str = "cpu", **overrides: object) -> HyperMD:
     return HyperMD(model_config(preset, **overrides), uses_candidates=False, uses_offsets=False)
 
 
+@register_model(table3="w/o N_M, M_NI retrained (control)")
+def gcn_denoiser_head_retrained(preset: str = "cpu", **overrides: object) -> HyperMD:
+    """Control for Table 3: N_D with its M_NI trained on in stage 2, without candidates or N_M."""
+    return HyperMD(model_config(preset, **overrides), uses_candidates=False, uses_offsets=False, retrains_head=True)
+
+
 @register_model(table3="w/o coarse-grained")
 def hyper_md_no_coarse(preset: str = "cpu", **overrides: object) -> HyperMD:
     """Table 3, w/o coarse-grained: one base (the stage-1 M_NI) plus N_M offsets."""
