@@ -247,7 +247,9 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
         datamodule = cascade_datamodule(cfg, model)
         start, cpu = time.perf_counter(), time.process_time()
         datamodule.setup("fit")  # builds the first-pass patch cache (or finds it)
-        cache_cpu = time.process_time() - cpu
+        # the cache's own record of what building it cost, also when this run found it built; caches
+        # older than that record (and this process's time, which misses build workers) fall back
+        cache_cpu = float(datamodule.arrays.meta.get("build_cpu_seconds", time.process_time() - cpu))
         log.info("cascade: %d training patches of the first pass of %s, held out: %s",
                  len(datamodule.train_dataset), model, datamodule.val_dataset.meshes)
         module = CascadeStage(
@@ -275,7 +277,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
             "val_angle": None if val is None else float(val),
             "train_patches": len(datamodule.train_dataset),
             "cpu_minutes": module.cpu_seconds() / 60.0,  # training only; the cache is built before the module exists
-            "first_pass_cpu_minutes": cache_cpu / 60.0,  # building the first-pass cache (about 0 when it was there)
+            "first_pass_cpu_minutes": cache_cpu / 60.0,  # building the first-pass cache (the cache's record of it)
             "settings": OmegaConf.to_container(settings, resolve=True),
         }
     if watch.received:

@@ -45,6 +45,8 @@ def test_build_stores_contract_patches_and_reuses(tmp_path):
     assert f["neighbors"].dtype == np.uint8 and isinstance(f["features"], np.memmap)
     assert arrays.nbytes >= 400 * bytes_per_patch() and arrays.nbytes < 400 * bytes_per_patch() + 50_000
     assert sorted(m["name"] for m in arrays.meta["meshes"]) == ["box", "sphere"]
+    # what building cost is recorded once, for the cache (a reuse reports it), not per mesh record
+    assert arrays.meta["build_cpu_seconds"] > 0 and not any("cpu_seconds" in m for m in arrays.meta["meshes"])
     assert ((f["category"] >= 1) & (f["category"] <= 12)).all()
     np.testing.assert_allclose(np.linalg.norm(f["target"], axis=1), 1.0, atol=1e-5)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -213,6 +214,8 @@ def test_fit_cascade_stage_trains_exports_and_denoises(tmp_path, box, one_thread
     summary = train(cascade_cfg(tmp_path, "stage=cascade"))  # on the run's own model.pt
     assert (run / "stage4" / "final.ckpt").exists() and list((run / "tensorboard" / "stage4").glob("events.out.tfevents.*"))
     assert summary["stages"]["cascade"]["cpu_minutes"] > 0 and "stage1" in summary["stages"]
+    built = summary["stages"]["cascade"]["first_pass_cpu_minutes"]
+    assert built > 0
     assert json.loads((run / "summary.json").read_text())["stages"]["cascade"]["train_patches"] > 0
     runner = zoo.resolve(str(run / "model.pt"))
     assert runner.schedule.cascade is True and runner.cascade is not None
@@ -229,6 +232,10 @@ def test_fit_cascade_stage_trains_exports_and_denoises(tmp_path, box, one_thread
     mtime = (run / "stage4" / "final.ckpt").stat().st_mtime_ns
     train(cascade_cfg(tmp_path, "stage=cascade"))
     assert (run / "stage4" / "final.ckpt").stat().st_mtime_ns == mtime
+    # trained again on the first-pass cache it left: the cache's build cost is still what is reported
+    shutil.rmtree(run / "stage4")
+    again = train(cascade_cfg(tmp_path, "stage=cascade"))  # (model.pt's first network is the same: the same cache)
+    assert again["stages"]["cascade"]["first_pass_cpu_minutes"] == built
     with pytest.raises(zoo.ZooError, match="cascade-stage checkpoint"):
         zoo.load(run / "stage4" / "final.ckpt")
 
@@ -294,8 +301,6 @@ def _hydra_record(run: Path, overrides: list[str], cfg) -> None:
 
 
 def test_publish_a_cascade_run_shares_its_first_networks_zoo_file(tmp_path, box, one_thread):
-    import shutil
-
     from hypermd.publish import publish
 
     cfg = cascade_cfg(tmp_path)

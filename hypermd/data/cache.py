@@ -45,8 +45,11 @@ def _seed_for(seed: int, name: str, copy: int) -> np.random.Generator:
 def build_mesh_patches(source: object, index: int, settings: CacheSettings, part_dir: Path) -> dict:
     """Patches of all noisy copies of one mesh, written to ``part_dir`` as ``.npy`` parts.
 
-    Returns a summary dict; ``{"skipped": message}`` for a mesh that cannot be used.
+    Returns a summary dict; ``{"skipped": message}`` for a mesh that cannot be used. Its
+    ``cpu_seconds`` is the CPU time of this mesh in the process that built it (loading included:
+    for the cascade's source, that is the first network's pass).
     """
+    cpu = time.process_time()
     try:
         sample = source.load(index)
         vertices, normalization = normalize_scale(sample.vertices, source=source.describe(index))
@@ -91,6 +94,7 @@ def build_mesh_patches(source: object, index: int, settings: CacheSettings, part
         "copies": [label for label, _ in noisy],
         "patches": count,
         "facet_categories": histogram.tolist(),
+        "cpu_seconds": time.process_time() - cpu,
     }
 
 
@@ -190,6 +194,7 @@ def build_cache(
         if not used or sum(s["patches"] for s in used) == 0:
             raise ValueError(f"no usable meshes in {source!r}: every mesh was skipped ({len(summaries)} tried)")
         total = _join_parts(tmp, settings.nodes)
+        cpu_seconds = sum(s.pop("cpu_seconds", 0.0) for s in summaries)  # (kept out of the per-mesh records)
         meta = {
             "key": key,
             "settings": settings.describe(),
@@ -198,6 +203,8 @@ def build_cache(
             "skipped": [s["skipped"] for s in summaries if "skipped" in s],
             "patches": total,
             "build_seconds": time.perf_counter() - started,
+            # CPU time over the meshes, in whichever processes built them (what a reuse of the cache saves)
+            "build_cpu_seconds": cpu_seconds,
         }
         # meta.json last: a directory without it is never loaded.
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
