@@ -65,14 +65,7 @@ def save_model(
     ``cascade``: the cascade's second network (same architecture), stored with it.
     """
     path = Path(path)
-    payload = {
-        "format": FORMAT,
-        "model": model,
-        "kwargs": dict(kwargs),
-        "state_dict": _weights(net),
-        "denoise": dict(denoise),
-        "meta": dict(meta or {}),
-    }
+    payload = _payload(net, model, kwargs, denoise, meta)
     if cascade is not None:
         payload["cascade"] = {"state_dict": _weights(cascade)}
     write_model_file(path, payload)
@@ -89,15 +82,7 @@ def save_second(
 ) -> Path:
     """Write a cascade's second network alone, bound to the first network's file by its sha256 (atomically)."""
     path = Path(path)
-    payload = {
-        "format": FORMAT,
-        "model": model,
-        "kwargs": dict(kwargs),
-        "state_dict": _weights(second),
-        "denoise": {},
-        "meta": dict(meta or {}),
-        "second_of": {"sha256": str(first_sha256)},
-    }
+    payload = {**_payload(second, model, kwargs, {}, meta), "second_of": {"sha256": str(first_sha256)}}
     write_model_file(path, payload)
     return path
 
@@ -121,6 +106,10 @@ def load_second(path: str | os.PathLike, first_sha256: str, trusted: bool = Fals
             f"this entry's first network {first_sha256[:12]}...)"
         )
     return _build(Path(path), payload, payload["state_dict"], "second network's ")
+
+
+def _payload(net: HyperMD, model: str, kwargs: Mapping[str, Any], denoise: Mapping[str, Any], meta: Mapping[str, Any] | None) -> dict[str, Any]:
+    return {"format": FORMAT, "model": model, "kwargs": dict(kwargs), "state_dict": _weights(net), "denoise": dict(denoise), "meta": dict(meta or {})}
 
 
 def _weights(net: torch.nn.Module) -> dict[str, torch.Tensor]:
