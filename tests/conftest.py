@@ -11,6 +11,7 @@ import torch
 import torch.nn.functional as F
 import trimesh
 
+CONF = Path(__file__).resolve().parents[1] / "conf"
 SHARED_MESHES = Path(os.environ.get("HYPERMD_MESHES", Path(__file__).resolve().parents[1] / ".." / "shared" / "meshes")).resolve()
 
 
@@ -103,3 +104,24 @@ def make_batch(real_counts, n=16, c=16, seed=0, dtype=torch.float32):
         "alpha": torch.rand(b, 2, generator=g, dtype=dtype) * torch.tensor([50.0, 120.0], dtype=dtype),
         "category": torch.randint(1, 13, (b,), generator=g),
     }
+
+
+def compose_fit(cache: Path, store: Path, run: Path, *overrides: str):
+    """``fit``'s config for a seconds-long test run: the smoke trainer, one cache-build worker, no progress
+    bars, a 1/3 validation split, and the patch cache, stage-1 store and run folder where the test says."""
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(
+            "fit",
+            overrides=[
+                "trainer=smoke",
+                "data.val_fraction=0.34",
+                "data.progress=false",
+                "data.build_workers=1",
+                f"data.cache_dir={cache}",
+                f"stage1_store={store}",
+                f"run_dir={run}",
+                *overrides,
+            ],
+        )

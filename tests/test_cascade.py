@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from conftest import compose_fit
 
 from hypermd import zoo
 from hypermd.baselines.guided_normal import GuidedFiltering
@@ -180,29 +180,12 @@ def test_spread_copies_covers_the_levels():
 
 
 def cascade_cfg(tmp_path: Path, *overrides: str):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose(
-            "fit",
-            overrides=[
-                "trainer=smoke",
-                "model=gcn_denoiser",
-                "data=synthetic",
-                "data.source.n_shapes=3",
-                "data.source.min_faces=2000",
-                "data.source.max_faces=2500",
-                f"data.cache_dir={tmp_path / 'cache'}",
-                "data.faces_per_mesh=128",
-                "data.noise.gaussian_levels=[0.2,0.4]",
-                "data.noise.impulsive_fractions=[0.2]",
-                "data.val_fraction=0.34",
-                "data.batch_size=32",
-                "data.progress=false",
-                "data.build_workers=1",
-                f"stage1_store={tmp_path / 'store'}",
-                f"run_dir={tmp_path / 'run'}",
-                *overrides,
-            ],
-        )
+    return compose_fit(
+        tmp_path / "cache", tmp_path / "store", tmp_path / "run",
+        "model=gcn_denoiser", "data=synthetic", "data.source.n_shapes=3", "data.source.min_faces=2000", "data.source.max_faces=2500",
+        "data.faces_per_mesh=128", "data.noise.gaussian_levels=[0.2,0.4]", "data.noise.impulsive_fractions=[0.2]", "data.batch_size=32",
+        *overrides,
+    )
 
 
 def test_fit_cascade_stage_trains_exports_and_denoises(tmp_path, box, one_thread):
@@ -326,7 +309,7 @@ def test_publish_a_cascade_run_shares_its_first_networks_zoo_file(tmp_path, box,
     # it denoises as the run's own two-network model.pt, and its first entry is unchanged
     v, f = box
     noisy = add_gaussian_noise(v, f, 0.3, seed=10)
-    runner, own = zoo.resolve(entry.name, zoo_dir), LearnedDenoiser(*(lambda n: (n, n.denoise_defaults, "own", n.cascade))(zoo.load(run / "model.pt")))
+    runner, own = zoo.resolve(entry.name, zoo_dir), zoo.resolve(str(run / "model.pt"))
     np.testing.assert_array_equal(runner.run(noisy, f, device="cpu")[0], own.run(noisy, f, device="cpu", cascade=True)[0])
     assert zoo.resolve(first.name, zoo_dir).cascade is None
     # the second file alone is no model; a tampered one is refused; the shared first file is not overwritten

@@ -7,10 +7,10 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-
 import pytest
 import torch
 import trimesh
+from conftest import compose_fit
 from hydra import compose, initialize_config_dir
 
 from hypermd import zoo
@@ -43,26 +43,11 @@ def mesh_folder(tmp_path_factory) -> Path:
 
 
 def fit_cfg(tmp_path: Path, mesh_folder: Path, *overrides: str):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose(
-            "fit",
-            overrides=[
-                "trainer=smoke",
-                "data=folder",
-                f"data.source.path={mesh_folder}",
-                f"data.cache_dir={tmp_path.parent / 'cache'}",
-                "data.faces_per_mesh=256",
-                "data.noise.gaussian_levels=[0.2]",
-                "data.noise.impulsive_fractions=[0.2]",
-                "data.val_fraction=0.34",
-                "data.batch_size=64",
-                "data.progress=false",
-                "data.build_workers=1",
-                f"stage1_store={tmp_path.parent / 'store'}",
-                f"run_dir={tmp_path / 'run'}",
-                *overrides,
-            ],
-        )
+    return compose_fit(
+        tmp_path.parent / "cache", tmp_path.parent / "store", tmp_path / "run",
+        "data=folder", f"data.source.path={mesh_folder}", "data.faces_per_mesh=256", "data.noise.gaussian_levels=[0.2]",
+        "data.noise.impulsive_fractions=[0.2]", "data.batch_size=64", *overrides,
+    )
 
 
 def _options(group: str) -> list[str]:

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+from conftest import compose_fit
 
 from hypermd import atomic
 from hypermd.denoise import main as denoise_main
@@ -493,29 +494,11 @@ def mesh_folder(tmp_path_factory) -> Path:
 
 
 def fit_cfg(tmp_path: Path, mesh_folder: Path, *overrides: str):
-    from hydra import compose, initialize_config_dir
-
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose(
-            "fit",
-            overrides=[
-                "trainer=smoke",
-                "model=gcn_denoiser",
-                "data=folder",
-                f"data.source.path={mesh_folder}",
-                f"data.cache_dir={tmp_path / 'cache'}",
-                "data.faces_per_mesh=128",
-                "data.noise.gaussian_levels=[0.2]",
-                "data.noise.impulsive_fractions=[]",
-                "data.val_fraction=0.34",
-                "data.batch_size=64",
-                "data.progress=false",
-                "data.build_workers=1",
-                f"stage1_store={tmp_path / 'store'}",
-                f"run_dir={tmp_path / 'run'}",
-                *overrides,
-            ],
-        )
+    return compose_fit(
+        tmp_path / "cache", tmp_path / "store", tmp_path / "run",
+        "model=gcn_denoiser", "data=folder", f"data.source.path={mesh_folder}", "data.faces_per_mesh=128",
+        "data.noise.gaussian_levels=[0.2]", "data.noise.impulsive_fractions=[]", "data.batch_size=64", *overrides,
+    )
 
 
 def test_fit_detects_truncated_store_entry_and_corrupt_checkpoints(tmp_path, mesh_folder, caplog):
