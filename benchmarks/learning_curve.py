@@ -1,6 +1,7 @@
 """Learning curves: validation E_a of stage 1 against CPU-minutes, for several fit runs.
 
     python benchmarks/learning_curve.py runs/curve/cpu runs/curve/mid --out docs/learning_curve.png
+    python benchmarks/learning_curve.py runs/curve/cpu runs/curve/mid --continued runs/curve/mid_cont runs/curve/mid --out ...
 
 Each run directory is a ``fit`` run (``experiment=learning_curve`` makes them);
 its TensorBoard events under ``tensorboard/stage1`` give ``val/angle`` (the mean
@@ -13,6 +14,10 @@ the same work, so step k is placed at ``k / N * S``; with ``"resumed_from_step"`
 and ``"cpu_seconds_at_resume"`` the CPU time a resumed session logs is offset by
 what the session before it had used. Prints a table (preset,
 epochs, patches seen, CPU-minutes, E_a) and draws the curves.
+
+``--continued RUN PARENT``: RUN is a new stage 1 started from PARENT's final
+N_D (``init_from=``, e.g. a warm restart of the schedule); its CPU-minutes and
+patches are counted after PARENT's, and it is drawn dashed in PARENT's colour.
 """
 
 from __future__ import annotations
@@ -63,12 +68,32 @@ def read_curve(run: Path) -> dict:
     return {"label": label, "steps": steps, "angle": [points[s]["angle"] for s in steps], "cpu_minutes": cpu, "batch": batch}
 
 
+def continued(run: Path, parent: dict) -> dict:
+    """``read_curve(run)`` placed after ``parent``'s curve: its steps and CPU-minutes offset by the parent's last."""
+    curve = read_curve(run)
+    last_step, last_cpu = parent["steps"][-1], parent["cpu_minutes"][-1]
+    return {
+        **curve,
+        "label": f"{curve['label']}, continued",
+        "steps": [last_step + s for s in curve["steps"]],
+        "cpu_minutes": [last_cpu + c for c in curve["cpu_minutes"]],
+        "parent": parent["label"],
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--out", type=Path, help="PNG of the curves (needs matplotlib)")
+    parser.add_argument("--continued", nargs=2, action="append", type=Path, default=[], metavar=("RUN", "PARENT"),
+                        help="RUN continues PARENT's stage 1 (PARENT must be one of the runs)")
     args = parser.parse_args()
     curves = [read_curve(run) for run in args.runs]
+    by_run = dict(zip(args.runs, curves))
+    for run, parent in args.continued:
+        if parent not in by_run:
+            raise SystemExit(f"--continued {run} {parent}: {parent} is not one of the runs")
+        curves.append(continued(run, by_run[parent]))
     print("| preset | validations | patches seen (M) | CPU-minutes | val E_a first | val E_a best | val E_a last |")
     print("|---|---|---|---|---|---|---|")
     for c in curves:
@@ -87,8 +112,11 @@ def main() -> None:
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+        colours = {}
         for c in curves:
-            ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=f"{c['label']} preset")
+            style = {"color": colours[c["parent"]], "linestyle": "--"} if "parent" in c else {}
+            (line,) = ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=f"{c['label']} preset", **style)
+            colours.setdefault(c["label"], line.get_color())
         ax.set_xlabel("stage-1 training CPU-minutes")
         ax.set_ylabel("validation E_a (degrees, patches of held-out meshes)")
         ax.set_title("Learning curves: mixed source, wide noise (Gaussian 0.1-0.7, impulsive 10-60 %)", fontsize=9)
