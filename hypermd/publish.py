@@ -134,6 +134,12 @@ def retune(
         start = time.perf_counter()
         search = schedule_search(net, meshes, progress=progress, **({"iterations": iterations} if iterations else {}))
         chosen = choose_schedule(search)
+        cases = [{"mesh": m, "kind": k, "level": level} for m in search["meshes"] for k, level in search["noise"]]
+
+        def per_case(schedule: dict[str, Any]) -> list[dict[str, Any]]:
+            rows = [r for r in search["settings"] if r["schedule"] == schedule]  # none: a grid without that setting
+            return [{**case, "E_a": e} for case, e in zip(cases, rows[0]["per_case"], strict=True)] if rows else []
+
         validation = {
             "how": "hypermd.tune.schedule_search on the held-out training meshes",
             "meshes": search["meshes"],
@@ -144,6 +150,9 @@ def retune(
             "without_refinement": {
                 str(row["schedule"]["iterations"]): row["mean_E_a"] for row in search["settings"] if row["schedule"]["refine_iterations"] == 0
             },
+            # per case (mesh x noise), for studies by mesh type: the chosen schedule, and its network alone
+            "chosen_per_case": per_case(chosen),
+            "without_refinement_per_case": per_case({**chosen, "refine_iterations": 0}),
             "seconds": round(time.perf_counter() - start, 1),
         }
     return zoo.update_entry(

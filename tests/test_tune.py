@@ -115,5 +115,10 @@ def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monke
     assert zoo.entries(root)["gcn_denoiser.t"].denoise["iterations"] == 2
     no_refinement = [r["mean_E_a"] for r in schedule_search(zoo.load("gcn_denoiser.t", root), [("box", v, f)], iterations=(2,), grid={"refine_iterations": (0,)}, noise=[("gaussian", 0.3)])["settings"]]
     assert record["without_refinement"] == {"2": no_refinement[0]}
+    # per case, for studies by mesh type: the chosen schedule's and the network's alone
+    assert record["without_refinement_per_case"] == [{"mesh": "box", "kind": "gaussian", "level": 0.3, "E_a": no_refinement[0]}]
+    (chosen,) = record["chosen_per_case"]
+    (row,) = [r for r in record["best"] if r["schedule"] == record["chosen"]]
+    assert chosen["mesh"] == "box" and chosen["E_a"] == row["mean_E_a"]
     with pytest.raises(SystemExit):
         publish.main(["--retune", "gcn_denoiser.t", "--iterations", "0"])
