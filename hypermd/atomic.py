@@ -31,14 +31,19 @@ checkpoint plugin ``fit`` gives its trainers; a file without a seal (written
 by an older hypermd, or by plain ``torch.save``) is *unsealed*, and each
 reader decides whether it may fall back to a successful ``weights_only``
 load (see :func:`read_sealed`).
+
+:func:`exclusive` serializes read-modify-write updates between processes (an
+advisory ``flock`` on a lock file beside what is updated): the zoo index, and
+an evaluation run folder's tables, ``run.json`` and report.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +63,25 @@ def sha256_of(path: str | os.PathLike) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+try:
+    import fcntl
+except ImportError:  # Windows: no advisory locks; parallel writers are not supported there
+    fcntl = None  # type: ignore[assignment]
+
+
+@contextlib.contextmanager
+def exclusive(lock_file: str | os.PathLike) -> Iterator[None]:
+    """Hold an exclusive advisory lock on ``lock_file`` (created if missing) for the block; a no-op without ``fcntl``."""
+    with open(lock_file, "a+") as handle:
+        if fcntl is not None:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            if fcntl is not None:
+                fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def _tmp_name(path: Path) -> Path:

@@ -46,6 +46,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
 from ._resources import conf_dir
+from .atomic import exclusive
 from .data.sources import resolve_path
 from .evaluation.jobs import Settings, compute_units, missing_units, parse_jobs
 from .evaluation.methods import resolve_methods
@@ -53,7 +54,12 @@ from .evaluation.pictures import summary_plot
 from .evaluation.report import write_report
 from .evaluation.runner import case_methods, case_pictures, evaluate_case
 from .evaluation.tables import write_tables
-from .evaluation.testsets import load_cases, scan_entries, testset_entries, testset_levels
+from .evaluation.testsets import (
+    load_cases,
+    scan_entries,
+    testset_entries,
+    testset_levels,
+)
 
 log = logging.getLogger("hypermd.evaluate")
 
@@ -133,24 +139,28 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                     pictures += case_pictures(case, found, run_dir, cfg.picture_faces, float(cfg.error_max), redraw=bool(new) or bool(cfg.redraw_pictures))
     if skipped:
         log.info("skipped (more than max_faces=%s faces): %s", cfg.max_faces, ", ".join(skipped))
-    tables = write_tables(run_dir / "tables", records, methods, testsets, scans)
-    if cfg.pictures and records:
-        pictures.append(summary_plot(run_dir / "pictures" / "summary_E_a.png", records, methods, testsets))
-    summary = {
-        "run_dir": str(run_dir),
-        "records": records,
-        "scans": scans,
-        "computed": computed,
-        "reused": len(records) + len(scans) - computed,
-        "skipped_meshes": skipped,
-        "tables": tables,
-        "pictures": pictures,
-        "seconds": time.perf_counter() - start,
-    }
-    _write_run(run_dir, cfg, methods, summary, started)
-    if cfg.report:
-        # pictures=false: no pictures on the page (those in run_dir may be another invocation's methods and test sets)
-        write_report(run_dir, resolve_path(cfg.report), **({} if cfg.pictures else {"pictures": 0, "scans": 0}))
+    # Two invocations on one run folder (e.g. one per test set, side by side) each write the folder's tables,
+    # summary picture, run.json and report from their own records: one at a time, so a report never
+    # mixes one invocation's run.json with another's tables and no invocation drops from run.json's history.
+    with exclusive(run_dir / ".write.lock"):
+        tables = write_tables(run_dir / "tables", records, methods, testsets, scans)
+        if cfg.pictures and records:
+            pictures.append(summary_plot(run_dir / "pictures" / "summary_E_a.png", records, methods, testsets))
+        summary = {
+            "run_dir": str(run_dir),
+            "records": records,
+            "scans": scans,
+            "computed": computed,
+            "reused": len(records) + len(scans) - computed,
+            "skipped_meshes": skipped,
+            "tables": tables,
+            "pictures": pictures,
+            "seconds": time.perf_counter() - start,
+        }
+        _write_run(run_dir, cfg, methods, summary, started)
+        if cfg.report:
+            # pictures=false: no pictures on the page (those in run_dir may be another invocation's methods and test sets)
+            write_report(run_dir, resolve_path(cfg.report), **({} if cfg.pictures else {"pictures": 0, "scans": 0}))
     return summary
 
 

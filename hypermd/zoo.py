@@ -21,18 +21,13 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-try:
-    import fcntl
-except ImportError:  # Windows: no advisory locks; parallel publishing is not supported there
-    fcntl = None  # type: ignore[assignment]
-
 from ._resources import zoo_dir
-from .atomic import sha256_of
+from .atomic import exclusive, sha256_of
 from .data.facets import PatchSettings
 from .export import ModelFileError, attach_cascade, load_model, load_second
 from .models import HyperMD
@@ -238,22 +233,14 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
     raise ZooError(f"cannot denoise with a {type(model).__name__}: give a zoo name, a model file, a baseline name or a net")
 
 
-@contextlib.contextmanager
-def _index_lock(root: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``root``'s index for one read-modify-write (a no-op where ``fcntl`` is missing).
+def _index_lock(root: Path) -> contextlib.AbstractContextManager[None]:
+    """Hold an exclusive lock on ``root``'s index for one read-modify-write.
 
     The zoo scripts publish and retune several models in parallel processes;
     without the lock two of them read the same index and the later write drops
     the other's entry.
     """
-    with open(root / f".{INDEX}.lock", "a+") as handle:
-        if fcntl is not None:
-            fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            if fcntl is not None:
-                fcntl.flock(handle, fcntl.LOCK_UN)
+    return exclusive(root / f".{INDEX}.lock")
 
 
 def _write_index(current: dict[str, ZooEntry], root: Path) -> None:

@@ -388,3 +388,40 @@ def test_a_retuned_zoo_entry_does_not_reuse_its_old_results(tmp_path, monkeypatc
     assert before.identity["sha256"] == after.identity["sha256"]
     assert before.identity["schedule"] == {"iterations": 2, "vertex_iterations": 5}
     assert after.identity["schedule"]["refine_iterations"] == 4 and before.identity != after.identity
+
+
+def test_two_invocations_on_one_run_dir_write_their_outputs_one_at_a_time(folder, run, tmp_path, monkeypatch):
+    # A stalls after writing its tables; B runs meanwhile. Unlocked, B's tables and run.json land before A's
+    # report, which then shows B's methods; locked, B waits until A has written its report.
+    import threading
+
+    import hypermd.evaluate as app
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(run[0], run_dir)  # every result is there: both invocations only reuse
+    plain_methods = ("tune=none", "tuned_methods=[]", "grids={}", "pictures=false")
+    cfg_a = eval_cfg(folder, run_dir, "methods=[noisy,bnf]", *plain_methods, f"report={tmp_path / 'a.md'}")
+    cfg_b = eval_cfg(folder, run_dir, f"methods=[noisy,{folder / 'gcn.pt'}]", *plain_methods, f"report={tmp_path / 'b.md'}")
+    written, b_done = threading.Event(), threading.Event()
+    plain = app.write_tables
+
+    def stalling(*args, **kwargs):
+        out = plain(*args, **kwargs)
+        if threading.current_thread().name == "A":
+            written.set()
+            b_done.wait(3)  # B cannot finish while A holds the lock: give up waiting after 3 s
+        return out
+
+    monkeypatch.setattr(app, "write_tables", stalling)
+    a = threading.Thread(target=evaluate, args=(cfg_a,), name="A")
+    a.start()
+    assert written.wait(60)
+    b = threading.Thread(target=lambda: (evaluate(cfg_b), b_done.set()), name="B")
+    b.start()
+    a.join(60)
+    b.join(60)
+    assert b_done.is_set()
+    report_a = (tmp_path / "a.md").read_text()
+    assert "bnf" in report_a and "| gcn |" not in report_a
+    history = json.loads((run_dir / "run.json").read_text())["history"]
+    assert [h["command"] for h in history[-2:]] and len(history) == len(json.loads((run[0] / "run.json").read_text())["history"]) + 2
