@@ -146,6 +146,15 @@ def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int, plan: dict
     )
 
 
+def _start_cpu(init_from: Path) -> dict[str, Any]:
+    """A continued stage 1's record of the CPU time that trained its start (``init_from``), where that file has one.
+
+    ``cpu_minutes`` stays this run's own; the zoo's training total adds ``start_cpu_minutes``.
+    """
+    cpu = load_torch(init_from, allow_unsealed=True).get("hypermd_cpu_seconds")
+    return {"start": str(init_from), **({} if cpu is None else {"start_cpu_minutes": float(cpu) / 60.0})}
+
+
 def _module(cfg: DictConfig, stage: int) -> StageModule:
     settings = cfg.stages[f"stage{stage}"]
     return STAGES[stage](
@@ -282,6 +291,8 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             cpu = load_torch(stored, allow_unsealed=True).get("hypermd_cpu_seconds")  # absent in checkpoints older than the CPU record
             summary["stages"]["stage1"] = {"reused": str(stored), **({} if cpu is None else {"cpu_minutes": cpu / 60.0})}
             done = True
+        if stage == 1 and cfg.init_from is not None and f"stage{stage}" in summary["stages"]:
+            summary["stages"]["stage1"].update(_start_cpu(Path(cfg.init_from)))
         if done:
             log.info("stage %d: done (%s), skipping", stage, final)
             # a resumed run keeps what the run that trained the stage recorded
@@ -329,6 +340,8 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             "train_patches": len(data.train_set) if stage > 1 else len(datamodule.train_dataset),
             "cpu_minutes": module.cpu_seconds() / 60.0,  # every session of a resumed stage, feature extraction included
         }
+        if stage == 1 and cfg.init_from is not None:
+            summary["stages"]["stage1"].update(_start_cpu(Path(cfg.init_from)))
         log.info("stage %d: %.1f s, val angle %s", stage, seconds, summary["stages"][f"stage{stage}"]["val_angle"])
         if stage == 1 and cfg.reuse_stage1:
             copy_verified(final, stored)

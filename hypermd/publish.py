@@ -163,9 +163,12 @@ def retune(
 
 
 def _cpu_total(stages: dict[str, Any]) -> float | None:
-    """Training CPU minutes over the stages (a reused stage 1 counts with the run that trained it); None if any is unknown."""
+    """Training CPU minutes over the stages (a reused stage 1 counts with the run that trained it, a continued one
+    with the run that trained its start: ``start_cpu_minutes``); None if any is unknown."""
     minutes = [record.get("cpu_minutes") for record in stages.values()]
-    return None if any(m is None for m in minutes) else float(sum(minutes))
+    if any(m is None for m in minutes) or any("start" in r and "start_cpu_minutes" not in r for r in stages.values()):
+        return None
+    return float(sum(minutes) + sum(r.get("start_cpu_minutes", 0.0) for r in stages.values()))
 
 
 def publish(

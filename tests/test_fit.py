@@ -199,6 +199,21 @@ def test_a_later_stage_alone_continues_from_the_run_folders_stage_before(tmp_pat
     assert all(torch.equal(first[k], second[k]) for k in first)
 
 
+def test_a_continued_stage_1_counts_the_cpu_time_of_its_start(tmp_path, mesh_folder):
+    from hypermd.publish import _cpu_total
+
+    train(fit_cfg(tmp_path / "a", mesh_folder, "model=gcn_denoiser", "reuse_stage1=false"))
+    start = tmp_path / "a" / "run" / "stage1" / "final.ckpt"
+    before = load_torch(start)["hypermd_cpu_seconds"] / 60.0
+    trained = train(fit_cfg(tmp_path / "b", mesh_folder, "model=gcn_denoiser", f"init_from={start}"))["stages"]
+    reused = train(fit_cfg(tmp_path / "c", mesh_folder, "model=hyper_md_no_fine", f"init_from={start}"))["stages"]  # from the store
+    assert "reused" in reused["stage1"] and "reused" not in trained["stage1"]
+    for stages in (trained, reused):
+        assert stages["stage1"]["start_cpu_minutes"] == pytest.approx(before) and stages["stage1"]["start"] == str(start)
+        assert _cpu_total(stages) == pytest.approx(before + sum(r["cpu_minutes"] for r in stages.values()))
+    assert _cpu_total({"stage1": {"cpu_minutes": 1.0, "start": "x.ckpt"}}) is None  # a start of unknown cost
+
+
 def test_stage1_key_of_a_continued_stage_1_hashes_its_start(tmp_path, mesh_folder):
     base = stage1_key(fit_cfg(tmp_path, mesh_folder))
     a, b = tmp_path / "a.ckpt", tmp_path / "b.ckpt"
