@@ -1,0 +1,5 @@
+- experiment=learning_curve
+- model.kwargs.preset=mid
+- init_from=/work/cache/stage1/ede52128fd328fe4.ckpt
+- stages.stage1.epochs=20
+- stages.stage1.lr=5e-4
