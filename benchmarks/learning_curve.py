@@ -115,7 +115,7 @@ def main() -> None:
         colours = {}
         for c in curves:
             style = {"color": colours[c["parent"]], "linestyle": "--"} if "parent" in c else {}
-            (line,) = ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=f"{c['label']} preset", **style)
+            (line,) = ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=f"{c['parent']} preset, continued" if "parent" in c else f"{c['label']} preset", **style)
             colours.setdefault(c["label"], line.get_color())
         ax.set_xlabel("stage-1 training CPU-minutes")
         ax.set_ylabel("validation E_a (degrees, patches of held-out meshes)")
