@@ -1,4 +1,7 @@
-"""One-off: the `*.wide_mid` entries' stage-1 CPU time, 71.0 CPU-minutes, not the 56.8 fit read from the store.
+"""One-off: the `*.wide_mid*` entries' stage-1 CPU time, 71.0 CPU-minutes, not the 56.8 fit read from the store.
+
+For an entry whose stage 1 continued that one (`*.wide_mid_long*`: its record's `start_cpu_minutes`,
+read from the same store entry), the start's CPU time gets the first session's minutes instead.
 
 The mid learning-curve run trained over three sessions. Its first session predates the CPU record in
 checkpoints (14.2 CPU-minutes to step 2800, placed by runs/curve/mid/cpu_time.json's
@@ -21,12 +24,13 @@ def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
     if "first_session_cpu_minutes" in stage1:
         return entry  # already done
     stage1["first_session_cpu_minutes"] = round(first_session, 2)
-    stage1["cpu_minutes"] = stage1["cpu_minutes"] + first_session
+    stage1["start_cpu_minutes" if "start_cpu_minutes" in stage1 else "cpu_minutes"] += first_session
     training["stage1"] = stage1
-    training["cpu_minutes_total"] = sum(s["cpu_minutes"] for k, s in training.items() if k.startswith("stage"))
+    if training.get("cpu_minutes_total") is not None:
+        training["cpu_minutes_total"] += first_session
     return dataclasses.replace(entry, metrics={**entry.metrics, "training": training})
 
 
-for name in zoo.list("*.wide_mid"):
+for name in zoo.list("*.wide_mid*"):
     entry = zoo.update_entry(name, fix)
     print(name, round(entry.metrics["training"]["cpu_minutes_total"], 2), "CPU-min")
