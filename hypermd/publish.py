@@ -294,7 +294,7 @@ def publish_cascade(
         denoise={**first.denoise, "cascade": True},
         metrics={"training": training},
         default=default,
-        notes=notes or f"{first.name} with GCN-Denoiser's cascaded second network; schedule not yet retuned with the cascade",
+        notes=notes or f"{first.name} with GCN-Denoiser's cascaded second network (its schedule: the first's until --retune)",
     )
     zoo.add_entry(entry, root, only_default=default)
     if test_dir is not None:
