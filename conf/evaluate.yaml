@@ -42,7 +42,8 @@ pictures: true
 picture_levels: [0.2]
 # Meshes above this many faces are drawn as a crop of this many faces (matplotlib: ~1 s per 10k faces).
 picture_faces: 20000
-# Draw every picture again, even of cases without new results (after a change to the drawing code).
+# Draw every picture again, even of cases without new results (after a change to the drawing code); results
+# whose denoised mesh is not in run_dir (records without meshes, e.g. a fresh clone) are then left out of them.
 redraw_pictures: false
 # Top of the error heatmaps' colour scale, degrees.
 error_max: 30.0

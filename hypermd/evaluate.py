@@ -136,7 +136,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 computed += len(new)
                 (records if case.clean is not None else scans).extend(found)
                 if _wants_pictures(cfg, case.level) and case_methods(case, methods):
-                    pictures += case_pictures(case, found, run_dir, cfg.picture_faces, float(cfg.error_max), redraw=bool(new) or bool(cfg.redraw_pictures))
+                    force = bool(cfg.redraw_pictures)
+                    pictures += case_pictures(case, found, run_dir, cfg.picture_faces, float(cfg.error_max), redraw=bool(new) or force, force=force)
     if skipped:
         log.info("skipped (more than max_faces=%s faces): %s", cfg.max_faces, ", ".join(skipped))
     # Two invocations on one run folder (e.g. one per test set, side by side) each write the folder's tables,

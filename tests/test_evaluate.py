@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
+import os
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -241,6 +244,32 @@ def test_second_run_reuses_everything_and_a_changed_grid_recomputes_only_its_met
     assert json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["history"][-1]["computed"] == changed["computed"]
     evaluate(eval_cfg(folder, run_dir, "grids={laplacian:{iterations:[1,2]}}"))  # all reused: the stale pictures are redrawn
     assert all(p.stat().st_mtime_ns > drawn[p] for p in drawn)
+
+
+def test_results_without_their_meshes_keep_their_pictures_or_are_left_out(folder, run, tmp_path, caplog):
+    """A run folder whose records outlived their denoised meshes (a clone of committed records) reuses them:
+    its pictures are kept, or drawn without those methods when forced, never a crash on the missing files."""
+    run_dir = tmp_path / "copy"
+    shutil.copytree(run[0], run_dir)
+    gone = [run_dir / r["mesh_file"] for r in run[1]["records"] if r["method"] == "bnf"]
+    assert gone and all(m.exists() for m in gone)
+    for mesh in gone:
+        mesh.unlink()
+    later = time.time() + 100  # the other meshes newer than the pictures: a redraw is due
+    for mesh in (run_dir / "meshes").rglob("*.*"):
+        os.utime(mesh, (later, later))
+    drawn = {p: p.stat().st_mtime_ns for p in (run_dir / "pictures").rglob("*_errors.png")}
+    assert drawn
+    with caplog.at_level(logging.WARNING, logger="hypermd.evaluate"):
+        assert evaluate(eval_cfg(folder, run_dir))["computed"] == 0
+    assert {p: p.stat().st_mtime_ns for p in drawn} == drawn
+    kept = [m for m in caplog.messages if "pictures kept as they were" in m]
+    assert len(kept) == len(drawn) and all("bnf" in m and "laplacian" not in m for m in kept)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="hypermd.evaluate"):
+        assert evaluate(eval_cfg(folder, run_dir, "redraw_pictures=true"))["computed"] == 0
+    assert all(p.stat().st_mtime_ns > drawn[p] for p in drawn)
+    assert len([m for m in caplog.messages if "pictures drawn without bnf" in m]) == len(drawn)
 
 
 def test_max_faces_mesh_filter_and_scans(folder, tmp_path):

@@ -144,7 +144,13 @@ def _run(case: Case, method: Method, run_dir: Path, identity: dict, category: An
 
 
 def case_pictures(
-    case: Case, records: Sequence[dict[str, Any]], run_dir: Path, cap: int | None, error_max: float, redraw: bool
+    case: Case,
+    records: Sequence[dict[str, Any]],
+    run_dir: Path,
+    cap: int | None,
+    error_max: float,
+    redraw: bool,
+    force: bool = False,
 ) -> list[Path]:
     """Before/after renders (and, with ground truth, per-facet error heatmaps) of one case.
 
@@ -152,6 +158,14 @@ def case_pictures(
     existing pictures are kept unless ``redraw`` (some result of the case is new)
     or a result's mesh is newer than them (computed by an invocation that drew
     no pictures, e.g. ``pictures=false``).
+
+    A reused result whose denoised mesh is not in the run folder (records
+    committed without their meshes, e.g. a fresh clone of a run) cannot be
+    drawn: the case's existing pictures are then kept as they are, with a
+    warning naming those methods, unless ``force`` (``redraw_pictures=true``)
+    or the pictures do not exist yet; then they are drawn without those
+    methods, also with a warning. Deleting such a record recomputes it, mesh
+    included.
     """
     folder = run_dir / "pictures" / case.testset
     shaded, errors = folder / f"{case.name}_shaded.png", folder / f"{case.name}_errors.png"
@@ -160,6 +174,16 @@ def case_pictures(
     newest = max((m.stat().st_mtime_ns for m in meshes if m.exists()), default=0)
     if not redraw and all(p.exists() and p.stat().st_mtime_ns >= newest for p in wanted):
         return wanted
+    lost = [r for r, m in zip(records, meshes, strict=True) if not m.exists()]
+    if lost:
+        methods, where = ", ".join(r["label"] for r in lost), f"{case.testset}/{case.name}"
+        if not force and all(p.exists() for p in wanted):
+            log.warning("%s: pictures kept as they were: no denoised mesh in %s for %s", where, run_dir, methods)
+            return wanted
+        log.warning("%s: pictures drawn without %s (no denoised mesh in %s)", where, methods, run_dir)
+        records = [r for r in records if r not in lost]
+        if not records:
+            return []
     outputs = [(r, load_mesh(run_dir / r["mesh_file"])[0]) for r in records]
     keep = crop(case.vertices if case.clean is None else case.clean, case.faces, cap)
     if case.clean is None:
