@@ -54,12 +54,7 @@ from .evaluation.pictures import summary_plot
 from .evaluation.report import write_report
 from .evaluation.runner import case_methods, case_pictures, evaluate_case
 from .evaluation.tables import write_tables
-from .evaluation.testsets import (
-    load_cases,
-    scan_entries,
-    testset_entries,
-    testset_levels,
-)
+from .evaluation.testsets import load_cases, scan_entries, testset_entries, testset_levels
 
 log = logging.getLogger("hypermd.evaluate")
 

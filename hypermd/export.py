@@ -40,13 +40,7 @@ from typing import Any
 
 import torch
 
-from .atomic import (
-    IntegrityError,
-    load_torch,
-    load_torch_bytes,
-    read_sealed,
-    save_torch,
-)
+from .atomic import IntegrityError, load_torch, load_torch_bytes, read_sealed, save_torch
 from .models import HyperMD, create_model
 from .models.hyper_md import trained_modules
 

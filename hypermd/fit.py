@@ -67,7 +67,7 @@ import lightning as L
 from omegaconf import DictConfig, OmegaConf
 
 from ._resources import conf_dir
-from .atomic import SealedCheckpointIO, atomic_write, check_torch_file, load_torch
+from .atomic import SealedCheckpointIO, atomic_write, check_torch_file, load_torch, sha256_of
 from .cascade import is_cascade, train_cascade
 from .export import load_net_weights, save_model
 from .inference import default_batch_size
@@ -108,8 +108,6 @@ def stage1_key(cfg: DictConfig) -> str:
     data = {k: v for k, v in _container(cfg.data).items() if k not in ("progress", "num_workers", "build_workers", "cache_dir")}
     what = {"kwargs": _container(cfg.model.kwargs), "data": data, "stage1": _container(cfg.stages.stage1), "trainer": trainer, "seed": cfg.seed}
     if cfg.get("init_from") is not None:
-        from .atomic import sha256_of
-
         what["init_from"] = sha256_of(Path(cfg.init_from))
     blob = json.dumps(what, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -187,7 +187,7 @@ def publish(
     """
     root = zoo_dir or zoo.ZOO_DIR
     summary = json.loads((run_dir / "summary.json").read_text())
-    if "cascade" in summary["stages"]:
+    if _is_cascade_run(summary):
         return publish_cascade(run_dir, tag, test_dir, default, notes, zoo_dir)
     arch = summary["model"]
     name = f"{arch}.{tag}"
@@ -231,6 +231,11 @@ def publish(
     )
     zoo.add_entry(entry, root, only_default=default)
     return entry
+
+
+def _is_cascade_run(summary: dict[str, Any]) -> bool:
+    """Whether a fit run's ``summary.json`` (parsed) is that of a cascade run (``stage=cascade``)."""
+    return "cascade" in summary.get("stages", {})
 
 
 def _refuse_shared_file(file: str, name: str, root: Path) -> None:
@@ -429,7 +434,7 @@ def main(argv: list[str] | None = None) -> int:
         fail(f"{run_dir}: no model.pt (is it a finished fit run?)")
     if args.iterations is not None and args.iterations < 1:
         fail(f"--iterations must be >= 1, got {args.iterations}")
-    cascade = (run_dir / "summary.json").is_file() and "cascade" in json.loads((run_dir / "summary.json").read_text()).get("stages", {})
+    cascade = (run_dir / "summary.json").is_file() and _is_cascade_run(json.loads((run_dir / "summary.json").read_text()))
     tune_on = None if cascade or args.no_tune or args.iterations is not None else validation_meshes(fit_command(run_dir)[1])
     try:
         entry = publish(run_dir, args.tag, test_dir, args.default, args.notes, tune_on=tune_on, iterations=None if cascade else args.iterations)
