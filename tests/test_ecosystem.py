@@ -23,6 +23,7 @@ from hypermd.export import load_model
 from hypermd.geometry import load_mesh
 from hypermd.lit.features import patch_batches
 from hypermd.lit.progress import RunProgressBar
+from hypermd.metrics import mesh_errors
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = str(ROOT / "conf")
@@ -32,6 +33,23 @@ def run(args: list[str], cwd: Path, env: dict[str, str] | None = None, timeout: 
     """``python ARGS`` with this checkout importable, in ``cwd``."""
     full = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", **(env or {})}
     return subprocess.run([sys.executable, *args], cwd=cwd, env=full, capture_output=True, text=True, timeout=timeout)
+
+
+def call(main, args: list[str], cwd: Path, capsys, monkeypatch) -> tuple[int, str, str]:
+    """A CLI's ``main(args)`` in this process, in ``cwd``: (exit code, stdout, stderr).
+
+    The refusals of a CLI are checked this way: the same argument parsing and
+    error boundary as ``python -m``, without a fresh interpreter (and torch
+    import) for each one; one real subprocess per CLI covers the entry point.
+    """
+    monkeypatch.chdir(cwd)
+    capsys.readouterr()
+    try:
+        code = main(args)
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 # --- configs and zoo as package data --------------------------------------------------------------
@@ -113,7 +131,9 @@ def test_sample_writes_noisy_mesh_and_clean_twin(tmp_path):
     assert 10.0 < json.loads(score.stdout)["E_a"] < 60.0  # sigma 0.3 mean edge lengths by default
 
 
-def test_sample_list_and_refusals(tmp_path):
+def test_sample_list_and_refusals(tmp_path, capsys, monkeypatch):
+    from hypermd.sample import main as sample
+
     listed = run(["-m", "hypermd.sample", "--list"], tmp_path)
     assert "box  (CAD-like)" in listed.stdout and "torus  (organic)" in listed.stdout
     for args, message in [
@@ -124,9 +144,9 @@ def test_sample_list_and_refusals(tmp_path):
         (["box", "-o", "a.xyz"], "unsupported output format"),
         (["box"], "give NAME and -o OUTPUT"),
     ]:
-        out = run(["-m", "hypermd.sample", *args], tmp_path)
-        assert out.returncode == 2 and message in out.stderr, (args, out.stderr)
-        assert out.stderr.count("\n") <= 2 and "Traceback" not in out.stderr
+        code, _, err = call(sample, args, tmp_path, capsys, monkeypatch)
+        assert code == 2 and message in err, (args, err)
+        assert err.count("\n") <= 2 and "Traceback" not in err
     assert not list(tmp_path.iterdir())
 
 
@@ -159,14 +179,16 @@ def test_denoise_folder(noisy_folder, tmp_path, model):
     for name in ("box.obj", "torus.ply"):
         row = rows[name]
         assert not row["error"] and int(row["faces"]) > 2000 and float(row["seconds"]) > 0
-        noisy_ea = json.loads(run(["-m", "hypermd.score", str(noisy_folder / "in" / name), str(noisy_folder / "clean" / (Path(name).stem + ".off")), "--json"], tmp_path).stdout)["E_a"]
+        noisy_ea = mesh_errors(*load_mesh(noisy_folder / "in" / name), *load_mesh(noisy_folder / "clean" / (Path(name).stem + ".off")), surface=False).E_a
         assert float(row["E_a"]) < noisy_ea  # denoised is closer to the ground truth
         if model is None:
             assert int(row["iterations"]) == zoo.entries()[zoo.default_name()].denoise["iterations"]
     assert "2 of 3 meshes denoised" in out.stdout
 
 
-def test_denoise_pattern_and_refusals(noisy_folder, tmp_path):
+def test_denoise_pattern_and_refusals(noisy_folder, tmp_path, capsys, monkeypatch):
+    from hypermd.denoise import main as denoise_cli
+
     out = run(["-m", "hypermd.denoise", str(noisy_folder / "in" / "*.ply"), "--output-dir", "out", "--model", "taubin"], tmp_path)
     assert out.returncode == 0, out.stderr
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["summary.csv", "torus.ply"]
@@ -178,8 +200,9 @@ def test_denoise_pattern_and_refusals(noisy_folder, tmp_path):
         ([str(noisy_folder / "in"), "--output-dir", "o4", "--clean-dir", "missing"], "--clean-dir missing: no such folder"),
         ([str(noisy_folder / "in"), "--output-dir", "o5", "--model", "nosuchmodel"], "unknown zoo model"),
     ]:
-        bad = run(["-m", "hypermd.denoise", *args], tmp_path)
-        assert bad.returncode == 2 and message in bad.stderr, (args, bad.stderr)
+        code, _, err = call(denoise_cli, args, tmp_path, capsys, monkeypatch)
+        assert code == 2 and message in err and "Traceback" not in err, (args, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no refusal left a folder behind
 
 
 # --- configs: smoke limits, SLURM, help -----------------------------------------------------------
