@@ -116,45 +116,56 @@ def retune(
 
     With ``schedule_from``, take that zoo model's schedule instead (the
     ablations take their full model's, so that Table 3 compares networks, not
-    schedules). Only the entry's ``denoise`` defaults and its
-    ``schedule_validation`` record change; the model file is untouched.
-    ``iterations``: the network iteration counts searched (default
-    :func:`~hypermd.tune.schedule_search`'s 2, 3, 4); one count searches the
-    refinement alone, a third of the cost of the default search.
+    schedules), and measure it on this model's held-out cases (the same cases
+    as a search, that one schedule and its network alone: a few minutes), so an
+    ablation's held-out E_a stands next to its full model's. Only the entry's
+    ``denoise`` defaults and its ``schedule_validation`` record change; the
+    model file is untouched. ``iterations``: the network iteration counts
+    searched (default :func:`~hypermd.tune.schedule_search`'s 2, 3, 4); one
+    count searches the refinement alone, a third of the cost of the default search.
     """
     root = zoo_dir or zoo.ZOO_DIR
     net = zoo.load(name, root)
     entry = zoo.entries(root)[name]
+    meshes = validation_meshes(entry.config)
+    start = time.perf_counter()
     if schedule_from is not None:
-        source = zoo.entries(root)[schedule_from]
-        chosen = Schedule.stored(source.denoise)
-        validation: dict[str, Any] = {"how": f"taken from {schedule_from}", "chosen": chosen}
+        # Every field pinned (this model's own value where the source's record lacks one, as denoise
+        # would run it after the update); the network alone comes with it at no extra network cost.
+        taken = Schedule.from_mapping(entry.denoise, **Schedule.stored(zoo.entries(root)[schedule_from].denoise)).asdict()
+        net.denoise_defaults = {**net.denoise_defaults, **taken}  # the network phase (vertex updates, cascade) as taken
+        grid = {k: (v,) for k, v in taken.items() if k.startswith("refine_") and k != "refine_iterations"}
+        grid["refine_iterations"] = tuple(sorted({0, int(taken["refine_iterations"])}))
+        search = schedule_search(net, meshes, iterations=[int(taken["iterations"])], grid=grid, progress=progress)
+        chosen = taken
+        how = f"taken from {schedule_from}; measured on this model's held-out training meshes"
     else:
-        meshes = validation_meshes(entry.config)
-        start = time.perf_counter()
         search = schedule_search(net, meshes, progress=progress, **({"iterations": iterations} if iterations else {}))
         chosen = choose_schedule(search)
-        cases = [{"mesh": m, "kind": k, "level": level} for m in search["meshes"] for k, level in search["noise"]]
+        how = "hypermd.tune.schedule_search on the held-out training meshes"
+    cases = [{"mesh": m, "kind": k, "level": level} for m in search["meshes"] for k, level in search["noise"]]
 
-        def per_case(schedule: dict[str, Any]) -> list[dict[str, Any]]:
-            rows = [r for r in search["settings"] if r["schedule"] == schedule]  # none: a grid without that setting
-            return [{**case, "E_a": e} for case, e in zip(cases, rows[0]["per_case"], strict=True)] if rows else []
+    def per_case(schedule: dict[str, Any]) -> list[dict[str, Any]]:
+        rows = [r for r in search["settings"] if r["schedule"] == schedule]  # none: a grid without that setting
+        return [{**case, "E_a": e} for case, e in zip(cases, rows[0]["per_case"], strict=True)] if rows else []
 
-        validation = {
-            "how": "hypermd.tune.schedule_search on the held-out training meshes",
-            "meshes": search["meshes"],
-            "noise": search["noise"],
-            "chosen": chosen,
-            "best": [{k: v for k, v in row.items() if k != "per_case"} for row in search["settings"][:8]],
-            # the network alone, per iteration count: what the refinement adds, and how models compare before it
-            "without_refinement": {
-                str(row["schedule"]["iterations"]): row["mean_E_a"] for row in search["settings"] if row["schedule"]["refine_iterations"] == 0
-            },
-            # per case (mesh x noise), for studies by mesh type: the chosen schedule, and its network alone
-            "chosen_per_case": per_case(chosen),
-            "without_refinement_per_case": per_case({**chosen, "refine_iterations": 0}),
-            "seconds": round(time.perf_counter() - start, 1),
-        }
+    chosen_rows = [r["mean_E_a"] for r in search["settings"] if r["schedule"] == chosen]
+    validation: dict[str, Any] = {
+        "how": how,
+        "meshes": search["meshes"],
+        "noise": search["noise"],
+        "chosen": chosen,
+        "chosen_mean_E_a": chosen_rows[0] if chosen_rows else None,
+        "best": [{k: v for k, v in row.items() if k != "per_case"} for row in search["settings"][:8]],
+        # the network alone, per iteration count: what the refinement adds, and how models compare before it
+        "without_refinement": {
+            str(row["schedule"]["iterations"]): row["mean_E_a"] for row in search["settings"] if row["schedule"]["refine_iterations"] == 0
+        },
+        # per case (mesh x noise), for studies by mesh type: the chosen schedule, and its network alone
+        "chosen_per_case": per_case(chosen),
+        "without_refinement_per_case": per_case({**chosen, "refine_iterations": 0}),
+        "seconds": round(time.perf_counter() - start, 1),
+    }
     return zoo.update_entry(
         name,
         lambda now: replace(now, denoise={**now.denoise, **chosen}, metrics={**now.metrics, "schedule_validation": validation}),
@@ -374,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tag", help="zoo tag: the model is named ARCH.TAG (required with RUN_DIR)")
     parser.add_argument("--remeasure", nargs="+", metavar="NAME", help="measure these zoo models again on --test instead of adding a run")
     parser.add_argument("--retune", nargs="+", metavar="NAME", help="choose these zoo models' schedules (network iterations + refinement) on their held-out training meshes")
-    parser.add_argument("--schedule-from", metavar="NAME", help="with --retune: take this zoo model's schedule instead of searching (ablations)")
+    parser.add_argument("--schedule-from", metavar="NAME", help="with --retune: take this zoo model's schedule instead of searching (ablations), measured on the held-out meshes")
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")

@@ -131,6 +131,9 @@ def schedule_search(
     if not isinstance(runner, LearnedDenoiser):
         raise ValueError(f"schedule tuning needs a learned model, got {runner.label!r}")
     grid = dict(REFINE_GRID if grid is None else grid)
+    network_fields = sorted(k for k in grid if not k.startswith("refine_"))
+    if network_fields:  # the network runs once per case with the model's schedule; only the refinement varies
+        raise ValueError(f"schedule_search varies refinement settings only; {network_fields} are the model's (set its denoise defaults)")
     counts = sorted({int(i) for i in iterations})
     if not counts or counts[0] < 1:
         raise ValueError(f"iterations must be counts >= 1, got {list(iterations)}")

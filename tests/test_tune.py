@@ -39,6 +39,8 @@ def test_schedule_search_scores_what_denoise_would_produce(box):
         assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
     with pytest.raises(ValueError, match="needs a learned model"):
         schedule_search("bnf", [("box", v, f)])
+    with pytest.raises(ValueError, match=r"refinement settings only; \['vertex_iterations'\]"):
+        schedule_search(net, [("box", v, f)], grid={"vertex_iterations": (2, 5)})  # the network phase runs once, with the model's
 
 
 def test_schedule_search_tries_the_flat_angle_as_denoise_runs_it(box):
@@ -122,3 +124,41 @@ def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monke
     assert chosen["mesh"] == "box" and chosen["E_a"] == row["mean_E_a"]
     with pytest.raises(SystemExit):
         publish.main(["--retune", "gcn_denoiser.t", "--iterations", "0"])
+
+
+def test_publish_retune_schedule_from_measures_the_taken_schedule_on_held_out_cases(tmp_path, monkeypatch, box):
+    # `publish --retune ABLATION --schedule-from FULL`: the full model's schedule is stored, and its held-out
+    # E_a (and the network's alone) measured on the ablation's cases, so Table 3's rows compare on held-out data
+    import hypermd.publish as publish
+    from hypermd.export import save_model
+
+    v, f = box
+    root = tmp_path / "zoo"
+    root.mkdir()
+    taken = {"iterations": 2, "vertex_iterations": 4, "refine_iterations": 2, "refine_sigma_r": 0.2, "refine_flat_angle": 0.0}
+    for name, arch, denoise in (("hyper_md.t", "hyper_md", taken), ("gcn_denoiser.t", "gcn_denoiser", {"iterations": 3, "vertex_iterations": 5})):
+        torch.manual_seed(0)
+        save_model(root / f"{name}.pt", create_model(arch), arch, {}, denoise)
+        zoo.add_entry(
+            zoo.ZooEntry(
+                name=name, arch=arch, kwargs={}, file=f"{name}.pt", sha256=zoo.sha256_of(root / f"{name}.pt"),
+                data="test", noise="test", command="test", denoise=denoise,
+            ),
+            root,
+        )
+    monkeypatch.setattr(zoo, "ZOO_DIR", root)
+    monkeypatch.setattr(publish, "validation_meshes", lambda config: [("box", v, f)])
+    monkeypatch.setattr(publish, "schedule_search", lambda *a, **k: schedule_search(*a, **{"noise": [("gaussian", 0.3)], **k}))
+    assert publish.main(["--retune", "gcn_denoiser.t", "--schedule-from", "hyper_md.t"]) == 0
+    entry = zoo.entries(root)["gcn_denoiser.t"]
+    record = entry.metrics["schedule_validation"]
+    assert record["how"].startswith("taken from hyper_md.t") and {k: record["chosen"][k] for k in taken} == taken
+    assert {k: entry.denoise[k] for k in taken} == taken  # what denoise runs from now on
+    (case,) = noisy_cases([("box", v, f)], [("gaussian", 0.3)])
+    runner = zoo.resolve("gcn_denoiser.t")
+    refined, _ = runner.run(case["noisy"], f)
+    alone, _ = runner.run(case["noisy"], f, refine_iterations=0)
+    assert record["chosen_mean_E_a"] == pytest.approx(angular_error(refined, f, case["clean"]), abs=2e-3)
+    assert record["without_refinement"]["2"] == pytest.approx(angular_error(alone, f, case["clean"]), abs=2e-3)
+    assert [c["E_a"] for c in record["chosen_per_case"]] == [record["chosen_mean_E_a"]]
+    assert len(record["best"]) == 2  # the taken schedule and its network alone: nothing else searched
