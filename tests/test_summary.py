@@ -39,6 +39,17 @@ def test_stage_one_names_the_later_stages():
     assert "Non-trainable" not in text
 
 
+@pytest.mark.parametrize("model, what", [
+    ("hyper_md", "(the 12 per-category candidates of M_NI)"),
+    ("gcn_denoiser_head_retrained", "(one copy of M_NI, no per-category candidates)"),  # the control: it has none
+    ("hyper_md_no_coarse", "(one copy of M_NI, no per-category candidates)"),
+])
+def test_the_candidates_row_says_how_many_the_model_has(model, what):
+    lit = STAGES[2 if model != "hyper_md_no_coarse" else 3](model=model)
+    (line,) = [row for row in describe_stage(lit.net, lit.stage).splitlines() if row.lstrip().startswith("candidates")]
+    assert line.endswith(what), line
+
+
 def test_gcn_denoiser_has_only_n_d():
     lit = STAGES[1](model="gcn_denoiser")
     rows = stage_rows(lit.net, 1)

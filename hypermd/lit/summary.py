@@ -49,6 +49,20 @@ def stage_rows(net: Any, stage: int, everything: bool = False) -> list[tuple[str
     return rows
 
 
+def module_name(net: Any, name: str) -> str:
+    """What stage module ``name`` of ``net`` is: :data:`MODULE_NAMES`, with the candidates as ``net`` has them.
+
+    Models without per-category candidates but with offsets (w/o coarse-grained) or a
+    retrained head (the Table 3 control) hold one base of M_NI in the candidates' place.
+    """
+    bank = getattr(net, "candidates", None) if name == "candidates" else None
+    if bank is not None and bank.n == 1:
+        return "one copy of M_NI, no per-category candidates"
+    if bank is not None:
+        return f"the {bank.n} per-category candidates of M_NI"
+    return MODULE_NAMES.get(name, name)
+
+
 def describe_stage(net: Any, stage: int, everything: bool = False) -> str:
     """The summary text of ``stage`` (a few lines, one per module); ``everything`` as in :func:`stage_rows`."""
     rows = stage_rows(net, stage, everything)
@@ -56,7 +70,7 @@ def describe_stage(net: Any, stage: int, everything: bool = False) -> str:
     lines = [f"stage {stage} trains {_count(trained)} of {_count(sum(n for _, n, _ in rows))} parameters:"]
     width = max(len(name) for name, _, _ in rows)
     for name, n, role in rows:
-        lines.append(f"  {name:<{width}}  {_count(n):>8}  {role} ({MODULE_NAMES.get(name, name)})")
+        lines.append(f"  {name:<{width}}  {_count(n):>8}  {role} ({module_name(net, name)})")
     return "\n".join(lines)
 
 
