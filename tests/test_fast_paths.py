@@ -265,7 +265,9 @@ def test_cpu_smallest_keys_select_the_argpartition_set():
         score.diagonal(dim1=1, dim2=2).fill_(float("-inf"))
         score[:, :, -1] = float("inf")  # a padded column
         score[0, 0, 1] = -0.0
-        for scores in (score, score.round() / 4.0):  # distinct scores; then many exact ties (and -0.0 / 0.0)
+        tied = score.round() / 4.0
+        near = tied * (1.0 + 2.0**-20 * torch.randint(0, 2, score.shape, generator=g))  # distinct floats, equal coarse keys
+        for scores in (score, tied, near):  # distinct scores; many exact ties (and -0.0 / 0.0); near ties
             chosen = _cpu_smallest(scores, k).sort(dim=-1).values
             expected = torch.from_numpy(np.argpartition(scores.numpy(), k - 1, axis=-1)[..., :k]).sort(dim=-1).values
             assert torch.equal(chosen, expected)

@@ -137,24 +137,29 @@ def knn_indices(x: Tensor, mask: Tensor, k: int) -> Tensor:
 def _cpu_smallest(score: Tensor, k: int) -> Tensor:
     """The columns ``np.argpartition(score, k - 1)[..., :k]`` picks, any order: ``(..., n) -> (..., k)`` int64, n <= 256.
 
-    Each float32 score becomes an int64 key that orders as the float does (its bit
-    pattern with negative values' magnitude bits flipped, -0.0 made +0.0) with its
-    column in the low 8 bits; NumPy's SIMD partition of the keys is about 1.4x faster
-    than ``argpartition`` of the floats on 32-wide rows. Where the k-th and (k+1)-th
-    smallest scores are equal, the keys would keep the lower column but argpartition
-    may keep another one (kNN ties happen: equal float32 distances to two nodes), so
-    those rows are redone with ``argpartition`` itself: the result is always the one
-    of the plain path.
+    Each float32 score becomes an int32 key that orders as the float does (its bit
+    pattern with negative values' magnitude bits flipped, -0.0 made +0.0), with its
+    low ``b = ceil(log2 n)`` bits replaced by the column; NumPy's SIMD partition of the
+    keys is faster than ``argpartition`` of the floats (int32 keys: about 1.8x faster
+    than the int64 keys of full precision on 256 x 32 x 32 scores, one thread). The
+    dropped bits only coarsen the order (a floor, so monotone): where the k-th and
+    (k+1)-th smallest *coarse* values differ, the k smallest keys are exactly the k
+    smallest scores. Where they are equal (an exact kNN tie, equal float32 distances
+    to two nodes, or two scores within 2^-(23-b) relative of each other) the keys
+    would keep the lower column but argpartition may keep another one, so those rows
+    are redone with ``argpartition`` itself: the result is always the one of the plain path.
     """
     n = score.shape[-1]
+    shift = max(1, (n - 1).bit_length())
+    low = (1 << shift) - 1
     bits = (score + 0.0).contiguous().view(torch.int32)
     ordered = bits ^ ((bits >> 31) & 0x7FFFFFFF)
-    keys = (ordered.to(torch.int64) << 8) | torch.arange(n, dtype=torch.int64)
+    keys = (ordered & ~low) | torch.arange(n, dtype=torch.int32)
     if k >= n:
-        return keys[..., :k] & 0xFF
+        return (keys[..., :k] & low).long()
     part = torch.from_numpy(np.partition(keys.numpy(), k, axis=-1))  # [:k] the k smallest, [k] the next
-    index = part[..., :k] & 0xFF
-    value = part >> 8
+    index = (part[..., :k] & low).long()
+    value = part >> shift
     tied = value[..., :k].amax(dim=-1) == value[..., k]
     if bool(tied.any()):
         rows = tied.nonzero(as_tuple=True)
