@@ -18,6 +18,7 @@ epochs, patches seen, CPU-minutes, E_a) and draws the curves.
 ``--continued RUN PARENT``: RUN is a new stage 1 started from PARENT's final
 N_D (``init_from=``, e.g. a warm restart of the schedule); its CPU-minutes and
 patches are counted after PARENT's, and it is drawn dashed in PARENT's colour.
+PARENT may itself be an earlier ``--continued`` RUN (drawn dotted).
 """
 
 from __future__ import annotations
@@ -72,12 +73,14 @@ def continued(run: Path, parent: dict) -> dict:
     """``read_curve(run)`` placed after ``parent``'s curve: its steps and CPU-minutes offset by the parent's last."""
     curve = read_curve(run)
     last_step, last_cpu = parent["steps"][-1], parent["cpu_minutes"][-1]
+    generation = parent.get("generation", 0) + 1  # a continuation of a continuation: 2
     return {
         **curve,
-        "label": f"{curve['label']}, continued",
+        "label": f"{curve['label']}, continued" + (f" x{generation}" if generation > 1 else ""),
         "steps": [last_step + s for s in curve["steps"]],
         "cpu_minutes": [last_cpu + c for c in curve["cpu_minutes"]],
-        "parent": parent["label"],
+        "parent": parent.get("parent", parent["label"]),  # the preset whose colour the dashed line takes
+        "generation": generation,
     }
 
 
@@ -94,6 +97,7 @@ def main() -> None:
         if parent not in by_run:
             raise SystemExit(f"--continued {run} {parent}: {parent} is not one of the runs")
         curves.append(continued(run, by_run[parent]))
+        by_run[run] = curves[-1]  # a later --continued may continue this one
     print("| preset | validations | patches seen (M) | CPU-minutes | val E_a first | val E_a best | val E_a last |")
     print("|---|---|---|---|---|---|---|")
     for c in curves:
@@ -114,8 +118,8 @@ def main() -> None:
         fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
         colours = {}
         for c in curves:
-            style = {"color": colours[c["parent"]], "linestyle": "--"} if "parent" in c else {}
-            (line,) = ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=f"{c['parent']} preset, continued" if "parent" in c else f"{c['label']} preset", **style)
+            style = {"color": colours[c["parent"]], "linestyle": "--" if c["generation"] == 1 else ":"} if "parent" in c else {}
+            (line,) = ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=f"{c['label'].replace(',', ' preset,', 1)}" if "parent" in c else f"{c['label']} preset", **style)
             colours.setdefault(c["label"], line.get_color())
         ax.set_xlabel("stage-1 training CPU-minutes")
         ax.set_ylabel("validation E_a (degrees, patches of held-out meshes)")
