@@ -84,6 +84,14 @@ def continued(run: Path, parent: dict) -> dict:
     }
 
 
+def plot_label(curve: dict) -> str:
+    """``mid preset``, ``mid preset, continued``, ``mid preset, continued x2``."""
+    if "parent" not in curve:
+        return f"{curve['label']} preset"
+    again = f" x{curve['generation']}" if curve["generation"] > 1 else ""
+    return f"{curve['parent']} preset, continued{again}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
@@ -119,7 +127,7 @@ def main() -> None:
         colours = {}
         for c in curves:
             style = {"color": colours[c["parent"]], "linestyle": "--" if c["generation"] == 1 else ":"} if "parent" in c else {}
-            (line,) = ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=f"{c['label'].replace(',', ' preset,', 1)}" if "parent" in c else f"{c['label']} preset", **style)
+            (line,) = ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=plot_label(c), **style)
             colours.setdefault(c["label"], line.get_color())
         ax.set_xlabel("stage-1 training CPU-minutes")
         ax.set_ylabel("validation E_a (degrees, patches of held-out meshes)")

@@ -130,14 +130,13 @@ def retune(
     meshes = validation_meshes(entry.config)
     start = time.perf_counter()
     if schedule_from is not None:
-        # Every field pinned (this model's own value where the source's record lacks one, as denoise
-        # would run it after the update); the network alone comes with it at no extra network cost.
-        taken = Schedule.from_mapping(entry.denoise, **Schedule.stored(zoo.entries(root)[schedule_from].denoise)).asdict()
-        net.denoise_defaults = {**net.denoise_defaults, **taken}  # the network phase (vertex updates, cascade) as taken
-        grid = {k: (v,) for k, v in taken.items() if k.startswith("refine_") and k != "refine_iterations"}
-        grid["refine_iterations"] = tuple(sorted({0, int(taken["refine_iterations"])}))
-        search = schedule_search(net, meshes, iterations=[int(taken["iterations"])], grid=grid, progress=progress)
-        chosen = taken
+        # The source's schedule (this model's own value where the source's record lacks a field, as
+        # denoise runs it after the update) becomes the net's defaults, so the search runs exactly it;
+        # its network alone comes with it at no extra network cost.
+        chosen = Schedule.from_mapping(entry.denoise, **Schedule.stored(zoo.entries(root)[schedule_from].denoise)).asdict()
+        net.denoise_defaults = {**net.denoise_defaults, **chosen}
+        steps = tuple(sorted({0, int(chosen["refine_iterations"])}))
+        search = schedule_search(net, meshes, iterations=[int(chosen["iterations"])], grid={"refine_iterations": steps}, progress=progress)
         how = f"taken from {schedule_from}; measured on this model's held-out training meshes"
     else:
         search = schedule_search(net, meshes, progress=progress, **({"iterations": iterations} if iterations else {}))
@@ -145,17 +144,19 @@ def retune(
         how = "hypermd.tune.schedule_search on the held-out training meshes"
     cases = [{"mesh": m, "kind": k, "level": level} for m in search["meshes"] for k, level in search["noise"]]
 
-    def per_case(schedule: dict[str, Any]) -> list[dict[str, Any]]:
-        rows = [r for r in search["settings"] if r["schedule"] == schedule]  # none: a grid without that setting
-        return [{**case, "E_a": e} for case, e in zip(cases, rows[0]["per_case"], strict=True)] if rows else []
+    def row_of(schedule: dict[str, Any]) -> dict[str, Any] | None:
+        return next((r for r in search["settings"] if r["schedule"] == schedule), None)  # None: a grid without it
 
-    chosen_rows = [r["mean_E_a"] for r in search["settings"] if r["schedule"] == chosen]
+    def per_case(schedule: dict[str, Any]) -> list[dict[str, Any]]:
+        row = row_of(schedule)
+        return [{**case, "E_a": e} for case, e in zip(cases, row["per_case"], strict=True)] if row else []
+
     validation: dict[str, Any] = {
         "how": how,
         "meshes": search["meshes"],
         "noise": search["noise"],
         "chosen": chosen,
-        "chosen_mean_E_a": chosen_rows[0] if chosen_rows else None,
+        "chosen_mean_E_a": row_of(chosen)["mean_E_a"],  # the chosen schedule is always one of the rows
         "best": [{k: v for k, v in row.items() if k != "per_case"} for row in search["settings"][:8]],
         # the network alone, per iteration count: what the refinement adds, and how models compare before it
         "without_refinement": {

@@ -72,6 +72,29 @@ def shared_mesh(*parts: str) -> Path:
     return path
 
 
+@pytest.fixture
+def cli(capsys, monkeypatch):
+    """``cli(main, args, cwd=None) -> (exit code, stdout, stderr)``: a CLI's ``main(args)`` in this process.
+
+    The same argument parsing and error boundary as ``python -m`` without a fresh
+    interpreter (and torch import) per call: for a CLI's refusals; one real
+    subprocess per entry point covers the module itself.
+    """
+
+    def call(main, args, cwd: Path | None = None) -> tuple[int, str, str]:
+        if cwd is not None:
+            monkeypatch.chdir(cwd)
+        capsys.readouterr()
+        try:
+            code = main(list(args))
+        except SystemExit as exc:
+            code = exc.code
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return call
+
+
 @pytest.fixture(scope="module")
 def one_thread():
     """Tiny tensors: one intra-op thread avoids waiting on a busy second core."""

@@ -62,29 +62,19 @@ def test_noise_cli_never_overwrites_input(tmp_path, sphere):
     assert path.read_bytes() == before
 
 
-def test_cli_missing_and_bad_files(tmp_path, capsys):
+def test_cli_missing_and_bad_files(tmp_path, cli):
     """In process (the entry points' subprocess runs are above): one line, exit code 2, no traceback."""
     from hypermd.score import main as score
 
-    noise = noise_main
-
-    def call(main, *args: str) -> tuple[int, str, str]:
-        try:
-            code = main(list(args))
-        except SystemExit as exc:
-            code = exc.code
-        out = capsys.readouterr()
-        return code, out.out, out.err
-
     (tmp_path / "bad.obj").write_text("hello\n")
     for main, args, where in (
-        (noise, (str(tmp_path / "none.obj"), "-o", str(tmp_path / "o.obj"), "--gaussian", "0.1"), "none.obj"),
+        (noise_main, (str(tmp_path / "none.obj"), "-o", str(tmp_path / "o.obj"), "--gaussian", "0.1"), "none.obj"),
         (score, (str(tmp_path / "bad.obj"), str(tmp_path / "bad.obj")), "bad.obj"),
     ):
-        code, _, err = call(main, *args)
+        code, _, err = cli(main, args)
         assert code == 2 and err.startswith("error: ") and where in err and "Traceback" not in err, err
         assert err.count("\n") == 1
     assert not (tmp_path / "o.obj").exists()
-    code, out, _ = call(noise, "--help")
+    code, out, _ = cli(noise_main, ["--help"])
     assert code == 0 and "--gaussian" in out
-    assert "GROUND_TRUTH" in call(score, "--help")[1].upper()
+    assert "GROUND_TRUTH" in cli(score, ["--help"])[1].upper()

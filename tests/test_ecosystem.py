@@ -35,23 +35,6 @@ def run(args: list[str], cwd: Path, env: dict[str, str] | None = None, timeout: 
     return subprocess.run([sys.executable, *args], cwd=cwd, env=full, capture_output=True, text=True, timeout=timeout)
 
 
-def call(main, args: list[str], cwd: Path, capsys, monkeypatch) -> tuple[int, str, str]:
-    """A CLI's ``main(args)`` in this process, in ``cwd``: (exit code, stdout, stderr).
-
-    The refusals of a CLI are checked this way: the same argument parsing and
-    error boundary as ``python -m``, without a fresh interpreter (and torch
-    import) for each one; one real subprocess per CLI covers the entry point.
-    """
-    monkeypatch.chdir(cwd)
-    capsys.readouterr()
-    try:
-        code = main(args)
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
 # --- configs and zoo as package data --------------------------------------------------------------
 
 
@@ -131,7 +114,7 @@ def test_sample_writes_noisy_mesh_and_clean_twin(tmp_path):
     assert 10.0 < json.loads(score.stdout)["E_a"] < 60.0  # sigma 0.3 mean edge lengths by default
 
 
-def test_sample_list_and_refusals(tmp_path, capsys, monkeypatch):
+def test_sample_list_and_refusals(tmp_path, cli):
     from hypermd.sample import main as sample
 
     listed = run(["-m", "hypermd.sample", "--list"], tmp_path)
@@ -144,7 +127,7 @@ def test_sample_list_and_refusals(tmp_path, capsys, monkeypatch):
         (["box", "-o", "a.xyz"], "unsupported output format"),
         (["box"], "give NAME and -o OUTPUT"),
     ]:
-        code, _, err = call(sample, args, tmp_path, capsys, monkeypatch)
+        code, _, err = cli(sample, args, tmp_path)
         assert code == 2 and message in err, (args, err)
         assert err.count("\n") <= 2 and "Traceback" not in err
     assert not list(tmp_path.iterdir())
@@ -186,7 +169,7 @@ def test_denoise_folder(noisy_folder, tmp_path, model):
     assert "2 of 3 meshes denoised" in out.stdout
 
 
-def test_denoise_pattern_and_refusals(noisy_folder, tmp_path, capsys, monkeypatch):
+def test_denoise_pattern_and_refusals(noisy_folder, tmp_path, cli):
     from hypermd.denoise import main as denoise_cli
 
     out = run(["-m", "hypermd.denoise", str(noisy_folder / "in" / "*.ply"), "--output-dir", "out", "--model", "taubin"], tmp_path)
@@ -200,7 +183,7 @@ def test_denoise_pattern_and_refusals(noisy_folder, tmp_path, capsys, monkeypatc
         ([str(noisy_folder / "in"), "--output-dir", "o4", "--clean-dir", "missing"], "--clean-dir missing: no such folder"),
         ([str(noisy_folder / "in"), "--output-dir", "o5", "--model", "nosuchmodel"], "unknown zoo model"),
     ]:
-        code, _, err = call(denoise_cli, args, tmp_path, capsys, monkeypatch)
+        code, _, err = cli(denoise_cli, args, tmp_path)
         assert code == 2 and message in err and "Traceback" not in err, (args, err)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no refusal left a folder behind
 

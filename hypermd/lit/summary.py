@@ -21,7 +21,7 @@ from ..models.hyper_md import STAGE_MODULES
 log = logging.getLogger("hypermd.fit")
 
 #: What each stage module is, in the paper's words.
-MODULE_NAMES = {"denoiser": "N_D, the denoising network", "candidates": "the 12 per-category candidates of M_NI", "hypernet": "N_M, the hypernetwork"}
+MODULE_NAMES = {"denoiser": "N_D, the denoising network", "hypernet": "N_M, the hypernetwork"}
 
 
 def _count(n: int) -> str:
@@ -50,17 +50,15 @@ def stage_rows(net: Any, stage: int, everything: bool = False) -> list[tuple[str
 
 
 def module_name(net: Any, name: str) -> str:
-    """What stage module ``name`` of ``net`` is: :data:`MODULE_NAMES`, with the candidates as ``net`` has them.
+    """What stage module ``name`` of ``net`` is: :data:`MODULE_NAMES`, and the candidates as ``net`` has them.
 
     Models without per-category candidates but with offsets (w/o coarse-grained) or a
-    retrained head (the Table 3 control) hold one base of M_NI in the candidates' place.
+    retrained head (the Table 3 control) hold one copy of M_NI in the candidates' place.
     """
-    bank = getattr(net, "candidates", None) if name == "candidates" else None
-    if bank is not None and bank.n == 1:
-        return "one copy of M_NI, no per-category candidates"
-    if bank is not None:
-        return f"the {bank.n} per-category candidates of M_NI"
-    return MODULE_NAMES.get(name, name)
+    if name != "candidates":
+        return MODULE_NAMES.get(name, name)
+    n = net.candidates.n  # stage_rows lists only the modules the net has
+    return "one copy of M_NI, no per-category candidates" if n == 1 else f"the {n} per-category candidates of M_NI"
 
 
 def describe_stage(net: Any, stage: int, everything: bool = False) -> str:

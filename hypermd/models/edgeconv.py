@@ -150,13 +150,13 @@ def _cpu_smallest(score: Tensor, k: int) -> Tensor:
     are redone with ``argpartition`` itself: the result is always the one of the plain path.
     """
     n = score.shape[-1]
+    if k >= n:  # every column
+        return torch.arange(n, dtype=torch.int64).expand(score.shape).clone()
     shift = max(1, (n - 1).bit_length())
     low = (1 << shift) - 1
     bits = (score + 0.0).contiguous().view(torch.int32)
     ordered = bits ^ ((bits >> 31) & 0x7FFFFFFF)
     keys = (ordered & ~low) | torch.arange(n, dtype=torch.int32)
-    if k >= n:
-        return (keys[..., :k] & low).long()
     part = torch.from_numpy(np.partition(keys.numpy(), k, axis=-1))  # [:k] the k smallest, [k] the next
     index = (part[..., :k] & low).long()
     value = part >> shift
