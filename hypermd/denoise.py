@@ -77,7 +77,8 @@ def denoise(
     **schedule
         Other :class:`~hypermd.inference.Schedule` fields of a learned model:
         ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
-        ``refine_vertex_iterations``, ``refine_flat_angle``, ``cascade`` (the
+        ``refine_vertex_iterations``, ``refine_flat_angle``,
+        ``refine_light_ratio``, ``refine_light_iterations``, ``cascade`` (the
         second network of a model trained with ``fit stage=cascade``).
 
     Returns
@@ -129,6 +130,12 @@ def _main(argv: list[str]) -> int:
         help="degrees in [0, 40): refine each facet by its 1-ring's share within this angle or across a sharp edge (0: every facet fully; default: the model's)",
     )
     parser.add_argument(
+        "--refine-light-ratio", type=float,
+        help="in [0, 100]: an input whose noise ratio (the network's normal change over its prediction's 1-ring bend) "
+        "is below this gets only --refine-light-iterations steps (0: off; default: the model's)",
+    )
+    parser.add_argument("--refine-light-iterations", type=int, help="refinement steps below --refine-light-ratio (default: the model's)")
+    parser.add_argument(
         "--cascade", action=argparse.BooleanOptionalAction, default=None,
         help="run the model's second network from iteration 2 on (a model trained with fit stage=cascade; default: the model's)",
     )
@@ -153,7 +160,7 @@ def _main(argv: list[str]) -> int:
         fail(f"{args.input}: is a folder or a pattern; give --output-dir OUT to denoise many meshes")
     if args.clean_dir is not None and not many:
         fail("--clean-dir needs --output-dir (folder mode); for one mesh use python -m hypermd.score")
-    for option in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations"):
+    for option in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations", "refine_light_iterations"):
         number_in_range("--" + option.replace("_", "-"), getattr(args, option), 0, MAX_CLI_ITERATIONS)
     if args.cascade and args.iterations is not None and args.iterations < 2:
         fail(f"--cascade needs --iterations >= 2 (iteration 1 runs the first network, the later ones the second), got {args.iterations}")
@@ -190,10 +197,12 @@ def _main(argv: list[str]) -> int:
     except MeshError as exc:  # the arrays have no file name; the input has
         raise MeshError(args.input, exc.problem) from None
     finally:
-        bar.close()
+        bar.close()  # (a light refinement ends the bar below its planned total: it shows the steps that ran)
     save_mesh(args.output, out, faces)
     refine = report.schedule.get("refine_iterations", 0)
     refined = f" + {refine} refinement steps" if refine else ""
+    if report.noise_ratio is not None:
+        refined += f" (noise ratio {report.noise_ratio:.2f})"
     cascade = " (cascade: the second network from iteration 2)" if report.schedule.get("cascade") and report.iterations >= 2 else ""
     print(
         f"{args.output}: {report.faces} faces, model {label}{cascade}, {report.iterations} iterations x "

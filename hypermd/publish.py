@@ -29,6 +29,7 @@ stay as they were.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import json
 import re
@@ -111,6 +112,7 @@ def retune(
     schedule_from: str | None = None,
     progress: bool = True,
     iterations: Sequence[int] | None = None,
+    grid: dict[str, Sequence[Any]] | None = None,
 ) -> zoo.ZooEntry:
     """Choose the zoo model ``name``'s schedule (network iterations + guided refinement) on its held-out training meshes.
 
@@ -123,6 +125,9 @@ def retune(
     model file is untouched. ``iterations``: the network iteration counts
     searched (default :func:`~hypermd.tune.schedule_search`'s 2, 3, 4); one
     count searches the refinement alone, a third of the cost of the default search.
+    ``grid``: the refinement settings searched (default
+    :data:`~hypermd.tune.REFINE_GRID`; e.g. one new field tried at an earlier
+    search's choice), recorded with the result.
     """
     root = zoo_dir or zoo.ZOO_DIR
     net = zoo.load(name, root)
@@ -139,9 +144,11 @@ def retune(
         search = schedule_search(net, meshes, iterations=[int(chosen["iterations"])], grid={"refine_iterations": steps}, progress=progress)
         how = f"taken from {schedule_from}; measured on this model's held-out training meshes"
     else:
-        search = schedule_search(net, meshes, progress=progress, **({"iterations": iterations} if iterations else {}))
+        search = schedule_search(net, meshes, progress=progress, **({"grid": grid} if grid else {}), **({"iterations": iterations} if iterations else {}))
         chosen = choose_schedule(search)
         how = "hypermd.tune.schedule_search on the held-out training meshes"
+        if grid is not None:
+            how += f", grid {dict(grid)}"
     cases = [{"mesh": m, "kind": k, "level": level} for m in search["meshes"] for k, level in search["noise"]]
 
     def row_of(schedule: dict[str, Any]) -> dict[str, Any] | None:
@@ -336,6 +343,8 @@ def _schedule_text(d: dict[str, Any]) -> str:
     details = [f"σ_r {d.get('refine_sigma_r')}"] if refine else []
     if refine and float(d.get("refine_flat_angle", 0.0)) > 0:
         details.append(f"flat {float(d['refine_flat_angle']):g}°")
+    if refine and float(d.get("refine_light_ratio", 0.0)) > 0:
+        details.append(f"{min(int(d.get('refine_light_iterations', Schedule.refine_light_iterations)), refine)} below noise ratio {float(d['refine_light_ratio']):g}")
     text = f"{d['iterations']} + {refine}" + (f" ({', '.join(details)})" if details else "")
     return text + (", cascade" if d.get("cascade") else "")
 
@@ -380,6 +389,29 @@ def write_table(readme: Path, root: Path | None = None) -> None:
     atomic_write(readme, head + TABLE_BEGIN + "\n" + zoo_table(root) + "\n" + TABLE_END + rest.split(TABLE_END, 1)[1])
 
 
+def parse_grid(items: Sequence[str]) -> dict[str, tuple[Any, ...]]:
+    """``FIELD=V1,V2`` items as a :func:`~hypermd.tune.schedule_search` grid (integers where the field is a count).
+
+    Raises
+    ------
+    SystemExit
+        Via :func:`~hypermd._cli.fail`: an item without ``=``, an unknown field, a value that is not a number.
+    """
+    counts = {f.name for f in dataclasses.fields(Schedule) if f.type in ("int", int)}
+    grid: dict[str, tuple[Any, ...]] = {}
+    for item in items:
+        field, sep, values = item.partition("=")
+        if not sep or not values:
+            fail(f"--grid: {item!r} is not FIELD=V1,V2")
+        if field not in Schedule.fields():
+            fail(f"--grid: {field!r} is not a schedule setting (refinement settings: {[f for f in Schedule.fields() if f.startswith('refine_')]})")
+        try:
+            grid[field] = tuple((int if field in counts else float)(v) for v in values.split(","))
+        except ValueError:
+            fail(f"--grid: {item!r}: values must be {'integers' if field in counts else 'numbers'}")
+    return grid
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = Parser(prog="python -m hypermd.publish", description="Add a finished fit run to the zoo, measured on the test pairs.")
     parser.add_argument("run_dir", nargs="?", help="run directory of `python -m hypermd.fit` (holds model.pt and .hydra/)")
@@ -387,6 +419,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--remeasure", nargs="+", metavar="NAME", help="measure these zoo models again on --test instead of adding a run")
     parser.add_argument("--retune", nargs="+", metavar="NAME", help="choose these zoo models' schedules (network iterations + refinement) on their held-out training meshes")
     parser.add_argument("--schedule-from", metavar="NAME", help="with --retune: take this zoo model's schedule instead of searching (ablations), measured on the held-out meshes")
+    parser.add_argument(
+        "--grid", nargs="+", metavar="FIELD=V1,V2",
+        help="with --retune: search these refinement settings instead of the default grid (e.g. refine_iterations=0,16 refine_sigma_r=0.1)",
+    )
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")
@@ -421,8 +457,14 @@ def main(argv: list[str] | None = None) -> int:
                 fail(f"{name}: not in the zoo (known: {', '.join(zoo.list())})")
         if args.iterations is not None and args.iterations < 1:
             fail(f"--iterations must be >= 1, got {args.iterations}")
+        if args.grid and args.schedule_from:
+            fail("--grid searches settings; --schedule-from takes another model's: give one of them")
+        grid = parse_grid(args.grid) if args.grid else None
         for name in args.retune:
-            entry = retune(name, schedule_from=args.schedule_from, iterations=[args.iterations] if args.iterations else None)
+            try:
+                entry = retune(name, schedule_from=args.schedule_from, iterations=[args.iterations] if args.iterations else None, grid=grid)
+            except ValueError as exc:  # a grid field that is not a refinement setting, or a value out of range
+                fail(f"--grid: {exc}")
             print(f"{entry.name}: schedule {entry.metrics['schedule_validation']['chosen']}")
             if test_dir is not None:
                 entry = remeasure(name, test_dir)

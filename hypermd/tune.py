@@ -35,8 +35,8 @@ import numpy as np
 from . import zoo
 from .baselines.guided_normal import GuidedFiltering
 from .data.sources import noise_seed, noisy_copy
-from .geometry import normalize_scale
-from .inference import LearnedDenoiser, Schedule, refine
+from .geometry import face_normals, normalize_scale
+from .inference import LearnedDenoiser, Schedule, noise_ratio, refine
 from .metrics import angular_error
 
 #: The noise cases of schedule tuning: the field's range (Gaussian sigma in mean edge lengths, impulsive share).
@@ -48,10 +48,14 @@ TUNING_NOISE = (("gaussian", 0.1), ("gaussian", 0.3), ("gaussian", 0.5), ("impul
 #: 6.478 mean E_a against 6.520, and the surface-adaptive refinement, ``refine_flat_angle`` 5
 #: (:func:`hypermd.inference.flat_share`), 6.372 at 16 steps, sigma 0.1. This grid costs about 5x the filtering of
 #: the previous one: 160 refinement steps per case and network iteration count, against 32.)
+#: ``refine_light_ratio`` 2.75 (with its default 2 light steps) is the gate ``benchmarks/refine_adaptive.py`` fitted on
+#: the held-out meshes of hyper_md.wide_mid_long_cascade (:func:`hypermd.inference.noise_ratio`); trying it on and
+#: off doubles the settings, but a gated case filters only its light steps.
 REFINE_GRID = {
     "refine_iterations": (0, 1, 2, 4, 8, 16),
     "refine_sigma_r": (0.05, 0.1, 0.15, 0.2, 0.3),
     "refine_flat_angle": (0.0, 5.0),
+    "refine_light_ratio": (0.0, 2.75),
 }
 
 
@@ -151,24 +155,32 @@ def schedule_search(
     cases = noisy_cases(meshes, noise, seed)
     for n_case, case in enumerate(cases):
         faces, clean = case["faces"], case["clean"]
+        input_normals = face_normals(case["noisy"], faces)
         steps = runner.network_steps(case["noisy"], faces, base)
         for count, (vertices, guidance, _) in enumerate(steps, start=1):
             if count not in counts:
                 continue
             refiners: dict[float, GuidedFiltering] = {}  # one neighbourhood per radius, on the mesh the refinement starts from
+
+            def refiner_of(radius: float) -> GuidedFiltering:
+                if radius not in refiners:  # (not setdefault: it would build one every time)
+                    refiners[radius] = GuidedFiltering(faces, len(vertices), radius=radius, updater=steps.context.updater)
+                return refiners[radius]
+
+            ratio = None  # the case's noise ratio at this count, measured once when a setting gates on it
             for setting in settings:
                 schedule = Schedule.from_mapping(base.asdict(), **{**setting, "iterations": count, "refine_iterations": 0})
-                work, done = vertices, 0
+                if schedule.refine_light_ratio and ratio is None:
+                    ratio = noise_ratio(input_normals, guidance, refiner_of(schedule.refine_radius).patches)
+                # The steps each wanted count runs on this case (fewer below a light ratio), each run once, nested.
+                taken = {t: dataclasses.replace(schedule, refine_iterations=t).refine_steps(ratio) for t in steps_wanted}
+                results, work, done = {0: vertices}, vertices, 0
+                for target in sorted(set(taken.values()) - {0}):
+                    refiner = refiner_of(schedule.refine_radius)
+                    work = refine(work, faces, guidance, dataclasses.replace(schedule, refine_iterations=target - done), refiner)
+                    results[target], done = work, target
                 for target in steps_wanted:
-                    if target > done:
-                        if schedule.refine_radius not in refiners:  # (not setdefault: it would build one every time)
-                            refiners[schedule.refine_radius] = GuidedFiltering(
-                                faces, len(vertices), radius=schedule.refine_radius, updater=steps.context.updater
-                            )
-                        refiner = refiners[schedule.refine_radius]
-                        work = refine(work, faces, guidance, dataclasses.replace(schedule, refine_iterations=target - done), refiner)
-                        done = target
-                    record(dataclasses.replace(schedule, refine_iterations=target), work, clean, faces)
+                    record(dataclasses.replace(schedule, refine_iterations=target), results[taken[target]], clean, faces)
         if progress:
             print(f"tuning case {n_case + 1}/{len(cases)}: {case['mesh']} {case['kind']} {case['level']:g}", flush=True)
     rows = [

@@ -221,3 +221,91 @@ def test_default_zoo_model_denoises_published_block():
     gt, _ = load_mesh(clean_path)
     out, _ = denoise((v, f))
     assert angular_error(out, f, gt) < 0.5 * angular_error(v, f, gt)
+
+
+def _loop_noise_ratio(input_normals, guidance, faces):
+    # Slow reference: every ordered pair of distinct facets sharing a vertex, by explicit loops.
+    def deg(a, b):
+        return np.degrees(np.arccos(np.clip(np.dot(a, b), -1.0, 1.0)))
+
+    at_vertex = {}
+    for i, face in enumerate(faces):
+        for vertex in face:
+            at_vertex.setdefault(int(vertex), set()).add(i)
+    bends = []
+    for i, face in enumerate(faces):
+        ring = set().union(*(at_vertex[int(x)] for x in face)) - {i}
+        bends += [deg(guidance[i], guidance[j]) for j in sorted(ring)]
+    moved = [deg(a, b) for a, b in zip(input_normals, guidance)]
+    return np.median(moved) / np.median(bends)
+
+
+def test_noise_ratio_matches_a_loop_and_is_inf_on_flat_guidance(sphere, box):
+    from hypermd.inference import noise_ratio
+
+    v, f = sphere
+    noisy = add_gaussian_noise(v, f, 0.3, seed=2)
+    patches = GuidedFiltering(f, len(v)).patches
+    ratio = noise_ratio(face_normals(noisy, f), face_normals(v, f), patches)
+    np.testing.assert_allclose(ratio, _loop_noise_ratio(face_normals(noisy, f), face_normals(v, f), f), rtol=1e-12)
+    assert 1.0 < ratio < 100.0
+    # More noise, the same surface: a larger ratio.
+    assert noise_ratio(face_normals(add_gaussian_noise(v, f, 0.6, seed=2), f), face_normals(v, f), patches) > ratio
+    # A box's guidance is piecewise flat: most 1-ring pairs do not bend, the median bend is 0.
+    bv, bf = box
+    flat = noise_ratio(face_normals(add_gaussian_noise(bv, bf, 0.3, seed=2), bf), face_normals(bv, bf), GuidedFiltering(bf, len(bv)).patches)
+    assert flat == float("inf")
+
+
+def test_schedule_refine_steps_and_light_ratio_range():
+    on = Schedule(refine_iterations=16, refine_light_ratio=2.75, refine_light_iterations=2)
+    assert on.refine_steps(1.0) == 2 and on.refine_steps(2.75) == 16 and on.refine_steps(float("inf")) == 16
+    assert on.refine_steps(None) == 16  # not measured: the full count
+    assert Schedule(refine_iterations=16).refine_steps(0.1) == 16  # 0: off
+    assert Schedule(refine_iterations=1, refine_light_ratio=3.0, refine_light_iterations=4).refine_steps(1.0) == 1
+    with pytest.raises(ValueError, match=r"refine_light_ratio must lie in \[0, 100\] \(0: off\), got -1"):
+        Schedule(refine_light_ratio=-1)
+    with pytest.raises(ValueError, match="refine_light_iterations must be an integer >= 0"):
+        Schedule(refine_light_iterations=-2)
+
+
+def test_light_refinement_below_the_ratio_runs_the_light_steps(sphere, one_thread):
+    from hypermd.inference import noise_ratio
+
+    v, f = sphere
+    noisy = add_gaussian_noise(v, f, 0.3, seed=4)
+    net = untrained("hyper_md")
+    (off, _), off_report = denoise((noisy, f), net, refine_iterations=4, return_report=True)
+    assert off_report.noise_ratio is None and off_report.schedule["refine_iterations"] == 4
+    (light, _), report = denoise((noisy, f), net, refine_iterations=4, refine_light_ratio=100.0, refine_light_iterations=1, return_report=True)
+    one, _ = denoise((noisy, f), net, refine_iterations=1)
+    np.testing.assert_array_equal(light, one)
+    assert report.schedule["refine_iterations"] == 1 and not np.allclose(light, off)
+    # The ratio reported is the input's, from the network's last prediction (rebuilt by hand here).
+    runner = zoo.resolve(net)
+    work, _ = normalize_scale(noisy)
+    for out, guidance, _ in runner.network_steps(work, f, Schedule.from_mapping(runner.defaults)):
+        pass
+    expected = noise_ratio(face_normals(work, f), guidance, GuidedFiltering(f, len(v)).patches)
+    np.testing.assert_allclose(report.noise_ratio, expected, rtol=1e-9)
+    # Above the ratio the full count runs, exactly as without the gate.
+    (full, _), report = denoise((noisy, f), net, refine_iterations=4, refine_light_ratio=expected * 0.99, return_report=True)
+    np.testing.assert_array_equal(full, off)
+    assert report.schedule["refine_iterations"] == 4
+
+
+def test_cli_light_ratio_reaches_the_schedule_and_prints_the_ratio(tmp_path, sphere, capsys):
+    v, f = sphere
+    save_mesh(tmp_path / "in.obj", add_gaussian_noise(v, f, 0.2, seed=1), f)
+    net = untrained("hyper_md")
+    save_model(tmp_path / "model.pt", net, "hyper_md", {}, net.denoise_defaults)
+    argv = [str(tmp_path / "in.obj"), "--model", str(tmp_path / "model.pt"), "--refine-iterations", "3", "-o", str(tmp_path / "out.ply")]
+    assert denoise_main([*argv, "--refine-light-ratio", "100", "--refine-light-iterations", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert " + 1 refinement steps (noise ratio " in printed
+    read, _ = load_mesh(tmp_path / "in.obj")
+    expected, _ = denoise((read, f), str(tmp_path / "model.pt"), refine_iterations=1)
+    np.testing.assert_allclose(load_mesh(tmp_path / "out.ply")[0], expected, atol=1e-6)
+    with pytest.raises(SystemExit):
+        denoise_main([*argv, "--refine-light-ratio", "101"])
+    assert "error: --refine-light-ratio must lie in [0, 100] (0: off), got 101.0" in capsys.readouterr().err

@@ -60,6 +60,25 @@ def test_schedule_search_tries_the_flat_angle_as_denoise_runs_it(box):
     assert "refine_flat_angle" in choose_schedule(search)  # what publish --retune stores in the entry's denoise defaults
 
 
+def test_schedule_search_gates_the_light_ratio_as_denoise_runs_it(sphere):
+    # On a sphere the noise ratio is finite: a 100 threshold gates every case, 0 none; 3 wanted steps run 2 when gated.
+    v, f = sphere
+    torch.manual_seed(0)
+    net = create_model("hyper_md").eval()
+    net.denoise_defaults = {"iterations": 1, "vertex_iterations": 5}
+    grid = {"refine_iterations": (1, 3), "refine_sigma_r": (0.2,), "refine_light_ratio": (0.0, 100.0)}
+    search = schedule_search(net, [("sphere", v, f)], iterations=(1,), grid=grid, noise=[("gaussian", 0.3)])
+    rows = {(r["schedule"]["refine_iterations"], r["schedule"]["refine_light_ratio"]): r for r in search["settings"]}
+    assert sorted(rows) == [(1, 0.0), (1, 100.0), (3, 0.0), (3, 100.0)]
+    (case,) = noisy_cases([("sphere", v, f)], [("gaussian", 0.3)])
+    runner = zoo.resolve(net)
+    for (steps, ratio), row in rows.items():
+        out, report = runner.run(case["noisy"], f, iterations=1, refine_iterations=steps, refine_sigma_r=0.2, refine_light_ratio=ratio)
+        assert report.schedule["refine_iterations"] == (min(steps, 2) if ratio else steps)
+        assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
+    assert rows[(3, 100.0)]["mean_E_a"] != rows[(3, 0.0)]["mean_E_a"]
+
+
 def test_choose_schedule_takes_the_cheapest_near_the_best():
     def row(iterations, refine, e_a):
         return {"schedule": {"iterations": iterations, "refine_iterations": refine}, "mean_E_a": e_a}
@@ -124,6 +143,45 @@ def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monke
     assert chosen["mesh"] == "box" and chosen["E_a"] == row["mean_E_a"]
     with pytest.raises(SystemExit):
         publish.main(["--retune", "gcn_denoiser.t", "--iterations", "0"])
+
+
+def test_publish_retune_grid_searches_the_given_settings(tmp_path, monkeypatch, box, capsys):
+    # `publish --retune NAME --grid refine_iterations=0,1 refine_sigma_r=0.2`: only those settings, recorded in `how`
+    import hypermd.publish as publish
+    from hypermd.export import save_model
+
+    v, f = box
+    root = tmp_path / "zoo"
+    root.mkdir()
+    torch.manual_seed(0)
+    save_model(root / "gcn_denoiser.t.pt", create_model("gcn_denoiser"), "gcn_denoiser", {}, {"iterations": 1, "vertex_iterations": 5})
+    zoo.add_entry(
+        zoo.ZooEntry(
+            name="gcn_denoiser.t", arch="gcn_denoiser", kwargs={}, file="gcn_denoiser.t.pt",
+            sha256=zoo.sha256_of(root / "gcn_denoiser.t.pt"), data="test", noise="test", command="test",
+            denoise={"iterations": 1, "vertex_iterations": 5},
+        ),
+        root,
+    )
+    monkeypatch.setattr(zoo, "ZOO_DIR", root)
+    monkeypatch.setattr(publish, "validation_meshes", lambda config: [("box", v, f)])
+    monkeypatch.setattr(publish, "schedule_search", lambda *a, **k: schedule_search(*a, **{"noise": [("gaussian", 0.3)], **k}))
+    argv = ["--retune", "gcn_denoiser.t", "--iterations", "1", "--grid"]
+    assert publish.main([*argv, "refine_iterations=0,1", "refine_sigma_r=0.2", "refine_light_ratio=0,2.75"]) == 0
+    record = zoo.entries(root)["gcn_denoiser.t"].metrics["schedule_validation"]
+    settings = {(r["schedule"]["refine_iterations"], r["schedule"]["refine_sigma_r"], r["schedule"]["refine_light_ratio"]) for r in record["best"]}
+    assert settings == {(0, 0.2, 0.0), (1, 0.2, 0.0), (0, 0.2, 2.75), (1, 0.2, 2.75)}
+    assert "grid {'refine_iterations': (0, 1), 'refine_sigma_r': (0.2,), 'refine_light_ratio': (0.0, 2.75)}" in record["how"]
+    for bad, message in [
+        (["refine_sigma_r"], "--grid: 'refine_sigma_r' is not FIELD=V1,V2"),
+        (["sigma=0.1"], "--grid: 'sigma' is not a schedule setting"),
+        (["refine_iterations=1.5"], "--grid: 'refine_iterations=1.5': values must be integers"),
+        (["vertex_iterations=2,5"], "--grid: schedule_search varies refinement settings only"),
+        (["refine_sigma_r=3"], "--grid: refine_sigma_r must lie in (0, 2], got 3.0"),
+    ]:
+        with pytest.raises(SystemExit):
+            publish.main([*argv, *bad])
+        assert message in capsys.readouterr().err
 
 
 def test_publish_retune_schedule_from_measures_the_taken_schedule_on_held_out_cases(tmp_path, monkeypatch, box):

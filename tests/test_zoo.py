@@ -235,3 +235,6 @@ def test_zoo_table_schedule_names_the_flat_angle_and_the_cascade():
     assert _schedule_text({"iterations": 2, "refine_iterations": 8, "refine_sigma_r": 0.1}) == "2 + 8 (σ_r 0.1)"
     stored = {"iterations": 2, "refine_iterations": 16, "refine_sigma_r": 0.1, "refine_flat_angle": 5.0, "cascade": True}
     assert _schedule_text(stored) == "2 + 16 (σ_r 0.1, flat 5°), cascade"
+    gated = {**stored, "refine_light_ratio": 2.75}
+    assert _schedule_text(gated) == "2 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), cascade"
+    assert _schedule_text({**gated, "refine_light_iterations": 4, "refine_iterations": 3}) == "2 + 3 (σ_r 0.1, flat 5°, 3 below noise ratio 2.75), cascade"

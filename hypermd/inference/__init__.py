@@ -27,7 +27,12 @@ A learned model (:class:`LearnedDenoiser`) runs its :class:`Schedule`:
    without crossing the edges the network has recovered. With
    ``refine_flat_angle`` > 0 each facet is filtered only by its
    piecewise-flat share (:func:`flat_share`): flat regions and sharp edges
-   fully, smoothly curved surfaces less (off by default).
+   fully, smoothly curved surfaces less (off by default). With
+   ``refine_light_ratio`` > 0 an input whose :func:`noise_ratio` (the
+   network's normal change over its prediction's bend between neighbours)
+   lies below it gets only ``refine_light_iterations`` steps: on detailed
+   organic surfaces at low noise the long filter flattens detail (off by
+   default).
 
 Every connectivity-only structure (rings, patch topology, edge adjacency,
 vertex updater, refinement neighbourhood) is built once per mesh. The mesh is
@@ -40,7 +45,7 @@ keeps its current normal, as GCN-Denoiser does for invalid patches.
 
 from __future__ import annotations
 
-from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, flat_share, refine
+from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, flat_share, noise_ratio, refine
 from .network import MIN_PATCH_NODES, NetworkNormals, NetworkSteps
 from .schedule import BATCH_SIZES, DenoiseReport, Schedule, default_batch_size, pick_device
 
@@ -57,6 +62,7 @@ __all__ = [
     "Schedule",
     "default_batch_size",
     "flat_share",
+    "noise_ratio",
     "pick_device",
     "refine",
 ]

@@ -15,7 +15,7 @@ from ..baselines import Baseline
 from ..baselines.guided_normal import GuidedFiltering
 from ..baselines.neighbourhood import rows_of
 from ..data.facets import PatchSettings
-from ..geometry import normalize_scale
+from ..geometry import face_normals, normalize_scale
 from ..models import HyperMD
 from .network import NetworkSteps, torch_threads
 from .schedule import REFINE_SHARP_ANGLE, DenoiseReport, Schedule, pick_device
@@ -126,6 +126,7 @@ class LearnedDenoiser:
         faces = np.asarray(faces, dtype=np.int64)
         start = time.perf_counter()
         work, normalization = normalize_scale(vertices)
+        input_normals = face_normals(work, faces) if schedule.refine_light_ratio and schedule.refine_iterations else None
         steps = self.network_steps(work, faces, schedule, device, batch_size)
         report, guidance = steps.report, None
         for i, (work, guidance, _) in enumerate(steps, start=1):
@@ -137,8 +138,12 @@ class LearnedDenoiser:
                 guidance = steps.network(work, report)
                 t0 = time.perf_counter()
             refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
+            if input_normals is not None:
+                report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
+            taken = schedule.refine_steps(report.noise_ratio)
+            report.schedule["refine_iterations"] = taken  # what ran (the light count below refine_light_ratio)
             one_step = dataclasses.replace(schedule, refine_iterations=1)
-            for j in range(schedule.refine_iterations):
+            for j in range(taken):
                 work = refine(work, faces, guidance, one_step, refiner)
                 if callback is not None:
                     callback(schedule.iterations + j + 1, normalization.invert(work))
@@ -179,6 +184,58 @@ def refine(
     return refiner(
         vertices, lambda n, v: guidance, schedule.refine_sigma_r, schedule.refine_iterations, schedule.refine_vertex_iterations, strength
     )
+
+
+def noise_ratio(input_normals: np.ndarray, guidance: np.ndarray, patches: sp.csr_matrix) -> float:
+    """How much noise the network removed, against how much the surface bends: the gate of ``refine_light_ratio``.
+
+    The median angle between the input's facet normals and the network's
+    predicted ones (``guidance``), over the median angle between the
+    predicted normals of two facets sharing a vertex (``patches``, the
+    refinement's :attr:`GuidedFiltering.patches`; a facet with itself not
+    counted). Both are in degrees and need no ground truth. A perfectly flat
+    prediction (median bend 0, e.g. a cube) gives ``inf``: refine fully.
+
+    Why (``benchmarks/refine_adaptive.py`` on the held-out *training* meshes
+    of ``hyper_md.wide_mid_long_cascade``, never the test set: cad, dragon,
+    mechanical2, organic_blob_000007_s0, cad_flange_000012_s0 x Gaussian
+    0.1/0.2/0.3/0.5/0.7 and impulsive 0.1/0.3/0.5 of the mean edge length,
+    40 cases from the network's 2-iteration output; nefertiti, 100k faces,
+    left out for time; run record
+    ``runs/refine_adaptive/hyper_md.wide_mid_long_cascade.json``): the
+    model's refinement (16 steps, sigma_r 0.1, flat 5) helps every CAD-like
+    case and hurts the organic ones at low noise (dragon Gaussian 0.1: 14.73
+    -> 15.34; organic_blob impulsive 0.1: 0.48 -> 1.31). Where the network
+    turned the normals by little more than its prediction bends between
+    neighbouring facets (dragon up to Gaussian 0.3, organic_blob impulsive
+    0.1-0.3, the impulsive 0.1 cases of the CAD parts), a short refinement
+    keeps the detail and loses little on CAD. Rules "below a threshold of one
+    measure run A steps, else B", chosen on 4 meshes and measured on the 5th
+    (mean over meshes of each mesh's mean E_a): one fixed setting 5.731, this
+    ratio 5.642 (thresholds 2.7-3.5 in the five folds, 16 steps above and 2
+    below, 4 in one fold; better on 4 of the 5 meshes, cad_flange 2.207 vs
+    2.194); the median normal change alone 5.693, the piecewise-flat share or
+    the median bend alone 5.767. Fitted on all 5 meshes: threshold 2.75 with
+    2 light steps, 5.597 against 5.685 for 16 steps everywhere (every threshold
+    in 2.75-3.45 within 0.015 of it). Per-facet gates tried and dropped: a
+    stricter flat angle (1.5 or 2.5 degrees: 5.59 / 5.54 against 5.52 for 5
+    on the 4 tuning levels), blending towards a smoothed normal instead of
+    the current one (dragon Gaussian 0.1: 14.73 -> 18.0-22.2), and a strength
+    from each facet's guidance Laplacian over its bend (organic_blob Gaussian
+    0.1 still 0.98 -> 1.22-1.38, the CAD parts slightly worse).
+    """
+    rows = rows_of(patches)
+    other = rows != patches.indices
+    if not other.any():
+        return float("inf")
+    bend = np.median(_angles(guidance[rows[other]], guidance[patches.indices[other]]))
+    moved = np.median(_angles(input_normals, guidance))
+    return float(moved / bend) if bend > 0 else float("inf")
+
+
+def _angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Degrees between matching rows of two (N, 3) unit-vector arrays."""
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
 
 
 def flat_share(guidance: np.ndarray, patches: sp.csr_matrix, flat_angle: float, sharp_angle: float = REFINE_SHARP_ANGLE) -> np.ndarray:

@@ -18,7 +18,12 @@ REFINE_SHARP_ANGLE = 40.0
 
 @dataclass
 class DenoiseReport:
-    """What a denoiser did: sizes, iterations and seconds (total and per phase)."""
+    """What a denoiser did: sizes, iterations and seconds (total and per phase).
+
+    ``schedule`` is the schedule that ran (its ``refine_iterations`` the steps
+    taken); ``noise_ratio`` the input's :func:`~hypermd.inference.denoisers.noise_ratio`
+    when ``refine_light_ratio`` asked for it, else None.
+    """
 
     faces: int
     iterations: int
@@ -27,6 +32,7 @@ class DenoiseReport:
     seconds: float = 0.0
     phases: dict[str, float] = field(default_factory=dict)
     schedule: dict[str, Any] = field(default_factory=dict)
+    noise_ratio: float | None = None
 
     def add(self, phase: str, seconds: float) -> None:
         self.phases[phase] = self.phases.get(phase, 0.0) + seconds
@@ -82,6 +88,19 @@ class Schedule:
         share (:func:`~hypermd.inference.denoisers.flat_share`): flat facets and
         sharp edges get the full filter, smoothly curved facets less (5 was
         chosen on the held-out training meshes; see that function).
+    refine_light_ratio
+        0 (the default) turns it off. Above 0, the refinement runs only
+        ``refine_light_iterations`` steps on an input whose noise ratio
+        (:func:`~hypermd.inference.denoisers.noise_ratio`: how far the network
+        turned the input's facet normals, over how much its predicted normals
+        bend between neighbouring facets) lies below this value: the noise the
+        network removed is small against the surface's own detail, and a long
+        feature-preserving filter would flatten that detail. On the held-out
+        training meshes 2.75 with 2 light steps was chosen by
+        ``benchmarks/refine_adaptive.py`` (see that function).
+    refine_light_iterations
+        Refinement steps below ``refine_light_ratio`` (>= 0; at most
+        ``refine_iterations`` are run).
     cascade
         Run the model's second network (GCN-Denoiser's cascade, trained on
         the first network's output by ``fit stage=cascade``) from the second
@@ -100,10 +119,12 @@ class Schedule:
     refine_radius: float = 2.0
     refine_vertex_iterations: int = 16
     refine_flat_angle: float = 0.0
+    refine_light_ratio: float = 0.0
+    refine_light_iterations: int = 2
     cascade: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations"):
+        for name in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations", "refine_light_iterations"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
                 raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
@@ -113,6 +134,8 @@ class Schedule:
             raise ValueError(f"refine_radius must lie in (0, 100] mean adjacent-centroid distances, got {self.refine_radius!r}")
         if not 0.0 <= float(self.refine_flat_angle) < REFINE_SHARP_ANGLE:
             raise ValueError(f"refine_flat_angle must lie in [0, {REFINE_SHARP_ANGLE:g}) degrees, got {self.refine_flat_angle!r}")
+        if not 0.0 <= float(self.refine_light_ratio) <= 100.0:
+            raise ValueError(f"refine_light_ratio must lie in [0, 100] (0: off), got {self.refine_light_ratio!r}")
         if not isinstance(self.cascade, (bool, np.bool_)):
             raise ValueError(f"cascade must be True or False, got {self.cascade!r}")
         object.__setattr__(self, "cascade", bool(self.cascade))  # a numpy bool stored as a plain one
@@ -150,5 +173,11 @@ class Schedule:
 
     @property
     def steps(self) -> int:
-        """Outer steps a progress bar counts: network iterations plus refinement steps."""
+        """Outer steps a progress bar counts: network iterations plus refinement steps (at most; see :meth:`refine_steps`)."""
         return self.iterations + self.refine_iterations
+
+    def refine_steps(self, ratio: float | None) -> int:
+        """Refinement steps to run on an input of noise ratio ``ratio`` (None: not measured, the full count)."""
+        if self.refine_light_ratio > 0.0 and ratio is not None and ratio < self.refine_light_ratio:
+            return min(self.refine_light_iterations, self.refine_iterations)
+        return self.refine_iterations

@@ -1,0 +1,192 @@
+"""Can the guided refinement's strength follow the input? Rules from input measures, checked leave-one-mesh-out.
+
+Run: ``python benchmarks/refine_adaptive.py [--model hyper_md.wide_mid_long_cascade] [--iterations 2]
+[--cache /tmp/refine_cache] [--out runs/refine_adaptive/NAME.json]``; ``--analyse FILE`` reads a saved run.
+
+The held-out *training* meshes of the model's split (never the test set) get
+a denser noise grid than schedule tuning's (:data:`NOISE`: Gaussian 0.1-0.7,
+impulsive 0.1-0.5). The network runs once per case (cached as in
+``refine_heldout.py``); then, with the model's own refinement settings, every
+strength multiplier ``m`` of :data:`MULTIPLIERS` (the per-facet strength
+becomes ``m x flat share``) is run for up to 16 steps, and each case records
+its E_a after each step plus measures computable without ground truth
+(:func:`measures`). The analysis fits rules of the form "steps and
+multiplier from one measure, by thresholds", chooses each rule's thresholds on
+five meshes and measures it on the sixth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from refine_heldout import CAD_LIKE  # noqa: E402
+
+from hypermd import zoo  # noqa: E402
+from hypermd.baselines.guided_normal import GuidedFiltering  # noqa: E402
+from hypermd.baselines.neighbourhood import rows_of  # noqa: E402
+from hypermd.geometry import face_normals  # noqa: E402
+from hypermd.inference import Schedule  # noqa: E402
+from hypermd.inference.denoisers import flat_share  # noqa: E402
+from hypermd.metrics import angular_error  # noqa: E402
+from hypermd.publish import validation_meshes  # noqa: E402
+from hypermd.tune import noisy_cases  # noqa: E402
+
+NOISE = (
+    ("gaussian", 0.1), ("gaussian", 0.2), ("gaussian", 0.3), ("gaussian", 0.5), ("gaussian", 0.7),
+    ("impulsive", 0.1), ("impulsive", 0.3), ("impulsive", 0.5),
+)
+MULTIPLIERS = (0.5, 1.0)
+STEPS = 16
+
+
+def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
+
+
+def measures(noisy: np.ndarray, vertices: np.ndarray, faces: np.ndarray, guidance: np.ndarray, patches) -> dict[str, float]:
+    """Input measures without ground truth: how far the network moved the normals, and how curved its guidance is."""
+    rows = rows_of(patches)
+    other = rows != patches.indices
+    bend = angle(guidance[rows[other]], guidance[patches.indices[other]])
+    moved = angle(face_normals(noisy, faces), guidance)
+    left = angle(face_normals(vertices, faces), guidance)
+    return {
+        "moved_median": float(np.median(moved)),
+        "moved_mean": float(np.mean(moved)),
+        "left_median": float(np.median(left)),
+        "bend_median": float(np.median(bend)),
+        "bend_mean": float(np.mean(bend)),
+        "flat_share": float(np.mean(flat_share(guidance, patches, 5.0))),
+        "moved_over_bend": float(np.median(moved) / max(np.median(bend), 1e-6)),
+    }
+
+
+def collect(model: str, iterations: int, cache: Path, only: list[str] | None = None) -> list[dict]:
+    runner = zoo.resolve(model)
+    schedule = Schedule.from_mapping(runner.defaults, iterations=iterations)
+    meshes = [m for m in validation_meshes(zoo.entries()[model].config) if not only or m[0] in only]
+    cache.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for case in noisy_cases(meshes, NOISE):
+        path = cache / f"{model}.{iterations}.{case['mesh']}.{case['kind']}{case['level']:g}.npz"
+        if not path.exists():
+            for vertices, guidance, _ in runner.network_steps(case["noisy"], case["faces"], schedule):
+                pass
+            np.savez(path, vertices=vertices, guidance=guidance)
+        saved = np.load(path)
+        vertices, guidance, faces = saved["vertices"], saved["guidance"], case["faces"]
+        refiner = GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
+        share = flat_share(guidance, refiner.patches, schedule.refine_flat_angle) if schedule.refine_flat_angle else np.ones(len(faces))
+        errors = {}
+        for m in MULTIPLIERS:
+            work, curve = vertices, [angular_error(vertices, faces, case["clean"])]
+            for _ in range(STEPS):
+                work = refiner(work, lambda n, v: guidance, schedule.refine_sigma_r, 1, schedule.refine_vertex_iterations, m * share)
+                curve.append(angular_error(work, faces, case["clean"]))
+            errors[f"{m:g}"] = curve
+        row = {"mesh": case["mesh"], "kind": case["kind"], "level": case["level"], "faces": len(faces),
+               "noisy_E_a": angular_error(case["noisy"], faces, case["clean"]), "errors": errors,
+               **measures(case["noisy"], vertices, faces, guidance, refiner.patches)}
+        rows.append(row)
+        print(f"{case['mesh']} {case['kind']} {case['level']:g}: none {errors['1'][0]:.3f} full {errors['1'][-1]:.3f} "
+              f"moved {row['moved_median']:.2f} bend {row['bend_median']:.2f} flat {row['flat_share']:.2f}", flush=True)
+    return rows
+
+
+@dataclasses.dataclass(frozen=True)
+class Rule:
+    """Below ``threshold`` of ``measure``: ``low`` (multiplier, steps); at or above: ``high``."""
+
+    measure: str
+    threshold: float
+    low: tuple[str, int]
+    high: tuple[str, int]
+
+    def choice(self, row: dict) -> tuple[str, int]:
+        return self.low if row[self.measure] < self.threshold else self.high
+
+    def error(self, row: dict) -> float:
+        m, k = self.choice(row)
+        return row["errors"][m][k]
+
+
+def options(rows: list[dict]) -> list[tuple[str, int]]:
+    return [(m, k) for m in rows[0]["errors"] for k in (0, 1, 2, 4, 8, 12, 16)]
+
+
+def mesh_mean(rows: list[dict], value) -> float:
+    """Mean over meshes of each mesh's mean over its cases (every mesh weighs the same)."""
+    names = sorted({r["mesh"] for r in rows})
+    return float(np.mean([np.mean([value(r) for r in rows if r["mesh"] == n]) for n in names]))
+
+
+def best_rule(rows: list[dict], measure: str | None) -> Rule:
+    opts = options(rows)
+    if measure is None:  # one setting for all: the fixed schedule
+        m, k = min(opts, key=lambda o: mesh_mean(rows, lambda r: r["errors"][o[0]][o[1]]))
+        return Rule("faces", np.inf, (m, k), (m, k))
+    values = sorted({r[measure] for r in rows})
+    cuts = [(a + b) / 2 for a, b in zip(values, values[1:])]
+    best, best_err = None, np.inf
+    for cut, low, high in itertools.product(cuts, opts, opts):
+        rule = Rule(measure, cut, low, high)
+        err = mesh_mean(rows, rule.error)
+        if err < best_err - 1e-12:
+            best, best_err = rule, err
+    return best
+
+
+def analyse(rows: list[dict]) -> None:
+    names = sorted({r["mesh"] for r in rows})
+    print(f"{len(rows)} cases on {len(names)} held-out meshes: {', '.join(names)}")
+    print(f"\n{'case':34s} {'none':>6s} {'x1 16':>6s} {'best':>6s} (mult, steps)  moved  bend  flat  moved/bend")
+    for r in rows:
+        o = min(options(rows), key=lambda o: r["errors"][o[0]][o[1]])
+        print(f"{r['mesh'][:16]:16s} {r['kind'][:4]} {r['level']:<4g}       {r['errors']['1'][0]:6.2f} {r['errors']['1'][16]:6.2f} "
+              f"{r['errors'][o[0]][o[1]]:6.2f} ({o[0]:>4s}, {o[1]:2d})  {r['moved_median']:5.2f} {r['bend_median']:5.2f} "
+              f"{r['flat_share']:5.2f} {r['moved_over_bend']:6.2f}")
+    oracle = mesh_mean(rows, lambda r: min(r["errors"][m][k] for m, k in options(rows)))
+    print(f"\nper-case oracle (not a rule): {oracle:.3f}")
+    print(f"{'rule on':18s} {'all 6 (fit)':>11s} {'leave one mesh out':>19s}  CAD / organic (LOMO)   fitted on all")
+    for measure in (None, "moved_median", "moved_mean", "left_median", "bend_median", "flat_share", "moved_over_bend"):
+        fit = best_rule(rows, measure)
+        held = {}
+        for n in names:
+            rule = best_rule([r for r in rows if r["mesh"] != n], measure)
+            held[n] = np.mean([rule.error(r) for r in rows if r["mesh"] == n])
+        cad = np.mean([v for n, v in held.items() if n in CAD_LIKE])
+        organic = np.mean([v for n, v in held.items() if n not in CAD_LIKE])
+        print(f"{measure or 'fixed':18s} {mesh_mean(rows, fit.error):11.3f} {np.mean(list(held.values())):19.3f}  {cad:6.3f} / {organic:6.3f}   {fit}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default="hyper_md.wide_mid_long_cascade")
+    parser.add_argument("--iterations", type=int, default=2)
+    parser.add_argument("--cache", type=Path, default=Path("/tmp/refine_cache"))
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("--meshes", nargs="+", help="only these held-out meshes")
+    parser.add_argument("--analyse", type=Path, help="analyse a saved run instead of collecting")
+    args = parser.parse_args()
+    if args.analyse:
+        analyse(json.loads(args.analyse.read_text()))
+        return
+    torch.set_num_threads(1)
+    rows = collect(args.model, args.iterations, args.cache, args.meshes)
+    out = args.out or Path("runs/refine_adaptive") / f"{args.model}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rows, indent=1))
+    analyse(rows)
+
+
+if __name__ == "__main__":
+    main()
