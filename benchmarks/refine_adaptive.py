@@ -1,7 +1,8 @@
 """Can the guided refinement's strength follow the input? Rules from input measures, checked leave-one-mesh-out.
 
 Run: ``python benchmarks/refine_adaptive.py [--model hyper_md.wide_mid_long_cascade] [--iterations 2]
-[--cache /tmp/refine_cache] [--out runs/refine_adaptive/NAME.json]``; ``--analyse FILE`` reads a saved run.
+[--cache /tmp/refine_cache] [--meshes NAME ...] [--out runs/refine_adaptive/NAME.json]``; ``--analyse FILE``
+reads a saved run.
 
 The held-out *training* meshes of the model's split (never the test set) get
 a denser noise grid than schedule tuning's (:data:`NOISE`: Gaussian 0.1-0.7,
@@ -10,9 +11,15 @@ impulsive 0.1-0.5). The network runs once per case (cached as in
 strength multiplier ``m`` of :data:`MULTIPLIERS` (the per-facet strength
 becomes ``m x flat share``) is run for up to 16 steps, and each case records
 its E_a after each step plus measures computable without ground truth
-(:func:`measures`). The analysis fits rules of the form "steps and
-multiplier from one measure, by thresholds", chooses each rule's thresholds on
-five meshes and measures it on the sixth.
+(:func:`measures`). The analysis fits rules "below a threshold of one measure
+run A (multiplier, steps), else B", chooses each rule on all meshes but one
+and measures it on the one left out.
+
+The committed record (``runs/refine_adaptive/hyper_md.wide_mid_long_cascade.json``)
+is of ``--meshes cad dragon mechanical2 organic_blob_000007_s0
+cad_flange_000012_s0`` (nefertiti, 100k faces, left out for time): about
+45 minutes on one thread. Its result is the ``refine_light_ratio`` gate
+(:func:`hypermd.inference.noise_ratio` gives the numbers).
 """
 
 from __future__ import annotations
