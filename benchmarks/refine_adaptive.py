@@ -35,17 +35,15 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from refine_heldout import CAD_LIKE  # noqa: E402
+from refine_heldout import CAD_LIKE, network_outputs  # noqa: E402
 
 from hypermd import zoo  # noqa: E402
 from hypermd.baselines.guided_normal import GuidedFiltering  # noqa: E402
 from hypermd.baselines.neighbourhood import rows_of  # noqa: E402
 from hypermd.geometry import face_normals  # noqa: E402
 from hypermd.inference import Schedule  # noqa: E402
-from hypermd.inference.denoisers import flat_share  # noqa: E402
+from hypermd.inference.denoisers import flat_share, noise_ratio  # noqa: E402
 from hypermd.metrics import angular_error  # noqa: E402
-from hypermd.publish import validation_meshes  # noqa: E402
-from hypermd.tune import noisy_cases  # noqa: E402
 
 NOISE = (
     ("gaussian", 0.1), ("gaussian", 0.2), ("gaussian", 0.3), ("gaussian", 0.5), ("gaussian", 0.7),
@@ -73,24 +71,15 @@ def measures(noisy: np.ndarray, vertices: np.ndarray, faces: np.ndarray, guidanc
         "bend_median": float(np.median(bend)),
         "bend_mean": float(np.mean(bend)),
         "flat_share": float(np.mean(flat_share(guidance, patches, 5.0))),
-        "moved_over_bend": float(np.median(moved) / max(np.median(bend), 1e-6)),
+        "moved_over_bend": noise_ratio(face_normals(noisy, faces), guidance, patches),  # the shipped gate's measure
     }
 
 
 def collect(model: str, iterations: int, cache: Path, only: list[str] | None = None) -> list[dict]:
-    runner = zoo.resolve(model)
-    schedule = Schedule.from_mapping(runner.defaults, iterations=iterations)
-    meshes = [m for m in validation_meshes(zoo.entries()[model].config) if not only or m[0] in only]
-    cache.mkdir(parents=True, exist_ok=True)
+    schedule = Schedule.from_mapping(zoo.resolve(model).defaults, iterations=iterations)
     rows = []
-    for case in noisy_cases(meshes, NOISE):
-        path = cache / f"{model}.{iterations}.{case['mesh']}.{case['kind']}{case['level']:g}.npz"
-        if not path.exists():
-            for vertices, guidance, _ in runner.network_steps(case["noisy"], case["faces"], schedule):
-                pass
-            np.savez(path, vertices=vertices, guidance=guidance)
-        saved = np.load(path)
-        vertices, guidance, faces = saved["vertices"], saved["guidance"], case["faces"]
+    for case in network_outputs(model, iterations, cache, only, NOISE):
+        vertices, guidance, faces = case["vertices"], case["guidance"], case["faces"]
         refiner = GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
         share = flat_share(guidance, refiner.patches, schedule.refine_flat_angle) if schedule.refine_flat_angle else np.ones(len(faces))
         errors = {}

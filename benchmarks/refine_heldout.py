@@ -34,13 +34,16 @@ CAD_LIKE = {"cad", "mechanical2", "cad_flange_000012_s0"}
 STEPS = (1, 2, 4, 8, 12, 16)
 
 
-def network_outputs(model: str, iterations: int, cache: Path, only: list[str] | None) -> list[dict]:
+def network_outputs(
+    model: str, iterations: int, cache: Path, only: list[str] | None, noise: tuple[tuple[str, float], ...] = TUNING_NOISE
+) -> list[dict]:
+    """Every held-out case (``noise`` levels) with the network's vertices and predicted normals, cached as npz."""
     runner = zoo.resolve(model)
     schedule = Schedule.from_mapping(runner.defaults, iterations=iterations)
     meshes = [m for m in validation_meshes(zoo.entries()[model].config) if not only or m[0] in only]
     cache.mkdir(parents=True, exist_ok=True)
     out = []
-    for case in noisy_cases(meshes, TUNING_NOISE):
+    for case in noisy_cases(meshes, noise):
         path = cache / f"{model}.{iterations}.{case['mesh']}.{case['kind']}{case['level']:g}.npz"
         if not path.exists():
             for vertices, guidance, _ in runner.network_steps(case["noisy"], case["faces"], schedule):

@@ -108,26 +108,34 @@ def test_one_seed_rule_for_training_tuning_and_evaluation(box):
     np.testing.assert_array_equal(case["noisy"], dict(NoiseProtocol(seed=0).apply("m", normalized, f))["impulsive0.2#0"])
 
 
-def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monkeypatch, box):
-    # `publish --retune NAME --iterations 2`: the network count is fixed, the refinement alone is searched
+def tiny_zoo(tmp_path, monkeypatch, mesh, models: dict, mesh_name: str = "box") -> object:
+    """A zoo of untrained models ``{name: (arch, denoise defaults)}`` whose held-out meshes are ``mesh`` alone."""
     import hypermd.publish as publish
     from hypermd.export import save_model
 
-    v, f = box
     root = tmp_path / "zoo"
     root.mkdir()
-    torch.manual_seed(0)
-    save_model(root / "gcn_denoiser.t.pt", create_model("gcn_denoiser"), "gcn_denoiser", {}, {"iterations": 3, "vertex_iterations": 5})
-    zoo.add_entry(
-        zoo.ZooEntry(
-            name="gcn_denoiser.t", arch="gcn_denoiser", kwargs={}, file="gcn_denoiser.t.pt",
-            sha256=zoo.sha256_of(root / "gcn_denoiser.t.pt"), data="test", noise="test", command="test",
-            denoise={"iterations": 3, "vertex_iterations": 5},
-        ),
-        root,
-    )
+    for name, (arch, denoise) in models.items():
+        torch.manual_seed(0)
+        save_model(root / f"{name}.pt", create_model(arch), arch, {}, denoise)
+        zoo.add_entry(
+            zoo.ZooEntry(
+                name=name, arch=arch, kwargs={}, file=f"{name}.pt", sha256=zoo.sha256_of(root / f"{name}.pt"),
+                data="test", noise="test", command="test", denoise=denoise,
+            ),
+            root,
+        )
     monkeypatch.setattr(zoo, "ZOO_DIR", root)
-    monkeypatch.setattr(publish, "validation_meshes", lambda config: [("box", v, f)])
+    monkeypatch.setattr(publish, "validation_meshes", lambda config: [(mesh_name, *mesh)])
+    return root
+
+
+def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monkeypatch, box):
+    # `publish --retune NAME --iterations 2`: the network count is fixed, the refinement alone is searched
+    import hypermd.publish as publish
+
+    v, f = box
+    root = tiny_zoo(tmp_path, monkeypatch, box, {"gcn_denoiser.t": ("gcn_denoiser", {"iterations": 3, "vertex_iterations": 5})})
     small = {"refine_iterations": (0, 1), "refine_sigma_r": (0.2,), "refine_flat_angle": (0.0,)}
     monkeypatch.setattr(publish, "schedule_search", lambda *a, **k: schedule_search(*a, **{"grid": small, "noise": [("gaussian", 0.3)], **k}))
     assert publish.main(["--retune", "gcn_denoiser.t", "--iterations", "2"]) == 0
@@ -148,23 +156,9 @@ def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monke
 def test_publish_retune_grid_searches_the_given_settings(tmp_path, monkeypatch, box, capsys):
     # `publish --retune NAME --grid refine_iterations=0,1 refine_sigma_r=0.2`: only those settings, recorded in `how`
     import hypermd.publish as publish
-    from hypermd.export import save_model
 
     v, f = box
-    root = tmp_path / "zoo"
-    root.mkdir()
-    torch.manual_seed(0)
-    save_model(root / "gcn_denoiser.t.pt", create_model("gcn_denoiser"), "gcn_denoiser", {}, {"iterations": 1, "vertex_iterations": 5})
-    zoo.add_entry(
-        zoo.ZooEntry(
-            name="gcn_denoiser.t", arch="gcn_denoiser", kwargs={}, file="gcn_denoiser.t.pt",
-            sha256=zoo.sha256_of(root / "gcn_denoiser.t.pt"), data="test", noise="test", command="test",
-            denoise={"iterations": 1, "vertex_iterations": 5},
-        ),
-        root,
-    )
-    monkeypatch.setattr(zoo, "ZOO_DIR", root)
-    monkeypatch.setattr(publish, "validation_meshes", lambda config: [("box", v, f)])
+    root = tiny_zoo(tmp_path, monkeypatch, box, {"gcn_denoiser.t": ("gcn_denoiser", {"iterations": 1, "vertex_iterations": 5})})
     monkeypatch.setattr(publish, "schedule_search", lambda *a, **k: schedule_search(*a, **{"noise": [("gaussian", 0.3)], **k}))
     argv = ["--retune", "gcn_denoiser.t", "--iterations", "1", "--grid"]
     assert publish.main([*argv, "refine_iterations=0,1", "refine_sigma_r=0.2", "refine_light_ratio=0,2.75"]) == 0
@@ -188,24 +182,11 @@ def test_publish_retune_schedule_from_measures_the_taken_schedule_on_held_out_ca
     # `publish --retune ABLATION --schedule-from FULL`: the full model's schedule is stored, and its held-out
     # E_a (and the network's alone) measured on the ablation's cases, so Table 3's rows compare on held-out data
     import hypermd.publish as publish
-    from hypermd.export import save_model
 
     v, f = box
-    root = tmp_path / "zoo"
-    root.mkdir()
     taken = {"iterations": 2, "vertex_iterations": 4, "refine_iterations": 2, "refine_sigma_r": 0.2, "refine_flat_angle": 0.0}
-    for name, arch, denoise in (("hyper_md.t", "hyper_md", taken), ("gcn_denoiser.t", "gcn_denoiser", {"iterations": 3, "vertex_iterations": 5})):
-        torch.manual_seed(0)
-        save_model(root / f"{name}.pt", create_model(arch), arch, {}, denoise)
-        zoo.add_entry(
-            zoo.ZooEntry(
-                name=name, arch=arch, kwargs={}, file=f"{name}.pt", sha256=zoo.sha256_of(root / f"{name}.pt"),
-                data="test", noise="test", command="test", denoise=denoise,
-            ),
-            root,
-        )
-    monkeypatch.setattr(zoo, "ZOO_DIR", root)
-    monkeypatch.setattr(publish, "validation_meshes", lambda config: [("box", v, f)])
+    models = {"hyper_md.t": ("hyper_md", taken), "gcn_denoiser.t": ("gcn_denoiser", {"iterations": 3, "vertex_iterations": 5})}
+    root = tiny_zoo(tmp_path, monkeypatch, box, models)
     monkeypatch.setattr(publish, "schedule_search", lambda *a, **k: schedule_search(*a, **{"noise": [("gaussian", 0.3)], **k}))
     assert publish.main(["--retune", "gcn_denoiser.t", "--schedule-from", "hyper_md.t"]) == 0
     entry = zoo.entries(root)["gcn_denoiser.t"]
