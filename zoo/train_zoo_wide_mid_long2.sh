@@ -20,4 +20,11 @@ python -m hypermd.publish --retune hyper_md.wide_mid_long2 --iterations 2 --test
 python -m hypermd.fit experiment=zoo_wide_mid stage=cascade init_from=hyper_md.wide_mid_long2 data.build_workers=1 \
   stages.cascade.epochs=5 threads=1 run_dir=runs/cascade/hyper_md.wide_mid_long2 >> $L/cascade.log 2>&1
 python -m hypermd.publish runs/cascade/hyper_md.wide_mid_long2 --tag wide_mid_long2_cascade >> $L/publish.log 2>&1
-python -m hypermd.publish --retune hyper_md.wide_mid_long2_cascade --iterations 2 --test "$T" >> $L/publish.log 2>&1
+# The cascade's schedule: the first network's refinement settings (its full search above), its step counts and the
+# noise-adaptive gate (refine_light_ratio) on and off: the full grid with the gate would cost about 50 CPU-minutes.
+GRID=$(python -c "
+from hypermd import zoo
+d = zoo.entries()['hyper_md.wide_mid_long2'].denoise
+print(f\"refine_iterations=0,4,8,16 refine_sigma_r={d['refine_sigma_r']} refine_flat_angle={d['refine_flat_angle']} refine_light_ratio=0,2.75\")")
+python -m hypermd.publish --retune hyper_md.wide_mid_long2_cascade --iterations 2 --grid $GRID --test "$T" >> $L/publish.log 2>&1
+python runs/zoo_wide_mid_long2/backfill_start_chain.py
