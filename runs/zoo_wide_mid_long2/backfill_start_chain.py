@@ -1,0 +1,31 @@
+"""One-off: the `*.wide_mid_long2*` entries' stage-1 CPU time counts the whole chain of continuations.
+
+Their stage 1 (runs/curve/mid_cont2) continued runs/curve/mid_cont, which continued runs/curve/mid. fit records
+only the direct start's own CPU time (``start_cpu_minutes``: mid_cont's 33.1 CPU-minutes), so the 71.0 of the mid
+run itself (hyper_md.wide_mid_long's ``start_cpu_minutes``, its first session backfilled) is added here, once.
+Run from the repository root: ``python runs/zoo_wide_mid_long2/backfill_start_chain.py``.
+"""
+
+import dataclasses
+
+from hypermd import zoo
+
+mid = zoo.entries()["hyper_md.wide_mid_long"].metrics["training"]["stage1"]["start_cpu_minutes"]
+
+
+def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
+    training = dict(entry.metrics["training"])
+    stage1 = dict(training["stage1"])
+    if "start_chain" in stage1:
+        return entry  # already done
+    stage1["start_chain"] = f"runs/curve/mid_cont ({stage1['start_cpu_minutes']:.1f} CPU-min) after runs/curve/mid ({mid:.1f})"
+    stage1["start_cpu_minutes"] += mid
+    training["stage1"] = stage1
+    if training.get("cpu_minutes_total") is not None:
+        training["cpu_minutes_total"] += mid
+    return dataclasses.replace(entry, metrics={**entry.metrics, "training": training})
+
+
+for name in zoo.list("*.wide_mid_long2*"):
+    entry = zoo.update_entry(name, fix)
+    print(name, round(entry.metrics["training"]["cpu_minutes_total"], 2), "CPU-min")
