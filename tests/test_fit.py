@@ -212,6 +212,12 @@ def test_a_continued_stage_1_counts_the_cpu_time_of_its_start(tmp_path, mesh_fol
         assert stages["stage1"]["start_cpu_minutes"] == pytest.approx(before) and stages["stage1"]["start"] == str(start)
         assert _cpu_total(stages) == pytest.approx(before + sum(r["cpu_minutes"] for r in stages.values()))
     assert _cpu_total({"stage1": {"cpu_minutes": 1.0, "start": "x.ckpt"}}) is None  # a start of unknown cost
+    # A continuation of the continuation counts the whole chain: b's own time and a's, which b's checkpoint carries.
+    again = tmp_path / "b" / "run" / "stage1" / "final.ckpt"
+    saved = load_torch(again)
+    assert saved["hypermd_start_cpu_seconds"] / 60.0 == pytest.approx(before) and saved["hypermd_cpu_seconds"] > 0
+    third = train(fit_cfg(tmp_path / "d", mesh_folder, "model=gcn_denoiser", f"init_from={again}", "reuse_stage1=false"))["stages"]
+    assert third["stage1"]["start_cpu_minutes"] == pytest.approx(before + saved["hypermd_cpu_seconds"] / 60.0, rel=1e-9)
 
 
 def test_stage1_key_of_a_continued_stage_1_hashes_its_start(tmp_path, mesh_folder):

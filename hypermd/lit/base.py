@@ -80,6 +80,9 @@ class StageModule(L.LightningModule):
         # CPU seconds of earlier sessions of this run (restored from the checkpoint) and where this one started.
         self._cpu_before = 0.0
         self._cpu_start = time.process_time()
+        #: CPU seconds of the training this stage continued (a continued stage 1's start, with its own start's), saved
+        #: with every checkpoint so that a chain of continuations keeps its whole cost (set by fit).
+        self.start_cpu_seconds = 0.0
 
     #: The training stage (paper section 3.3) this module runs; set by subclasses.
     stage: int = 0
@@ -108,10 +111,12 @@ class StageModule(L.LightningModule):
         # Later stages read which of the net's modules this checkpoint has trained.
         checkpoint["hypermd_stage"] = self.stage
         checkpoint["hypermd_cpu_seconds"] = self.cpu_seconds()
+        checkpoint["hypermd_start_cpu_seconds"] = self.start_cpu_seconds
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         self._cpu_before = float(checkpoint.get("hypermd_cpu_seconds", 0.0))
         self._cpu_start = time.process_time()
+        self.start_cpu_seconds = float(checkpoint.get("hypermd_start_cpu_seconds", self.start_cpu_seconds))
 
     def on_train_epoch_start(self) -> None:
         self._epoch_start = time.perf_counter()
