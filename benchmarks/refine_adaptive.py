@@ -40,7 +40,7 @@ from refine_heldout import CAD_LIKE, network_outputs  # noqa: E402
 from hypermd import zoo  # noqa: E402
 from hypermd.baselines.guided_normal import GuidedFiltering  # noqa: E402
 from hypermd.baselines.neighbourhood import rows_of  # noqa: E402
-from hypermd.geometry import face_normals  # noqa: E402
+from hypermd.geometry import face_normals, normal_angles  # noqa: E402
 from hypermd.inference import Schedule  # noqa: E402
 from hypermd.inference.denoisers import flat_share, noise_ratio  # noqa: E402
 from hypermd.metrics import angular_error  # noqa: E402
@@ -53,17 +53,13 @@ MULTIPLIERS = (0.5, 1.0)
 STEPS = 16
 
 
-def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
-
-
 def measures(noisy: np.ndarray, vertices: np.ndarray, faces: np.ndarray, guidance: np.ndarray, patches) -> dict[str, float]:
     """Input measures without ground truth: how far the network moved the normals, and how curved its guidance is."""
     rows = rows_of(patches)
     other = rows != patches.indices
-    bend = angle(guidance[rows[other]], guidance[patches.indices[other]])
-    moved = angle(face_normals(noisy, faces), guidance)
-    left = angle(face_normals(vertices, faces), guidance)
+    bend = normal_angles(guidance[rows[other]], guidance[patches.indices[other]])
+    moved = normal_angles(face_normals(noisy, faces), guidance)
+    left = normal_angles(face_normals(vertices, faces), guidance)
     return {
         "moved_median": float(np.median(moved)),
         "moved_mean": float(np.mean(moved)),

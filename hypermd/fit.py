@@ -144,24 +144,19 @@ def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int, plan: dict
     )
 
 
-def _start_cpu_seconds(init_from: Path) -> float | None:
-    """CPU seconds that trained ``init_from``: its own, plus those of the start it continued (a chain counts whole).
-
-    None for a checkpoint older than the CPU record. (Checkpoints older than the start record carry only their own
-    seconds: ``runs/zoo_wide_mid_long2/backfill_start_chain.py`` mends the zoo entries that met one.)
-    """
-    checkpoint = load_torch(init_from, allow_unsealed=True)
-    cpu = checkpoint.get("hypermd_cpu_seconds")
-    return None if cpu is None else float(cpu) + float(checkpoint.get("hypermd_start_cpu_seconds", 0.0))
-
-
 def _start_cpu(init_from: Path) -> dict[str, Any]:
     """A continued stage 1's record of the CPU time that trained its start (``init_from``), where that file has one.
 
-    ``cpu_minutes`` stays this run's own; the zoo's training total adds ``start_cpu_minutes``.
+    The start's own seconds plus those of the start it continued (saved with its checkpoints), so a chain of
+    continuations counts whole; ``cpu_minutes`` stays this run's own and the zoo's training total adds
+    ``start_cpu_minutes``. (Checkpoints older than the start record carry only their own seconds:
+    ``runs/zoo_wide_mid_long2/backfill_start_chain.py`` mended the zoo entries that met one.)
     """
-    cpu = _start_cpu_seconds(init_from)
-    return {"start": str(init_from), **({} if cpu is None else {"start_cpu_minutes": cpu / 60.0})}
+    checkpoint = load_torch(init_from, allow_unsealed=True)
+    cpu = checkpoint.get("hypermd_cpu_seconds")
+    if cpu is None:  # older than the CPU record
+        return {"start": str(init_from)}
+    return {"start": str(init_from), "start_cpu_minutes": (float(cpu) + float(checkpoint.get("hypermd_start_cpu_seconds", 0.0))) / 60.0}
 
 
 def _module(cfg: DictConfig, stage: int) -> StageModule:
@@ -311,8 +306,9 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         module = _module(cfg, stage)
         if previous is not None:
             load_net_weights(module.net, previous)
-        if stage == 1 and cfg.init_from is not None:  # saved with its checkpoints: a continuation of it counts this too
-            module.start_cpu_seconds = _start_cpu_seconds(Path(cfg.init_from)) or 0.0
+        start_record = _start_cpu(Path(cfg.init_from)) if stage == 1 and cfg.init_from is not None else None
+        if start_record:  # saved with the stage's checkpoints: a continuation of it counts this too
+            module.start_cpu_seconds = 60.0 * start_record.get("start_cpu_minutes", 0.0)
         if stage == 2 or (stage == 3 and 2 not in needs):
             module.net.init_candidates_from_base()
         start = time.perf_counter()
@@ -351,8 +347,8 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             "train_patches": len(data.train_set) if stage > 1 else len(datamodule.train_dataset),
             "cpu_minutes": module.cpu_seconds() / 60.0,  # every session of a resumed stage, feature extraction included
         }
-        if stage == 1 and cfg.init_from is not None:
-            summary["stages"]["stage1"].update(_start_cpu(Path(cfg.init_from)))
+        if start_record:
+            summary["stages"]["stage1"].update(start_record)
         log.info("stage %d: %.1f s, val angle %s", stage, seconds, summary["stages"][f"stage{stage}"]["val_angle"])
         if stage == 1 and cfg.reuse_stage1:
             copy_verified(final, stored)

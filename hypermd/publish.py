@@ -344,7 +344,8 @@ def _schedule_text(d: dict[str, Any]) -> str:
     if refine and float(d.get("refine_flat_angle", 0.0)) > 0:
         details.append(f"flat {float(d['refine_flat_angle']):g}°")
     if refine and float(d.get("refine_light_ratio", 0.0)) > 0:
-        details.append(f"{min(int(d.get('refine_light_iterations', Schedule.refine_light_iterations)), refine)} below noise ratio {float(d['refine_light_ratio']):g}")
+        light = Schedule.from_mapping(d).refine_steps(0.0)  # the steps a gated input runs
+        details.append(f"{light} below noise ratio {float(d['refine_light_ratio']):g}")
     text = f"{d['iterations']} + {refine}" + (f" ({', '.join(details)})" if details else "")
     return text + (", cascade" if d.get("cascade") else "")
 

@@ -226,7 +226,7 @@ def test_default_zoo_model_denoises_published_block():
 def _loop_noise_ratio(input_normals, guidance, faces):
     # Slow reference: every ordered pair of distinct facets sharing a vertex, by explicit loops.
     def deg(a, b):
-        return np.degrees(np.arccos(np.clip(np.dot(a, b), -1.0, 1.0)))
+        return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b)))
 
     at_vertex = {}
     for i, face in enumerate(faces):

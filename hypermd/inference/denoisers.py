@@ -15,7 +15,7 @@ from ..baselines import Baseline
 from ..baselines.guided_normal import GuidedFiltering
 from ..baselines.neighbourhood import rows_of
 from ..data.facets import PatchSettings
-from ..geometry import face_normals, normalize_scale
+from ..geometry import face_normals, normal_angles, normalize_scale
 from ..models import HyperMD
 from .network import NetworkSteps, torch_threads
 from .schedule import REFINE_SHARP_ANGLE, DenoiseReport, Schedule, pick_device
@@ -228,14 +228,9 @@ def noise_ratio(input_normals: np.ndarray, guidance: np.ndarray, patches: sp.csr
     other = rows != patches.indices
     if not other.any():
         return float("inf")
-    bend = np.median(_angles(guidance[rows[other]], guidance[patches.indices[other]]))
-    moved = np.median(_angles(input_normals, guidance))
+    bend = np.median(normal_angles(guidance[rows[other]], guidance[patches.indices[other]]))
+    moved = np.median(normal_angles(input_normals, guidance))
     return float(moved / bend) if bend > 0 else float("inf")
-
-
-def _angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Degrees between matching rows of two (N, 3) unit-vector arrays."""
-    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
 
 
 def flat_share(guidance: np.ndarray, patches: sp.csr_matrix, flat_angle: float, sharp_angle: float = REFINE_SHARP_ANGLE) -> np.ndarray:
