@@ -68,18 +68,28 @@ def measures(noisy: np.ndarray, vertices: np.ndarray, faces: np.ndarray, guidanc
         "bend_mean": float(np.mean(bend)),
         "flat_share": float(np.mean(flat_share(guidance, patches, 5.0))),
         "moved_over_bend": noise_ratio(face_normals(noisy, faces), guidance, patches),  # the shipped gate's measure
+        "crease": float(np.mean(bend) / max(np.median(bend), 1e-12)),  # mean over median bend: CAD ~2-5, organic ~1.1-1.5
     }
 
 
-def collect(model: str, iterations: int, cache: Path, only: list[str] | None = None) -> list[dict]:
+def fresh_synthetic(seed: int, count: int, max_faces: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Procedural shapes 0 .. count - 1 of generator ``seed``: with a seed no zoo run trained on, meshes it never saw."""
+    from hypermd.data.synthetic import generate_shape
+
+    return [generate_shape(index, seed, 5000, max_faces) for index in range(count)]
+
+
+def collect(
+    model: str, iterations: int, cache: Path, only: list[str] | None = None, extra=(), multipliers=MULTIPLIERS
+) -> list[dict]:
     schedule = Schedule.from_mapping(zoo.resolve(model).defaults, iterations=iterations)
     rows = []
-    for case in network_outputs(model, iterations, cache, only, NOISE):
+    for case in network_outputs(model, iterations, cache, only, NOISE, extra):
         vertices, guidance, faces = case["vertices"], case["guidance"], case["faces"]
         refiner = GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
         share = flat_share(guidance, refiner.patches, schedule.refine_flat_angle) if schedule.refine_flat_angle else np.ones(len(faces))
         errors = {}
-        for m in MULTIPLIERS:
+        for m in multipliers:
             work, curve = vertices, [angular_error(vertices, faces, case["clean"])]
             for _ in range(STEPS):
                 work = refiner(work, lambda n, v: guidance, schedule.refine_sigma_r, 1, schedule.refine_vertex_iterations, m * share)
@@ -137,27 +147,103 @@ def best_rule(rows: list[dict], measure: str | None) -> Rule:
     return best
 
 
+@dataclasses.dataclass(frozen=True)
+class SmoothRule:
+    """The shipped two-threshold gate: ``light`` steps below noise ratio ``smooth`` where the crease ratio is under
+    ``crease``, below ``creased`` elsewhere; else ``full`` steps (multiplier 1, as :class:`~hypermd.inference.Schedule` runs it)."""
+
+    crease: float
+    smooth: float
+    creased: float
+    light: int
+    full: int = STEPS
+
+    def error(self, row: dict) -> float:
+        threshold = self.smooth if row["crease"] < self.crease else self.creased
+        return row["errors"]["1"][self.light if row["moved_over_bend"] < threshold else self.full]
+
+
+def _middle(values: np.ndarray, errors: np.ndarray, tolerance: float = 1e-9) -> int:
+    """Index of the middle one of the values whose error ties the least (a threshold in the middle of its plateau)."""
+    tied = np.flatnonzero(errors <= errors.min() + tolerance)
+    return int(tied[len(tied) // 2])
+
+
+def best_smooth_rule(rows: list[dict]) -> SmoothRule:
+    """The :class:`SmoothRule` of least mean E_a over ``rows``' meshes.
+
+    The error splits into the smooth rows' part (depends on ``smooth`` only)
+    and the creased rows' (``creased`` only), so each crease cut and light
+    count takes the best of each part. Of thresholds that tie, the middle one
+    of the plateau is taken (crease cuts lie between the rows' values).
+    """
+    names = sorted({r["mesh"] for r in rows})
+    weight = np.array([1.0 / (len(names) * sum(q["mesh"] == r["mesh"] for q in rows)) for r in rows])
+    ratio = np.array([r["moved_over_bend"] for r in rows])
+    crease = np.array([r["crease"] for r in rows])
+    full = np.array([r["errors"]["1"][STEPS] for r in rows])
+    values = np.unique(crease)
+    cuts = (values[1:] + values[:-1]) / 2
+    ratios = np.array([0.0, *np.arange(1.0, 16.01, 0.25)])
+    creased_ratios = np.array([0.0, 2.0, 2.5, 2.75, 3.0, 3.5, 4.0])
+    best = None  # (error, cut index, smooth, creased, light) per cut
+    per_cut = []
+    for c, cut in enumerate(cuts):
+        smooth_rows = crease < cut
+        options = []
+        for light in (1, 2, 3, 4):
+            low = np.array([r["errors"]["1"][light] for r in rows])
+
+            def part(thresholds: np.ndarray, mask: np.ndarray) -> np.ndarray:
+                chosen = np.where(ratio[None, :] < thresholds[:, None], low[None, :], full[None, :])
+                return (chosen * (weight * mask)[None, :]).sum(axis=1)
+
+            smooth_err, creased_err = part(ratios, smooth_rows), part(creased_ratios, ~smooth_rows)
+            i, j = _middle(ratios, smooth_err), _middle(creased_ratios, creased_err)
+            options.append((smooth_err[i] + creased_err[j], ratios[i], creased_ratios[j], light))
+        per_cut.append(min(options, key=lambda o: o[0]))
+    c = _middle(cuts, np.array([o[0] for o in per_cut]))
+    _, smooth, creased, light = per_cut[c]
+    return SmoothRule(float(cuts[c]), float(smooth), float(creased), int(light))
+
+
+def is_cad(name: str) -> bool:
+    return name in CAD_LIKE or name.startswith("cad_")
+
+
 def analyse(rows: list[dict]) -> None:
     names = sorted({r["mesh"] for r in rows})
     print(f"{len(rows)} cases on {len(names)} held-out meshes: {', '.join(names)}")
-    print(f"\n{'case':34s} {'none':>6s} {'x1 16':>6s} {'best':>6s} (mult, steps)  moved  bend  flat  moved/bend")
+    print(f"\n{'case':34s} {'none':>6s} {'x1 16':>6s} {'best':>6s} (mult, steps)  moved  bend  flat  moved/bend crease")
     for r in rows:
         o = min(options(rows), key=lambda o: r["errors"][o[0]][o[1]])
         print(f"{r['mesh'][:16]:16s} {r['kind'][:4]} {r['level']:<4g}       {r['errors']['1'][0]:6.2f} {r['errors']['1'][16]:6.2f} "
               f"{r['errors'][o[0]][o[1]]:6.2f} ({o[0]:>4s}, {o[1]:2d})  {r['moved_median']:5.2f} {r['bend_median']:5.2f} "
-              f"{r['flat_share']:5.2f} {r['moved_over_bend']:6.2f}")
+              f"{r['flat_share']:5.2f} {r['moved_over_bend']:6.2f} {r.get('crease', np.nan):6.2f}")
     oracle = mesh_mean(rows, lambda r: min(r["errors"][m][k] for m, k in options(rows)))
     print(f"\nper-case oracle (not a rule): {oracle:.3f}")
     print(f"{'rule on':18s} {'all 6 (fit)':>11s} {'leave one mesh out':>19s}  CAD / organic (LOMO)   fitted on all")
-    for measure in (None, "moved_median", "moved_mean", "left_median", "bend_median", "flat_share", "moved_over_bend"):
+    for measure in (None, "moved_median", "moved_mean", "left_median", "bend_median", "flat_share", "moved_over_bend", "crease"):
         fit = best_rule(rows, measure)
         held = {}
         for n in names:
             rule = best_rule([r for r in rows if r["mesh"] != n], measure)
             held[n] = np.mean([rule.error(r) for r in rows if r["mesh"] == n])
-        cad = np.mean([v for n, v in held.items() if n in CAD_LIKE])
-        organic = np.mean([v for n, v in held.items() if n not in CAD_LIKE])
+        cad = np.mean([v for n, v in held.items() if is_cad(n)])
+        organic = np.mean([v for n, v in held.items() if not is_cad(n)])
         print(f"{measure or 'fixed':18s} {mesh_mean(rows, fit.error):11.3f} {np.mean(list(held.values())):19.3f}  {cad:6.3f} / {organic:6.3f}   {fit}")
+    if "crease" not in rows[0] or "1" not in rows[0]["errors"]:
+        return
+    fit = best_smooth_rule(rows)
+    held = {}
+    print("\nthe two-threshold gate (crease ratio picks the noise-ratio threshold), leave one mesh out:")
+    for n in names:
+        rule = best_smooth_rule([r for r in rows if r["mesh"] != n])
+        held[n] = np.mean([rule.error(r) for r in rows if r["mesh"] == n])
+        print(f"  without {n:28s} {held[n]:7.3f}  {rule}")
+    cad = np.mean([v for n, v in held.items() if is_cad(n)])
+    organic = np.mean([v for n, v in held.items() if not is_cad(n)])
+    print(f"{'crease + ratio':18s} {mesh_mean(rows, fit.error):11.3f} {np.mean(list(held.values())):19.3f}  {cad:6.3f} / {organic:6.3f}   {fit}")
 
 
 def main() -> None:
@@ -168,12 +254,21 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     parser.add_argument("--meshes", nargs="+", help="only these held-out meshes")
     parser.add_argument("--analyse", type=Path, help="analyse a saved run instead of collecting")
+    parser.add_argument("--fresh", type=int, default=0, metavar="N",
+                        help="also N procedural shapes of generator seed --fresh-seed (CAD and organic in turn)")
+    parser.add_argument("--fresh-seed", type=int, default=1, help="a generator seed the model's data did not use")
+    parser.add_argument("--fresh-max-faces", type=int, default=15000)
+    parser.add_argument("--multipliers", type=float, nargs="+", default=list(MULTIPLIERS))
     args = parser.parse_args()
     if args.analyse:
-        analyse(json.loads(args.analyse.read_text()))
+        rows = json.loads(args.analyse.read_text())
+        for row in rows:  # records from before the crease ratio have both of its parts
+            row.setdefault("crease", row["bend_mean"] / max(row["bend_median"], 1e-12))
+        analyse(rows)
         return
     torch.set_num_threads(1)
-    rows = collect(args.model, args.iterations, args.cache, args.meshes)
+    extra = fresh_synthetic(args.fresh_seed, args.fresh, args.fresh_max_faces) if args.fresh else []
+    rows = collect(args.model, args.iterations, args.cache, args.meshes, extra, tuple(args.multipliers))
     out = args.out or Path("runs/refine_adaptive") / f"{args.model}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(rows, indent=1))

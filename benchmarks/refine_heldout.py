@@ -35,12 +35,20 @@ STEPS = (1, 2, 4, 8, 12, 16)
 
 
 def network_outputs(
-    model: str, iterations: int, cache: Path, only: list[str] | None, noise: tuple[tuple[str, float], ...] = TUNING_NOISE
+    model: str,
+    iterations: int,
+    cache: Path,
+    only: list[str] | None,
+    noise: tuple[tuple[str, float], ...] = TUNING_NOISE,
+    extra: list[tuple[str, np.ndarray, np.ndarray]] = (),
 ) -> list[dict]:
-    """Every held-out case (``noise`` levels) with the network's vertices and predicted normals, cached as npz."""
+    """Every held-out case (``noise`` levels) with the network's vertices and predicted normals, cached as npz.
+
+    ``extra``: more clean meshes ``(name, vertices, faces)`` the model never trained on, after the held-out ones.
+    """
     runner = zoo.resolve(model)
     schedule = Schedule.from_mapping(runner.defaults, iterations=iterations)
-    meshes = [m for m in validation_meshes(zoo.entries()[model].config) if not only or m[0] in only]
+    meshes = [m for m in validation_meshes(zoo.entries()[model].config) if not only or m[0] in only] + list(extra)
     cache.mkdir(parents=True, exist_ok=True)
     out = []
     for case in noisy_cases(meshes, noise):
