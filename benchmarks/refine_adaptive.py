@@ -1,8 +1,8 @@
 """Can the guided refinement's strength follow the input? Rules from input measures, checked leave-one-mesh-out.
 
 Run: ``python benchmarks/refine_adaptive.py [--model hyper_md.wide_mid_long_cascade] [--iterations 2]
-[--cache /tmp/refine_cache] [--meshes NAME ...] [--out runs/refine_adaptive/NAME.json]``; ``--analyse FILE``
-reads a saved run.
+[--cache /tmp/refine_cache] [--meshes NAME ...] [--fresh N] [--multipliers 1] [--out runs/refine_adaptive/NAME.json]``;
+``--analyse FILE [FILE ...]`` reads saved runs (their cases together).
 
 The held-out *training* meshes of the model's split (never the test set) get
 a denser noise grid than schedule tuning's (:data:`NOISE`: Gaussian 0.1-0.7,
@@ -20,6 +20,16 @@ is of ``--meshes cad dragon mechanical2 organic_blob_000007_s0
 cad_flange_000012_s0`` (nefertiti, 100k faces, left out for time): about
 45 minutes on one thread. Its result is the ``refine_light_ratio`` gate
 (:func:`hypermd.inference.noise_ratio` gives the numbers).
+
+The wider check (``runs/refine_adaptive/hyper_md.wide_mid_long2_cascade.json``
+and ``.nefertiti.json``, analysed together): ``--model
+hyper_md.wide_mid_long2_cascade --multipliers 1 --fresh 8`` on the same five
+meshes plus 8 procedural shapes of generator seed 1 (the zoo trained on seed
+0's; 4 CAD, 4 organic, at most 15k faces), and ``--meshes nefertiti`` in a
+second process: 14 meshes, 112 cases, about 35 minutes on two cores. Leave one
+mesh out: 16 steps everywhere 3.689, the noise ratio (threshold 2.78, 1 light
+step when fitted on all) 3.573, the crease ratio alone 3.587, the two
+thresholds of :class:`SmoothRule` 3.590; the per-case oracle 3.493.
 """
 
 from __future__ import annotations
@@ -149,8 +159,11 @@ def best_rule(rows: list[dict], measure: str | None) -> Rule:
 
 @dataclasses.dataclass(frozen=True)
 class SmoothRule:
-    """The shipped two-threshold gate: ``light`` steps below noise ratio ``smooth`` where the crease ratio is under
-    ``crease``, below ``creased`` elsewhere; else ``full`` steps (multiplier 1, as :class:`~hypermd.inference.Schedule` runs it)."""
+    """A two-threshold gate, tried and not shipped: ``light`` steps below noise ratio ``smooth`` where the crease ratio
+    (mean over median 1-ring bend of the prediction) is under ``crease``, below ``creased`` elsewhere; else ``full``
+    steps (multiplier 1). On the 14-mesh record it fits better (3.523) but holds out no better than the noise ratio
+    alone (3.590 against 3.573): the smooth meshes disagree (the knot and one blob want no steps at any noise,
+    nefertiti wants 16 from Gaussian 0.2 on), and the folds' crease cuts range from 1.15 to 2.71."""
 
     crease: float
     smooth: float
@@ -220,6 +233,9 @@ def analyse(rows: list[dict]) -> None:
         print(f"{r['mesh'][:16]:16s} {r['kind'][:4]} {r['level']:<4g}       {r['errors']['1'][0]:6.2f} {r['errors']['1'][16]:6.2f} "
               f"{r['errors'][o[0]][o[1]]:6.2f} ({o[0]:>4s}, {o[1]:2d})  {r['moved_median']:5.2f} {r['bend_median']:5.2f} "
               f"{r['flat_share']:5.2f} {r['moved_over_bend']:6.2f} {r.get('crease', np.nan):6.2f}")
+    if len(names) < 2:
+        print("\n(rules need two meshes or more: analyse this record together with another, --analyse A B)")
+        return
     oracle = mesh_mean(rows, lambda r: min(r["errors"][m][k] for m, k in options(rows)))
     print(f"\nper-case oracle (not a rule): {oracle:.3f}")
     print(f"{'rule on':18s} {'all 6 (fit)':>11s} {'leave one mesh out':>19s}  CAD / organic (LOMO)   fitted on all")
@@ -253,7 +269,7 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("/tmp/refine_cache"))
     parser.add_argument("--out", type=Path)
     parser.add_argument("--meshes", nargs="+", help="only these held-out meshes")
-    parser.add_argument("--analyse", type=Path, help="analyse a saved run instead of collecting")
+    parser.add_argument("--analyse", type=Path, nargs="+", help="analyse saved runs (their cases together) instead of collecting")
     parser.add_argument("--fresh", type=int, default=0, metavar="N",
                         help="also N procedural shapes of generator seed --fresh-seed (CAD and organic in turn)")
     parser.add_argument("--fresh-seed", type=int, default=1, help="a generator seed the model's data did not use")
@@ -261,7 +277,7 @@ def main() -> None:
     parser.add_argument("--multipliers", type=float, nargs="+", default=list(MULTIPLIERS))
     args = parser.parse_args()
     if args.analyse:
-        rows = json.loads(args.analyse.read_text())
+        rows = [row for path in args.analyse for row in json.loads(path.read_text())]
         for row in rows:  # records from before the crease ratio have both of its parts
             row.setdefault("crease", row["bend_mean"] / max(row["bend_median"], 1e-12))
         analyse(rows)

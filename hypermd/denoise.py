@@ -78,8 +78,7 @@ def denoise(
         Other :class:`~hypermd.inference.Schedule` fields of a learned model:
         ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
         ``refine_vertex_iterations``, ``refine_flat_angle``,
-        ``refine_light_ratio``, ``refine_light_iterations``,
-        ``refine_smooth_crease``, ``refine_smooth_light_ratio``, ``cascade`` (the
+        ``refine_light_ratio``, ``refine_light_iterations``, ``cascade`` (the
         second network of a model trained with ``fit stage=cascade``).
 
     Returns
@@ -135,15 +134,7 @@ def _main(argv: list[str]) -> int:
         help="in [0, 100]: an input whose noise ratio (the network's normal change over its prediction's 1-ring bend) "
         "is below this gets only --refine-light-iterations steps (0: off; default: the model's)",
     )
-    parser.add_argument("--refine-light-iterations", type=int, help="refinement steps below the light threshold (default: the model's)")
-    parser.add_argument(
-        "--refine-smooth-crease", type=float,
-        help="in [0, 100]: an input whose crease ratio (mean over median 1-ring bend of the prediction) is below this "
-        "counts as smooth and is gated at --refine-smooth-light-ratio instead (0: off; default: the model's)",
-    )
-    parser.add_argument(
-        "--refine-smooth-light-ratio", type=float, help="in [0, 100]: the noise-ratio threshold of smooth surfaces (default: the model's)"
-    )
+    parser.add_argument("--refine-light-iterations", type=int, help="refinement steps below --refine-light-ratio (default: the model's)")
     parser.add_argument(
         "--cascade", action=argparse.BooleanOptionalAction, default=None,
         help="run the model's second network from iteration 2 on (a model trained with fit stage=cascade; default: the model's)",
@@ -211,7 +202,7 @@ def _main(argv: list[str]) -> int:
     refine = report.schedule.get("refine_iterations", 0)
     refined = f" + {refine} refinement steps" if refine else ""
     if report.noise_ratio is not None:
-        refined += f" (noise ratio {report.noise_ratio:.2f}, crease ratio {report.crease_ratio:.2f})"
+        refined += f" (noise ratio {report.noise_ratio:.2f})"
     cascade = " (cascade: the second network from iteration 2)" if report.schedule.get("cascade") and report.iterations >= 2 else ""
     print(
         f"{args.output}: {report.faces} faces, model {label}{cascade}, {report.iterations} iterations x "

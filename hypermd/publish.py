@@ -343,14 +343,9 @@ def _schedule_text(d: dict[str, Any]) -> str:
     details = [f"σ_r {d.get('refine_sigma_r')}"] if refine else []
     if refine and float(d.get("refine_flat_angle", 0.0)) > 0:
         details.append(f"flat {float(d['refine_flat_angle']):g}°")
-    schedule = Schedule.from_mapping(d)
-    smooth = schedule.refine_smooth_crease > 0 and schedule.refine_smooth_light_ratio > 0
-    if refine and (schedule.refine_light_ratio > 0 or smooth):
-        light = schedule.refine_steps(0.0)  # the steps a gated input runs
-        text = f"{light} below noise ratio {schedule.refine_light_ratio:g}"
-        if smooth:
-            text += f" ({schedule.refine_smooth_light_ratio:g} at crease ratio < {schedule.refine_smooth_crease:g})"
-        details.append(text)
+    if refine and float(d.get("refine_light_ratio", 0.0)) > 0:
+        light = Schedule.from_mapping(d).refine_steps(0.0)  # the steps a gated input runs
+        details.append(f"{light} below noise ratio {float(d['refine_light_ratio']):g}")
     text = f"{d['iterations']} + {refine}" + (f" ({', '.join(details)})" if details else "")
     return text + (", cascade" if d.get("cascade") else "")
 

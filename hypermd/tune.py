@@ -36,7 +36,7 @@ from . import zoo
 from .baselines.guided_normal import GuidedFiltering
 from .data.sources import noise_seed, noisy_copy
 from .geometry import face_normals, normalize_scale
-from .inference import LearnedDenoiser, Schedule, gate_measures, refine
+from .inference import LearnedDenoiser, Schedule, noise_ratio, refine
 from .metrics import angular_error
 
 #: The noise cases of schedule tuning: the field's range (Gaussian sigma in mean edge lengths, impulsive share).
@@ -167,13 +167,13 @@ def schedule_search(
                     refiners[radius] = GuidedFiltering(faces, len(vertices), radius=radius, updater=steps.context.updater)
                 return refiners[radius]
 
-            gate = None  # the case's (noise ratio, crease ratio) at this count, measured once when a setting gates on them
+            ratio = None  # the case's noise ratio at this count, measured once when a setting gates on it
             for setting in settings:
                 schedule = Schedule.from_mapping(base.asdict(), **{**setting, "iterations": count, "refine_iterations": 0})
-                if dataclasses.replace(schedule, refine_iterations=1).gated and gate is None:
-                    gate = gate_measures(input_normals, guidance, refiner_of(schedule.refine_radius).patches)
-                # The steps each wanted count runs on this case (fewer below a light threshold), each run once, nested.
-                taken = {t: dataclasses.replace(schedule, refine_iterations=t).refine_steps(*(gate or (None, None))) for t in steps_wanted}
+                if schedule.refine_light_ratio and ratio is None:
+                    ratio = noise_ratio(input_normals, guidance, refiner_of(schedule.refine_radius).patches)
+                # The steps each wanted count runs on this case (fewer below a light ratio), each run once, nested.
+                taken = {t: dataclasses.replace(schedule, refine_iterations=t).refine_steps(ratio) for t in steps_wanted}
                 results, work, done = {0: vertices}, vertices, 0
                 for target in sorted(set(taken.values()) - {0}):
                     refiner = refiner_of(schedule.refine_radius)

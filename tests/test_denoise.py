@@ -223,12 +223,11 @@ def test_default_zoo_model_denoises_published_block():
     assert angular_error(out, f, gt) < 0.5 * angular_error(v, f, gt)
 
 
-def _deg(a, b):
-    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b)))
+def _loop_noise_ratio(input_normals, guidance, faces):
+    # Slow reference: every ordered pair of distinct facets sharing a vertex, by explicit loops.
+    def deg(a, b):
+        return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b)))
 
-
-def _loop_bends(guidance, faces):
-    # Slow reference: the angle of every ordered pair of distinct facets sharing a vertex, by explicit loops.
     at_vertex = {}
     for i, face in enumerate(faces):
         for vertex in face:
@@ -236,13 +235,9 @@ def _loop_bends(guidance, faces):
     bends = []
     for i, face in enumerate(faces):
         ring = set().union(*(at_vertex[int(x)] for x in face)) - {i}
-        bends += [_deg(guidance[i], guidance[j]) for j in sorted(ring)]
-    return np.array(bends)
-
-
-def _loop_noise_ratio(input_normals, guidance, faces):
-    moved = [_deg(a, b) for a, b in zip(input_normals, guidance)]
-    return np.median(moved) / np.median(_loop_bends(guidance, faces))
+        bends += [deg(guidance[i], guidance[j]) for j in sorted(ring)]
+    moved = [deg(a, b) for a, b in zip(input_normals, guidance)]
+    return np.median(moved) / np.median(bends)
 
 
 def test_noise_ratio_matches_a_loop_and_is_inf_on_flat_guidance(sphere, box):
@@ -260,48 +255,6 @@ def test_noise_ratio_matches_a_loop_and_is_inf_on_flat_guidance(sphere, box):
     bv, bf = box
     flat = noise_ratio(face_normals(add_gaussian_noise(bv, bf, 0.3, seed=2), bf), face_normals(bv, bf), GuidedFiltering(bf, len(bv)).patches)
     assert flat == float("inf")
-
-
-def test_crease_ratio_matches_a_loop_and_separates_a_crease_from_a_smooth_surface(sphere, box):
-    from hypermd.inference import crease_ratio, gate_measures
-
-    v, f = sphere
-    patches = GuidedFiltering(f, len(v)).patches
-    bends = _loop_bends(face_normals(v, f), f)
-    smooth = crease_ratio(face_normals(v, f), patches)
-    np.testing.assert_allclose(smooth, bends.mean() / np.median(bends), rtol=1e-12)
-    assert 0.8 < smooth < 1.2  # a sphere bends alike everywhere
-    # The same sphere cut flat at its equator: a flat disc and a crease ring raise the mean over the median.
-    cut = v.copy()
-    cut[:, 2] = np.minimum(cut[:, 2], 0.0)
-    creased = crease_ratio(face_normals(cut, f), patches)
-    bends = _loop_bends(face_normals(cut, f), f)
-    np.testing.assert_allclose(creased, bends.mean() / np.median(bends), rtol=1e-12)
-    assert creased > smooth + 0.3
-    # Both measures from one pass, and a box (median bend 0) gives inf for both.
-    noisy = add_gaussian_noise(v, f, 0.3, seed=2)
-    ratio, crease = gate_measures(face_normals(noisy, f), face_normals(v, f), patches)
-    assert crease == smooth and ratio == pytest.approx(_loop_noise_ratio(face_normals(noisy, f), face_normals(v, f), f), rel=1e-12)
-    bv, bf = box
-    assert gate_measures(face_normals(bv, bf), face_normals(bv, bf), GuidedFiltering(bf, len(bv)).patches) == (float("inf"), float("inf"))
-
-
-def test_schedule_smooth_surfaces_get_their_own_light_threshold():
-    gate = Schedule(refine_iterations=16, refine_light_ratio=2.75, refine_smooth_crease=1.6, refine_smooth_light_ratio=9.5)
-    assert gate.gated and gate.light_threshold(1.2) == 9.5 and gate.light_threshold(3.0) == 2.75
-    assert gate.refine_steps(5.0, 1.2) == 2  # smooth: gated up to 9.5
-    assert gate.refine_steps(5.0, 3.0) == 16  # creased: only below 2.75
-    assert gate.refine_steps(2.0, 3.0) == 2 and gate.refine_steps(9.5, 1.2) == 16
-    assert gate.refine_steps(5.0, None) == 16  # crease not measured: not smooth
-    # A smooth threshold alone gates smooth inputs only; a crease of 0 turns it off.
-    alone = Schedule(refine_iterations=8, refine_smooth_crease=1.6, refine_smooth_light_ratio=9.5)
-    assert alone.gated and alone.refine_steps(5.0, 1.2) == 2 and alone.refine_steps(0.1, 3.0) == 8
-    assert not Schedule(refine_iterations=8, refine_smooth_light_ratio=9.5).gated
-    assert not Schedule(refine_iterations=0, refine_light_ratio=2.75).gated
-    with pytest.raises(ValueError, match=r"refine_smooth_crease must lie in \[0, 100\] \(0: off\), got -1"):
-        Schedule(refine_smooth_crease=-1)
-    with pytest.raises(ValueError, match=r"refine_smooth_light_ratio must lie in \[0, 100\], got 101"):
-        Schedule(refine_smooth_light_ratio=101)
 
 
 def test_schedule_refine_steps_and_light_ratio_range():
@@ -339,16 +292,6 @@ def test_light_refinement_below_the_ratio_runs_the_light_steps(sphere, one_threa
     (full, _), report = denoise((noisy, f), net, refine_iterations=4, refine_light_ratio=expected * 0.99, return_report=True)
     np.testing.assert_array_equal(full, off)
     assert report.schedule["refine_iterations"] == 4
-    # A smooth surface's threshold: the sphere's crease ratio (reported) lies below 1.6, so 100 gates it, 0.99x its ratio not.
-    from hypermd.inference import crease_ratio
-
-    crease = crease_ratio(guidance, GuidedFiltering(f, len(v)).patches)
-    smooth = {"refine_iterations": 4, "refine_light_ratio": expected * 0.99, "refine_smooth_crease": 1.6, "refine_light_iterations": 1}
-    (gated, _), report = denoise((noisy, f), net, **smooth, refine_smooth_light_ratio=100.0, return_report=True)
-    np.testing.assert_array_equal(gated, one)
-    assert report.schedule["refine_iterations"] == 1 and report.crease_ratio == pytest.approx(crease, rel=1e-9) and crease < 1.6
-    (full, _), report = denoise((noisy, f), net, **smooth, refine_smooth_light_ratio=expected * 0.99, return_report=True)
-    np.testing.assert_array_equal(full, off)
 
 
 def test_cli_light_ratio_reaches_the_schedule_and_prints_the_ratio(tmp_path, sphere, capsys):
@@ -359,18 +302,10 @@ def test_cli_light_ratio_reaches_the_schedule_and_prints_the_ratio(tmp_path, sph
     argv = [str(tmp_path / "in.obj"), "--model", str(tmp_path / "model.pt"), "--refine-iterations", "3", "-o", str(tmp_path / "out.ply")]
     assert denoise_main([*argv, "--refine-light-ratio", "100", "--refine-light-iterations", "1"]) == 0
     printed = capsys.readouterr().out
-    assert " + 1 refinement steps (noise ratio " in printed and ", crease ratio " in printed
+    assert " + 1 refinement steps (noise ratio " in printed
     read, _ = load_mesh(tmp_path / "in.obj")
     expected, _ = denoise((read, f), str(tmp_path / "model.pt"), refine_iterations=1)
     np.testing.assert_allclose(load_mesh(tmp_path / "out.ply")[0], expected, atol=1e-6)
     with pytest.raises(SystemExit):
         denoise_main([*argv, "--refine-light-ratio", "101"])
     assert "error: --refine-light-ratio must lie in [0, 100] (0: off), got 101.0" in capsys.readouterr().err
-    # The smooth-surface gate from the command line: every input smooth (crease below 100) and gated at 100.
-    assert denoise_main([*argv, "--refine-smooth-crease", "100", "--refine-smooth-light-ratio", "100", "--refine-light-iterations", "2"]) == 0
-    assert " + 2 refinement steps (noise ratio " in capsys.readouterr().out
-    expected, _ = denoise((read, f), str(tmp_path / "model.pt"), refine_iterations=2)
-    np.testing.assert_allclose(load_mesh(tmp_path / "out.ply")[0], expected, atol=1e-6)
-    with pytest.raises(SystemExit):
-        denoise_main([*argv, "--refine-smooth-crease", "-2"])
-    assert "error: --refine-smooth-crease must lie in [0, 100] (0: off), got -2.0" in capsys.readouterr().err

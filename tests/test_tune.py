@@ -79,24 +79,6 @@ def test_schedule_search_gates_the_light_ratio_as_denoise_runs_it(sphere):
     assert rows[(3, 100.0)]["mean_E_a"] != rows[(3, 0.0)]["mean_E_a"]
 
 
-def test_schedule_search_gates_smooth_surfaces_as_denoise_runs_them(sphere):
-    # The sphere's crease ratio is about 1: a smooth crease of 100 calls it smooth, and its own threshold gates it.
-    v, f = sphere
-    torch.manual_seed(0)
-    net = create_model("hyper_md").eval()
-    net.denoise_defaults = {"iterations": 1, "vertex_iterations": 5, "refine_smooth_light_ratio": 100.0}
-    grid = {"refine_iterations": (3,), "refine_sigma_r": (0.2,), "refine_smooth_crease": (0.0, 100.0)}
-    search = schedule_search(net, [("sphere", v, f)], iterations=(1,), grid=grid, noise=[("gaussian", 0.3)])
-    rows = {r["schedule"]["refine_smooth_crease"]: r for r in search["settings"]}
-    assert sorted(rows) == [0.0, 100.0]
-    (case,) = noisy_cases([("sphere", v, f)], [("gaussian", 0.3)])
-    runner = zoo.resolve(net)
-    for crease, row in rows.items():
-        out, report = runner.run(case["noisy"], f, iterations=1, refine_iterations=3, refine_sigma_r=0.2, refine_smooth_crease=crease)
-        assert report.schedule["refine_iterations"] == (2 if crease else 3)
-        assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
-
-
 def test_choose_schedule_takes_the_cheapest_near_the_best():
     def row(iterations, refine, e_a):
         return {"schedule": {"iterations": iterations, "refine_iterations": refine}, "mean_E_a": e_a}

@@ -238,5 +238,3 @@ def test_zoo_table_schedule_names_the_flat_angle_and_the_cascade():
     gated = {**stored, "refine_light_ratio": 2.75}
     assert _schedule_text(gated) == "2 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), cascade"
     assert _schedule_text({**gated, "refine_light_iterations": 4, "refine_iterations": 3}) == "2 + 3 (σ_r 0.1, flat 5°, 3 below noise ratio 2.75), cascade"
-    smooth = {**gated, "refine_smooth_crease": 1.6, "refine_smooth_light_ratio": 9.5}
-    assert _schedule_text(smooth) == "2 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75 (9.5 at crease ratio < 1.6)), cascade"

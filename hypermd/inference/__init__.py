@@ -32,10 +32,7 @@ A learned model (:class:`LearnedDenoiser`) runs its :class:`Schedule`:
    network's normal change over its prediction's bend between neighbours)
    lies below it gets only ``refine_light_iterations`` steps: on detailed
    organic surfaces at low noise the long filter flattens detail (off by
-   default). With ``refine_smooth_crease`` > 0 an input whose
-   :func:`crease_ratio` (mean over median bend of the prediction) lies below
-   it counts as a smooth surface and is gated at
-   ``refine_smooth_light_ratio`` instead.
+   default).
 
 Every connectivity-only structure (rings, patch topology, edge adjacency,
 vertex updater, refinement neighbourhood) is built once per mesh. The mesh is
@@ -48,7 +45,7 @@ keeps its current normal, as GCN-Denoiser does for invalid patches.
 
 from __future__ import annotations
 
-from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, crease_ratio, flat_share, gate_measures, noise_ratio, refine
+from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, flat_share, noise_ratio, refine
 from .network import MIN_PATCH_NODES, NetworkNormals, NetworkSteps
 from .schedule import BATCH_SIZES, DenoiseReport, Schedule, default_batch_size, pick_device
 
@@ -66,8 +63,6 @@ __all__ = [
     "default_batch_size",
     "flat_share",
     "noise_ratio",
-    "crease_ratio",
-    "gate_measures",
     "pick_device",
     "refine",
 ]

@@ -126,7 +126,7 @@ class LearnedDenoiser:
         faces = np.asarray(faces, dtype=np.int64)
         start = time.perf_counter()
         work, normalization = normalize_scale(vertices)
-        input_normals = face_normals(work, faces) if schedule.gated else None
+        input_normals = face_normals(work, faces) if schedule.refine_light_ratio and schedule.refine_iterations else None
         steps = self.network_steps(work, faces, schedule, device, batch_size)
         report, guidance = steps.report, None
         for i, (work, guidance, _) in enumerate(steps, start=1):
@@ -139,9 +139,9 @@ class LearnedDenoiser:
                 t0 = time.perf_counter()
             refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
             if input_normals is not None:
-                report.noise_ratio, report.crease_ratio = gate_measures(input_normals, guidance, refiner.patches)
-            taken = schedule.refine_steps(report.noise_ratio, report.crease_ratio)
-            report.schedule["refine_iterations"] = taken  # what ran (the light count below the light threshold)
+                report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
+            taken = schedule.refine_steps(report.noise_ratio)
+            report.schedule["refine_iterations"] = taken  # what ran (the light count below refine_light_ratio)
             one_step = dataclasses.replace(schedule, refine_iterations=1)
             for j in range(taken):
                 work = refine(work, faces, guidance, one_step, refiner)
@@ -223,39 +223,25 @@ def noise_ratio(input_normals: np.ndarray, guidance: np.ndarray, patches: sp.csr
     the current one (dragon Gaussian 0.1: 14.73 -> 18.0-22.2), and a strength
     from each facet's guidance Laplacian over its bend (organic_blob Gaussian
     0.1 still 0.98 -> 1.22-1.38, the CAD parts slightly worse).
+
+    Checked again on ``hyper_md.wide_mid_long2_cascade`` with 14 held-out
+    meshes (the five above, nefertiti, and 8 procedural shapes of generator
+    seed 1, which no zoo run trained on; 112 cases, records
+    ``runs/refine_adaptive/hyper_md.wide_mid_long2_cascade*.json``): leave one
+    mesh out, 16 steps everywhere 3.689, this ratio 3.573 (fitted on all:
+    threshold 2.78, 1 light step; the per-case oracle 3.493). A second,
+    surface-type threshold (the ratio gated higher where the prediction's
+    mean over median 1-ring bend is low, i.e. on smooth surfaces) fits better
+    but holds out no better (3.590): the smooth meshes disagree (a procedural
+    knot wants no steps at any noise, nefertiti 16 from Gaussian 0.2 on).
     """
-    return gate_measures(input_normals, guidance, patches)[0]
-
-
-def crease_ratio(guidance: np.ndarray, patches: sp.csr_matrix) -> float:
-    """How much of the surface's bending sits on a few creases: the surface-type test of ``refine_smooth_crease``.
-
-    The mean over the median of the angles (degrees) between the predicted
-    normals of two facets sharing a vertex (``patches`` as in
-    :func:`noise_ratio`). On a CAD part most 1-ring pairs lie on flat faces
-    and a few across creases, so the mean is several times the median; on a
-    smoothly curved (organic) surface the angles are alike and the ratio
-    stays near 1. A prediction without bends (median 0) gives ``inf``.
-
-    Chosen on held-out meshes only (``benchmarks/refine_adaptive.py``, record
-    ``runs/refine_adaptive/hyper_md.wide_mid_long2_cascade.json``; the numbers
-    are in ``docs/refine_gate.md``).
-    """
-    return gate_measures(None, guidance, patches)[1]
-
-
-def gate_measures(input_normals: np.ndarray | None, guidance: np.ndarray, patches: sp.csr_matrix) -> tuple[float, float]:
-    """``(noise_ratio, crease_ratio)`` from one pass over the 1-ring pairs (the noise ratio is nan without ``input_normals``)."""
     rows = rows_of(patches)
     other = rows != patches.indices
     if not other.any():
-        return float("inf"), float("inf")
-    bends = normal_angles(guidance[rows[other]], guidance[patches.indices[other]])
-    bend = float(np.median(bends))
-    if not bend > 0:
-        return float("inf"), float("inf")
-    moved = float(np.median(normal_angles(input_normals, guidance))) if input_normals is not None else float("nan")
-    return moved / bend, float(np.mean(bends)) / bend
+        return float("inf")
+    bend = np.median(normal_angles(guidance[rows[other]], guidance[patches.indices[other]]))
+    moved = np.median(normal_angles(input_normals, guidance))
+    return float(moved / bend) if bend > 0 else float("inf")
 
 
 def flat_share(guidance: np.ndarray, patches: sp.csr_matrix, flat_angle: float, sharp_angle: float = REFINE_SHARP_ANGLE) -> np.ndarray:

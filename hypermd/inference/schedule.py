@@ -22,8 +22,7 @@ class DenoiseReport:
 
     ``schedule`` is the schedule that ran (its ``refine_iterations`` the steps
     taken); ``noise_ratio`` the input's :func:`~hypermd.inference.denoisers.noise_ratio`
-    and ``crease_ratio`` its :func:`~hypermd.inference.denoisers.crease_ratio`
-    when a light-refinement gate asked for them, else None.
+    when ``refine_light_ratio`` asked for it, else None.
     """
 
     faces: int
@@ -34,7 +33,6 @@ class DenoiseReport:
     phases: dict[str, float] = field(default_factory=dict)
     schedule: dict[str, Any] = field(default_factory=dict)
     noise_ratio: float | None = None
-    crease_ratio: float | None = None
 
     def add(self, phase: str, seconds: float) -> None:
         self.phases[phase] = self.phases.get(phase, 0.0) + seconds
@@ -101,21 +99,8 @@ class Schedule:
         training meshes 2.75 with 2 light steps was chosen by
         ``benchmarks/refine_adaptive.py`` (see that function).
     refine_light_iterations
-        Refinement steps below the light threshold (>= 0; at most
+        Refinement steps below ``refine_light_ratio`` (>= 0; at most
         ``refine_iterations`` are run).
-    refine_smooth_crease
-        0 (the default) turns it off. Above 0, an input whose crease ratio
-        (:func:`~hypermd.inference.denoisers.crease_ratio`: the mean over the
-        median angle its predicted normals bend between neighbouring facets;
-        a few creases between flat faces make it large, a smoothly curved
-        surface keeps it near 1) lies below this value counts as a smooth
-        surface and is gated at ``refine_smooth_light_ratio`` instead of
-        ``refine_light_ratio``: on organic surfaces the long filter flattens
-        detail up to higher noise ratios than on CAD parts (see that function
-        for how both were chosen).
-    refine_smooth_light_ratio
-        The noise-ratio threshold of smooth surfaces (in [0, 100]; 0: a smooth
-        surface is refined fully unless ``refine_light_ratio`` applies).
     cascade
         Run the model's second network (GCN-Denoiser's cascade, trained on
         the first network's output by ``fit stage=cascade``) from the second
@@ -136,8 +121,6 @@ class Schedule:
     refine_flat_angle: float = 0.0
     refine_light_ratio: float = 0.0
     refine_light_iterations: int = 2
-    refine_smooth_crease: float = 0.0
-    refine_smooth_light_ratio: float = 0.0
     cascade: bool = False
 
     def __post_init__(self) -> None:
@@ -153,10 +136,6 @@ class Schedule:
             raise ValueError(f"refine_flat_angle must lie in [0, {REFINE_SHARP_ANGLE:g}) degrees, got {self.refine_flat_angle!r}")
         if not 0.0 <= float(self.refine_light_ratio) <= 100.0:
             raise ValueError(f"refine_light_ratio must lie in [0, 100] (0: off), got {self.refine_light_ratio!r}")
-        if not 0.0 <= float(self.refine_smooth_light_ratio) <= 100.0:
-            raise ValueError(f"refine_smooth_light_ratio must lie in [0, 100], got {self.refine_smooth_light_ratio!r}")
-        if not 0.0 <= float(self.refine_smooth_crease) <= 100.0:
-            raise ValueError(f"refine_smooth_crease must lie in [0, 100] (0: off), got {self.refine_smooth_crease!r}")
         if not isinstance(self.cascade, (bool, np.bool_)):
             raise ValueError(f"cascade must be True or False, got {self.cascade!r}")
         object.__setattr__(self, "cascade", bool(self.cascade))  # a numpy bool stored as a plain one
@@ -197,23 +176,8 @@ class Schedule:
         """Outer steps a progress bar counts: network iterations plus refinement steps (at most; see :meth:`refine_steps`)."""
         return self.iterations + self.refine_iterations
 
-    @property
-    def gated(self) -> bool:
-        """Whether the refinement's length depends on the input (a light threshold is set)."""
-        return self.refine_iterations > 0 and (self.refine_light_ratio > 0.0 or (self.refine_smooth_crease > 0.0 and self.refine_smooth_light_ratio > 0.0))
-
-    def light_threshold(self, crease: float | None) -> float:
-        """The noise-ratio threshold of an input of crease ratio ``crease`` (None: not measured, not smooth)."""
-        if self.refine_smooth_crease > 0.0 and crease is not None and crease < self.refine_smooth_crease:
-            return float(self.refine_smooth_light_ratio)
-        return float(self.refine_light_ratio)
-
-    def refine_steps(self, ratio: float | None, crease: float | None = None) -> int:
-        """Refinement steps to run on an input of noise ratio ``ratio`` and crease ratio ``crease``.
-
-        None: not measured (a ``ratio`` of None runs the full count; a ``crease`` of None counts as not smooth).
-        """
-        threshold = self.light_threshold(crease)
-        if threshold > 0.0 and ratio is not None and ratio < threshold:
+    def refine_steps(self, ratio: float | None) -> int:
+        """Refinement steps to run on an input of noise ratio ``ratio`` (None: not measured, the full count)."""
+        if self.refine_light_ratio > 0.0 and ratio is not None and ratio < self.refine_light_ratio:
             return min(self.refine_light_iterations, self.refine_iterations)
         return self.refine_iterations
