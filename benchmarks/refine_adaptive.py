@@ -27,7 +27,7 @@ hyper_md.wide_mid_long2_cascade --multipliers 1 --fresh 8`` on the same five
 meshes plus 8 procedural shapes of generator seed 1 (the zoo trained on seed
 0's; 4 CAD, 4 organic, at most 15k faces), and ``--meshes nefertiti`` in a
 second process: 14 meshes, 112 cases, about 35 minutes on two cores. Leave one
-mesh out: 16 steps everywhere 3.689, the noise ratio (threshold 2.78, 1 light
+mesh out: one fixed setting (12 steps) 3.689, the noise ratio (threshold 2.78, 1 light
 step when fitted on all) 3.573, the crease ratio alone 3.587, the two
 thresholds of :class:`SmoothRule` 3.590; the per-case oracle 3.493.
 """
@@ -78,7 +78,7 @@ def measures(noisy: np.ndarray, vertices: np.ndarray, faces: np.ndarray, guidanc
         "bend_mean": float(np.mean(bend)),
         "flat_share": float(np.mean(flat_share(guidance, patches, 5.0))),
         "moved_over_bend": noise_ratio(face_normals(noisy, faces), guidance, patches),  # the shipped gate's measure
-        "crease": float(np.mean(bend) / max(np.median(bend), 1e-12)),  # mean over median bend: CAD ~2-5, organic ~1.1-1.5
+        "crease": float(np.mean(bend) / max(np.median(bend), 1e-12)),  # mean over median bend: CAD parts 2.1-11.6, smooth surfaces 1.0-2.2
     }
 
 
@@ -199,8 +199,7 @@ def best_smooth_rule(rows: list[dict]) -> SmoothRule:
     cuts = (values[1:] + values[:-1]) / 2
     ratios = np.array([0.0, *np.arange(1.0, 16.01, 0.25)])
     creased_ratios = np.array([0.0, 2.0, 2.5, 2.75, 3.0, 3.5, 4.0])
-    best = None  # (error, cut index, smooth, creased, light) per cut
-    per_cut = []
+    per_cut = []  # (error, smooth, creased, light): the best of each crease cut
     for c, cut in enumerate(cuts):
         smooth_rows = crease < cut
         options = []
@@ -238,7 +237,7 @@ def analyse(rows: list[dict]) -> None:
         return
     oracle = mesh_mean(rows, lambda r: min(r["errors"][m][k] for m, k in options(rows)))
     print(f"\nper-case oracle (not a rule): {oracle:.3f}")
-    print(f"{'rule on':18s} {'all 6 (fit)':>11s} {'leave one mesh out':>19s}  CAD / organic (LOMO)   fitted on all")
+    print(f"{'rule on':18s} {'all (fit)':>11s} {'leave one mesh out':>19s}  CAD / organic (LOMO)   fitted on all")
     for measure in (None, "moved_median", "moved_mean", "left_median", "bend_median", "flat_share", "moved_over_bend", "crease"):
         fit = best_rule(rows, measure)
         held = {}

@@ -11,6 +11,7 @@ import torch
 from hypermd import zoo
 from hypermd.data.sources import NoiseProtocol, noise_seed
 from hypermd.geometry import normalize_scale
+from hypermd.inference import Schedule
 from hypermd.metrics import angular_error
 from hypermd.models import create_model
 from hypermd.tune import (
@@ -192,7 +193,7 @@ def test_publish_retune_schedule_from_measures_the_taken_schedule_on_held_out_ca
     entry = zoo.entries(root)["gcn_denoiser.t"]
     record = entry.metrics["schedule_validation"]
     assert record["how"].startswith("taken from hyper_md.t") and {k: record["chosen"][k] for k in taken} == taken
-    assert {k: entry.denoise[k] for k in taken} == taken  # what denoise runs from now on
+    assert {k: Schedule.from_mapping(entry.denoise).asdict()[k] for k in taken} == taken  # what denoise runs from now on
     (case,) = noisy_cases([("box", v, f)], [("gaussian", 0.3)])
     runner = zoo.resolve("gcn_denoiser.t")
     refined, _ = runner.run(case["noisy"], f)
@@ -201,3 +202,11 @@ def test_publish_retune_schedule_from_measures_the_taken_schedule_on_held_out_ca
     assert record["without_refinement"]["2"] == pytest.approx(angular_error(alone, f, case["clean"]), abs=2e-3)
     assert [c["E_a"] for c in record["chosen_per_case"]] == [record["chosen_mean_E_a"]]
     assert len(record["best"]) == 2  # the taken schedule and its network alone: nothing else searched
+    # Fields at their Schedule default are not added to the stored mapping (a missing field is its default): the
+    # full model's entry, retuned onto its own schedule, keeps its mapping and so its evaluate results' identity.
+    assert not {"cascade", "refine_light_ratio", "refine_flat_angle"} & set(entry.denoise)
+    from hypermd.evaluation.methods import _stored_schedule
+
+    before = _stored_schedule(zoo.load("hyper_md.t", root))
+    assert publish.main(["--retune", "hyper_md.t", "--schedule-from", "hyper_md.t"]) == 0
+    assert zoo.entries(root)["hyper_md.t"].denoise == taken and _stored_schedule(zoo.load("hyper_md.t", root)) == before

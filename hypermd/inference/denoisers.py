@@ -228,7 +228,7 @@ def noise_ratio(input_normals: np.ndarray, guidance: np.ndarray, patches: sp.csr
     meshes (the five above, nefertiti, and 8 procedural shapes of generator
     seed 1, which no zoo run trained on; 112 cases, records
     ``runs/refine_adaptive/hyper_md.wide_mid_long2_cascade*.json``): leave one
-    mesh out, 16 steps everywhere 3.689, this ratio 3.573 (fitted on all:
+    mesh out, one fixed setting (12 steps) 3.689, this ratio 3.573 (fitted on all:
     threshold 2.78, 1 light step; the per-case oracle 3.493). A second,
     surface-type threshold (the ratio gated higher where the prediction's
     mean over median 1-ring bend is low, i.e. on smooth surfaces) fits better
