@@ -45,7 +45,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from refine_heldout import CAD_LIKE, network_outputs  # noqa: E402
+from refine_heldout import is_cad, network_outputs  # noqa: E402
 
 from hypermd import zoo  # noqa: E402
 from hypermd.baselines.guided_normal import GuidedFiltering  # noqa: E402
@@ -78,15 +78,15 @@ def measures(noisy: np.ndarray, vertices: np.ndarray, faces: np.ndarray, guidanc
         "bend_mean": float(np.mean(bend)),
         "flat_share": float(np.mean(flat_share(guidance, patches, 5.0))),
         "moved_over_bend": noise_ratio(face_normals(noisy, faces), guidance, patches),  # the shipped gate's measure
-        "crease": float(np.mean(bend) / max(np.median(bend), 1e-12)),  # mean over median bend: CAD parts 2.1-11.6, smooth surfaces 1.0-2.2
     }
 
 
 def fresh_synthetic(seed: int, count: int, max_faces: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """Procedural shapes 0 .. count - 1 of generator ``seed``: with a seed no zoo run trained on, meshes it never saw."""
-    from hypermd.data.synthetic import generate_shape
+    from hypermd.data.sources import SyntheticSource
 
-    return [generate_shape(index, seed, 5000, max_faces) for index in range(count)]
+    source = SyntheticSource(count, seed, max_faces=max_faces)
+    return [(s.name, s.vertices, s.faces) for s in map(source.load, range(len(source)))]
 
 
 def collect(
@@ -219,8 +219,9 @@ def best_smooth_rule(rows: list[dict]) -> SmoothRule:
     return SmoothRule(float(cuts[c]), float(smooth), float(creased), int(light))
 
 
-def is_cad(name: str) -> bool:
-    return name in CAD_LIKE or name.startswith("cad_")
+def with_crease(rows: list[dict]) -> list[dict]:
+    """Each row with its crease ratio, the mean over the median 1-ring bend (CAD parts 2.1-11.6, smooth surfaces 1.0-2.2)."""
+    return [{**r, "crease": r["bend_mean"] / max(r["bend_median"], 1e-12)} for r in rows]
 
 
 def analyse(rows: list[dict]) -> None:
@@ -247,7 +248,7 @@ def analyse(rows: list[dict]) -> None:
         cad = np.mean([v for n, v in held.items() if is_cad(n)])
         organic = np.mean([v for n, v in held.items() if not is_cad(n)])
         print(f"{measure or 'fixed':18s} {mesh_mean(rows, fit.error):11.3f} {np.mean(list(held.values())):19.3f}  {cad:6.3f} / {organic:6.3f}   {fit}")
-    if "crease" not in rows[0] or "1" not in rows[0]["errors"]:
+    if "1" not in rows[0]["errors"]:
         return
     fit = best_smooth_rule(rows)
     held = {}
@@ -276,10 +277,7 @@ def main() -> None:
     parser.add_argument("--multipliers", type=float, nargs="+", default=list(MULTIPLIERS))
     args = parser.parse_args()
     if args.analyse:
-        rows = [row for path in args.analyse for row in json.loads(path.read_text())]
-        for row in rows:  # records from before the crease ratio have both of its parts
-            row.setdefault("crease", row["bend_mean"] / max(row["bend_median"], 1e-12))
-        analyse(rows)
+        analyse(with_crease([row for path in args.analyse for row in json.loads(path.read_text())]))
         return
     torch.set_num_threads(1)
     extra = fresh_synthetic(args.fresh_seed, args.fresh, args.fresh_max_faces) if args.fresh else []
@@ -287,7 +285,7 @@ def main() -> None:
     out = args.out or Path("runs/refine_adaptive") / f"{args.model}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(rows, indent=1))
-    analyse(rows)
+    analyse(with_crease(rows))
 
 
 if __name__ == "__main__":

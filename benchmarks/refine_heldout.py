@@ -17,6 +17,7 @@ the default model and the defaults on 2 cores.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,11 @@ from hypermd.tune import TUNING_NOISE, noisy_cases
 
 #: Held-out meshes counted as CAD-like (the others of the default model's split are organic).
 CAD_LIKE = {"cad", "mechanical2", "cad_flange_000012_s0"}
+
+
+def is_cad(name: str) -> bool:
+    """A CAD-like mesh: one of :data:`CAD_LIKE` or a procedural CAD shape (``cad_<family>_<index>_s<seed>``)."""
+    return name in CAD_LIKE or name.startswith("cad_")
 STEPS = (1, 2, 4, 8, 12, 16)
 
 
@@ -40,7 +46,7 @@ def network_outputs(
     cache: Path,
     only: list[str] | None,
     noise: tuple[tuple[str, float], ...] = TUNING_NOISE,
-    extra: list[tuple[str, np.ndarray, np.ndarray]] = (),
+    extra: Sequence[tuple[str, np.ndarray, np.ndarray]] = (),
 ) -> list[dict]:
     """Every held-out case (``noise`` levels) with the network's vertices and predicted normals, cached as npz.
 
@@ -53,11 +59,13 @@ def network_outputs(
     out = []
     for case in noisy_cases(meshes, noise):
         path = cache / f"{model}.{iterations}.{case['mesh']}.{case['kind']}{case['level']:g}.npz"
-        if not path.exists():
+        saved = np.load(path) if path.exists() else None
+        # A name is not a mesh (a procedural shape's name omits its face range): a cached output must fit its case.
+        if saved is None or saved["vertices"].shape != case["noisy"].shape or len(saved["guidance"]) != len(case["faces"]):
             for vertices, guidance, _ in runner.network_steps(case["noisy"], case["faces"], schedule):
                 pass
             np.savez(path, vertices=vertices, guidance=guidance)
-        saved = np.load(path)
+            saved = {"vertices": vertices, "guidance": guidance}
         out.append({**case, "vertices": saved["vertices"], "guidance": saved["guidance"]})
     return out
 
@@ -91,8 +99,8 @@ def main() -> None:
         return np.array([np.mean(np.asarray(values)[of_mesh == i]) for i in range(len(names))])
 
     def row(label: str, means: np.ndarray) -> str:
-        cad = [m for i, m in enumerate(means) if names[i] in CAD_LIKE]
-        organic = [m for i, m in enumerate(means) if names[i] not in CAD_LIKE]
+        cad = [m for i, m in enumerate(means) if is_cad(names[i])]
+        organic = [m for i, m in enumerate(means) if not is_cad(names[i])]
         groups = " ".join(f"{np.mean(g):7.3f}" if g else "      -" for g in (cad, organic))
         return f"{label:28s}" + " ".join(f"{m:8.3f}" for m in means) + f" | {groups} {np.mean(means):7.3f}"
 

@@ -176,19 +176,9 @@ def retune(
     }
     return zoo.update_entry(
         name,
-        lambda now: replace(now, denoise=_merge_schedule(now.denoise, chosen), metrics={**now.metrics, "schedule_validation": validation}),
+        lambda now: replace(now, denoise=Schedule(**chosen).store_into(now.denoise), metrics={**now.metrics, "schedule_validation": validation}),
         root,
     )
-
-
-def _merge_schedule(stored: dict[str, Any], chosen: dict[str, Any]) -> dict[str, Any]:
-    """``stored`` denoise defaults updated by the ``chosen`` schedule, without adding fields at their Schedule default.
-
-    A missing field means its default, so the result runs exactly ``chosen``; leaving such fields out keeps an
-    unchanged schedule's stored mapping unchanged, and with it the identity of the entry's evaluate results.
-    """
-    defaults = Schedule().asdict()
-    return {**stored, **{k: v for k, v in chosen.items() if k in stored or k not in defaults or v != defaults[k]}}
 
 
 def _cpu_total(stages: dict[str, Any]) -> float | None:

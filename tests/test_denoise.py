@@ -257,6 +257,18 @@ def test_noise_ratio_matches_a_loop_and_is_inf_on_flat_guidance(sphere, box):
     assert flat == float("inf")
 
 
+def test_schedule_store_into_writes_only_what_a_reader_needs():
+    stored = {"iterations": 3, "vertex_iterations": 10, "refine_iterations": 8, "nodes": 32}
+    chosen = Schedule(iterations=2, vertex_iterations=10, refine_iterations=8, refine_flat_angle=5.0)
+    out = chosen.store_into(stored)
+    # Patch settings kept, fields already stored updated, non-default ones added, default ones not added.
+    assert out == {"iterations": 2, "vertex_iterations": 10, "refine_iterations": 8, "nodes": 32, "refine_flat_angle": 5.0}
+    assert Schedule.from_mapping(out) == chosen and stored["iterations"] == 3  # runs exactly `chosen`; input untouched
+    # A field the mapping sets is written even at its default, so an explicit value is never left stale.
+    assert Schedule(refine_flat_angle=0.0).store_into({"refine_flat_angle": 5.0})["refine_flat_angle"] == 0.0
+    assert Schedule().store_into(None) == {}
+
+
 def test_schedule_refine_steps_and_light_ratio_range():
     on = Schedule(refine_iterations=16, refine_light_ratio=2.75, refine_light_iterations=2)
     assert on.refine_steps(1.0) == 2 and on.refine_steps(2.75) == 16 and on.refine_steps(float("inf")) == 16

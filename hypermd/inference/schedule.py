@@ -152,6 +152,18 @@ class Schedule:
         """
         return {k: v for k, v in sorted((mapping or {}).items()) if k in cls.fields()}
 
+    def store_into(self, mapping: Mapping[str, Any] | None) -> dict[str, Any]:
+        """``mapping`` (stored defaults, patch settings kept) updated to run this schedule.
+
+        A field is written where the mapping already sets it or where this
+        schedule differs from the default; a field at its default is not
+        added, since a missing field reads as its default. So storing an
+        unchanged schedule leaves the mapping as it was, and with it the
+        identity of the evaluate results made from it (:meth:`stored`).
+        """
+        mapping, default = dict(mapping or {}), Schedule()
+        return {**mapping, **{k: v for k, v in self.asdict().items() if k in mapping or v != getattr(default, k)}}
+
     @classmethod
     def from_mapping(cls, defaults: Mapping[str, Any] | None, **overrides: Any) -> Schedule:
         """Stored defaults (other keys such as patch settings ignored), then the non-None ``overrides``.
