@@ -45,6 +45,10 @@ picture_faces: 20000
 # Draw every picture again, even of cases without new results (after a change to the drawing code); results
 # whose denoised mesh is not in run_dir (records without meshes, e.g. a fresh clone) are then left out of them.
 redraw_pictures: false
+# Recompute the denoised meshes a pictured case's reused results have lost (records committed without their
+# meshes, e.g. a fresh clone of runs/evaluate/wide), so its pictures show every method; the records are kept
+# (a restored mesh whose E_a differs from its record's by more than 0.01 degrees is warned about).
+restore_meshes: false
 # Top of the error heatmaps' colour scale, degrees.
 error_max: 30.0
 # Also denoise and draw the real scans (no ground truth; times only).
@@ -76,6 +80,7 @@ hydra:
         jobs=4                        compute 4 results at a time in local worker processes (auto: one per core)
         meshes_root=DIR               where test/clean and test/noisy are (or HYPERMD_MESHES)
         report=docs/results.md        also write a results page
+        restore_meshes=true           recompute the meshes reused results lost, for their pictures
         hydra/launcher=slurm -m ...   submit sweeps to SLURM (pip install "hypermd[cluster]")
       Errors are one line; add --debug for the traceback.
 

@@ -52,7 +52,7 @@ from .evaluation.jobs import Settings, compute_units, missing_units, parse_jobs
 from .evaluation.methods import resolve_methods
 from .evaluation.pictures import summary_plot
 from .evaluation.report import write_report
-from .evaluation.runner import case_methods, case_pictures, evaluate_case
+from .evaluation.runner import case_methods, case_pictures, evaluate_case, restore_meshes
 from .evaluation.tables import write_tables
 from .evaluation.testsets import load_cases, scan_entries, testset_entries, testset_levels
 
@@ -92,7 +92,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     dict
         ``run_dir``; ``records`` (cases with ground truth) and ``scans``
         (lists of record dicts, :mod:`hypermd.evaluation.results`);
-        ``computed`` and ``reused`` counts; ``skipped_meshes`` (over
+        ``computed`` and ``reused`` counts; ``restored_meshes`` (reused results
+        whose lost mesh was recomputed for pictures); ``skipped_meshes`` (over
         ``max_faces``); ``tables`` (layout -> Markdown path); ``pictures``
         (paths); ``seconds``.
     """
@@ -114,7 +115,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     scans: list[dict[str, Any]] = []
     pictures: list[Path] = []
     skipped: list[str] = []
-    computed = 0
+    computed = restored = 0
     with tqdm(total=total, desc="evaluate", unit="run", disable=not cfg.progress) as bar:
         pooled = _compute_in_workers(cfg, jobs, entries, methods, run_dir, bar) if jobs > 1 else None
         steps = None if pooled is not None else bar  # the pool has made every step of the bar
@@ -132,7 +133,10 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 (records if case.clean is not None else scans).extend(found)
                 if _wants_pictures(cfg, case.level) and case_methods(case, methods):
                     force = bool(cfg.redraw_pictures)
-                    pictures += case_pictures(case, found, run_dir, cfg.picture_faces, float(cfg.error_max), redraw=bool(new) or force, force=force)
+                    back = restore_meshes(case, methods, found, run_dir, cfg.device) if cfg.restore_meshes else []
+                    restored += len(back)
+                    redraw = bool(new) or bool(back) or force
+                    pictures += case_pictures(case, found, run_dir, cfg.picture_faces, float(cfg.error_max), redraw=redraw, force=force)
     if skipped:
         log.info("skipped (more than max_faces=%s faces): %s", cfg.max_faces, ", ".join(skipped))
     # Two invocations on one run folder (e.g. one per test set, side by side) each write the folder's tables,
@@ -148,6 +152,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             "scans": scans,
             "computed": computed,
             "reused": len(records) + len(scans) - computed,
+            "restored_meshes": restored,
             "skipped_meshes": skipped,
             "tables": tables,
             "pictures": pictures,
@@ -199,6 +204,7 @@ def _write_run(run_dir: Path, cfg: DictConfig, methods: list, summary: dict[str,
         "seconds": summary["seconds"],
         "computed": summary["computed"],
         "reused": summary["reused"],
+        **({"restored_meshes": summary["restored_meshes"]} if summary["restored_meshes"] else {}),
         "jobs": parse_jobs(cfg.get("jobs", 1)),
     }
     run = {
@@ -225,7 +231,8 @@ def main(cfg: DictConfig) -> None:
     from ._cli import guard
 
     summary = guard(lambda: evaluate(cfg))
-    print(f"{summary['computed']} results computed, {summary['reused']} reused, in {summary['seconds']:.1f} s; run dir {summary['run_dir']}")
+    restored = f" ({summary['restored_meshes']} of their meshes restored)" if summary["restored_meshes"] else ""
+    print(f"{summary['computed']} results computed, {summary['reused']} reused{restored}, in {summary['seconds']:.1f} s; run dir {summary['run_dir']}")
     for layout, path in summary["tables"].items():
         print(f"  {layout}: {path}")
 

@@ -272,6 +272,47 @@ def test_results_without_their_meshes_keep_their_pictures_or_are_left_out(folder
     assert len([m for m in caplog.messages if "pictures drawn without bnf" in m]) == len(drawn)
 
 
+def test_restore_meshes_recomputes_lost_meshes_for_the_pictures_and_keeps_the_records(folder, run, tmp_path, caplog):
+    """restore_meshes=true: the reused results of pictured cases get their denoised meshes back (the same mesh, so
+    the same E_a as the record), the pictures are redrawn with every method, and the records stay as measured."""
+    run_dir = tmp_path / "copy"
+    shutil.copytree(run[0], run_dir)
+    lost = [r for r in run[1]["records"] if r["method"] in ("bnf", "gcn")]
+    saved = {r["mesh_file"]: load_mesh(run_dir / r["mesh_file"])[0] for r in lost}
+    for name in saved:
+        (run_dir / name).unlink()
+    results = {p: p.read_bytes() for p in (run_dir / "results").rglob("*.json")}
+    drawn = {p: p.stat().st_mtime_ns for p in (run_dir / "pictures").rglob("*_errors.png")}
+    with caplog.at_level(logging.INFO, logger="hypermd.evaluate"):
+        summary = evaluate(eval_cfg(folder, run_dir, "restore_meshes=true"))
+    assert summary["computed"] == 0
+    pictured = [r for r in lost if r["testset"] == "published" or r["level"] == LEVELS[1]]  # picture_levels=[0.3]
+    assert summary["restored_meshes"] == len(pictured) == 2 * (2 + 2)  # 2 methods x (2 published + 2 synthetic at 0.3)
+    for r in lost:
+        path = run_dir / r["mesh_file"]
+        assert path.exists() == (r in pictured)
+        if path.exists():
+            restored = load_mesh(path)[0]
+            np.testing.assert_allclose(restored, saved[r["mesh_file"]], atol=1e-6)
+    assert {p: p.read_bytes() for p in (run_dir / "results").rglob("*.json")} == results
+    assert all(p.stat().st_mtime_ns > drawn[p] for p in drawn)
+    assert not [m for m in caplog.messages if "pictures kept" in m or "drawn without" in m or "E_a" in m]
+    assert len([m for m in caplog.messages if "denoised mesh restored" in m]) == len(pictured)
+    history = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["history"]
+    assert history[-1]["restored_meshes"] == len(pictured)
+    # A record that no longer matches what its method gives: the mesh is restored all the same, with a warning.
+    record = next(r for r in pictured if r["method"] == "bnf" and r["testset"] == "published")
+    (run_dir / record["mesh_file"]).unlink()
+    result = next(p for p in results if json.loads(p.read_text(encoding="utf-8"))["mesh_file"] == record["mesh_file"])
+    changed = json.loads(result.read_text(encoding="utf-8"))
+    changed["E_a"] += 1.0
+    result.write_text(json.dumps(changed), encoding="utf-8")
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="hypermd.evaluate"):
+        assert evaluate(eval_cfg(folder, run_dir, "restore_meshes=true"))["restored_meshes"] == 1
+    warned = [m for m in caplog.messages if "restored mesh has E_a" in m]
+    assert len(warned) == 1 and f"published/{record['mesh']}" in warned[0] and "bnf" in warned[0]
+
 def test_max_faces_mesh_filter_and_scans(folder, tmp_path):
     overrides = ["max_faces=1000", "scans=true", f"scans_dir={folder / 'noisy'}", "methods=[noisy,taubin]", "tune=none", "picture_levels=null"]
     summary = evaluate(eval_cfg(folder, tmp_path / "run", *overrides))

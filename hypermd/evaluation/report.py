@@ -74,7 +74,8 @@ def write_report(run_dir: str | os.PathLike, out_path: str | os.PathLike, pictur
         f"on {run['finished']} ({machine['platform']}, {where}, torch {machine['torch']}): "
         f"{run['results']} results, computed in {len(history)} invocation(s) of {sum(h['seconds'] for h in history):.0f} s in all.",
         f"Run directory `{run_dir}`; rerunning the command with `run_dir=` set to it reuses every finished result "
-        "and rewrites the tables and this page.",
+        "and rewrites the tables and this page (where the run's denoised meshes are not on the machine, e.g. a fresh "
+        "clone of committed records, add `restore_meshes=true` to redraw the pictures with every method).",
         "",
     ]
     if run["skipped_meshes"]:

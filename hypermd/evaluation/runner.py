@@ -24,13 +24,16 @@ from typing import Any
 
 from .._cli import BAD_INPUT, describe
 from ..geometry import facet_angles, load_mesh, save_mesh
-from ..metrics import face_angle_errors, mesh_errors
+from ..metrics import angular_error, face_angle_errors, mesh_errors
 from .methods import Method, run_method
 from .pictures import crop, render_panels
 from .results import category_errors, load_result, mesh_path, result_path, save_result
 from .testsets import Case
 
 log = logging.getLogger("hypermd.evaluate")
+
+#: How far (degrees) a restored mesh's E_a may lie from its record's before :func:`restore_meshes` warns.
+RESTORE_TOLERANCE = 0.01
 
 
 class CaseError(ValueError):
@@ -143,6 +146,47 @@ def _run(case: Case, method: Method, run_dir: Path, identity: dict, category: An
     return record
 
 
+def restore_meshes(
+    case: Case, methods: Sequence[Method], records: Sequence[dict[str, Any]], run_dir: Path, device: str | None = None
+) -> list[str]:
+    """Recompute the denoised meshes that reused records of ``case`` lost (``restore_meshes=true``); their labels.
+
+    A run folder whose records were committed without their meshes (a fresh
+    clone of ``runs/evaluate/wide``) can reuse every result for the tables but
+    not draw a case's pictures. This runs each such method on the case again
+    and saves the mesh where the record says; the record itself (its seconds,
+    metrics and tuning) is kept, as measured. The restored mesh is scored: an
+    E_a more than :data:`RESTORE_TOLERANCE` degrees from the record's is
+    reported with a warning naming the case and method (the pictures then
+    show a mesh the tables did not measure; a model file or library change
+    since the record, or another torch build). A failure raises as
+    :func:`compute_result` does.
+    """
+    by_key = {m.key: m for m in case_methods(case, methods)}
+    restored = []
+    for record in records:
+        target = run_dir / record["mesh_file"]
+        if target.exists():
+            continue
+        method = by_key[record["method"]]
+        where = unit_name(case.testset, case.name, method.label)
+        try:
+            outcome = run_method(method, case.vertices, case.faces, case.clean, device)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            save_mesh(target, outcome.vertices, case.faces)
+            stored, _ = load_mesh(target)
+        except Exception as exc:
+            raise failure(where, exc) from exc
+        if case.clean is not None:
+            e_a = angular_error(stored, case.faces, case.clean)
+            if abs(e_a - record["E_a"]) > RESTORE_TOLERANCE:
+                log.warning("%s: the restored mesh has E_a %.4f, its record %.4f (kept): the pictures show a mesh "
+                            "the tables did not measure", where, e_a, record["E_a"])
+        log.info("%s: denoised mesh restored", where)
+        restored.append(record["label"])
+    return restored
+
+
 def case_pictures(
     case: Case,
     records: Sequence[dict[str, Any]],
@@ -164,7 +208,8 @@ def case_pictures(
     drawn: the case's existing pictures are then kept as they are, with a
     warning naming those methods, unless ``force`` (``redraw_pictures=true``)
     or the pictures do not exist yet; then they are drawn without those
-    methods, also with a warning. Deleting such a record recomputes it, mesh
+    methods, also with a warning. :func:`restore_meshes` (``restore_meshes=true``)
+    recomputes the lost meshes first; deleting such a record recomputes it, mesh
     included.
     """
     folder = run_dir / "pictures" / case.testset
