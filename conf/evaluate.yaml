@@ -38,6 +38,9 @@ device: null
 # Also compute E_surface (exact closest-point distance to the ground truth; slow on 100k faces).
 surface: false
 pictures: true
+# Methods drawn in the case pictures, written as in `methods` (null: all of them; 20 panels are hard to read).
+# Existing pictures are not redrawn for a new choice alone: add redraw_pictures=true.
+picture_methods: null
 # Synthetic levels that get pictures (null: all); published pairs and scans always do.
 picture_levels: [0.2]
 # Meshes above this many faces are drawn as a crop of this many faces (matplotlib: ~1 s per 10k faces).

@@ -84,6 +84,16 @@ def _wants_pictures(cfg: DictConfig, level: float | None) -> bool:
     return bool(cfg.pictures) and (level is None or levels is None or any(abs(level - float(x)) < 1e-9 for x in levels))
 
 
+def picture_methods(methods: list, specs: list[str] | None) -> list:
+    """The methods drawn in the case pictures: those of ``methods`` written as in ``specs`` (None: all), in table order."""
+    if specs is None:
+        return methods
+    unknown = [s for s in specs if s not in {m.spec for m in methods}]
+    if unknown:
+        raise ValueError(f"picture_methods {unknown} are not among methods={[m.spec for m in methods]}")
+    return [m for m in methods if m.spec in specs]
+
+
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Evaluate every method on every test case; write records, meshes, tables, pictures and ``run.json``.
 
@@ -104,6 +114,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     methods = resolve_methods(_plain(cfg.methods), cfg.tune, _plain(cfg.tuned_methods), _plain(cfg.grids), cfg.iterations)
+    drawn = picture_methods(methods, _plain(cfg.get("picture_methods")))
     names = _plain(cfg.meshes)
     entries = [e for name, spec in cfg.testsets.items() for e in testset_entries(name, spec, cfg.levels, names)]
     testsets = {name: testset_levels(spec, cfg.levels) for name, spec in cfg.testsets.items()}
@@ -131,12 +142,13 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 new = [*(pooled or {}).get((case.testset, case.name), []), *new]
                 computed += len(new)
                 (records if case.clean is not None else scans).extend(found)
-                if _wants_pictures(cfg, case.level) and case_methods(case, methods):
+                if _wants_pictures(cfg, case.level) and case_methods(case, drawn):
                     force = bool(cfg.redraw_pictures)
-                    back = restore_meshes(case, methods, found, run_dir, cfg.device) if cfg.restore_meshes else []
+                    shown = [r for r in found if r["method"] in {m.key for m in drawn}]
+                    back = restore_meshes(case, drawn, shown, run_dir, cfg.device) if cfg.restore_meshes else []
                     restored += len(back)
                     redraw = bool(new) or bool(back) or force
-                    pictures += case_pictures(case, found, run_dir, cfg.picture_faces, float(cfg.error_max), redraw=redraw, force=force)
+                    pictures += case_pictures(case, shown, run_dir, cfg.picture_faces, float(cfg.error_max), redraw=redraw, force=force)
     if skipped:
         log.info("skipped (more than max_faces=%s faces): %s", cfg.max_faces, ", ".join(skipped))
     # Two invocations on one run folder (e.g. one per test set, side by side) each write the folder's tables,

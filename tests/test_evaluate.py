@@ -283,11 +283,17 @@ def test_restore_meshes_recomputes_lost_meshes_for_the_pictures_and_keeps_the_re
         (run_dir / name).unlink()
     results = {p: p.read_bytes() for p in (run_dir / "results").rglob("*.json")}
     drawn = {p: p.stat().st_mtime_ns for p in (run_dir / "pictures").rglob("*_errors.png")}
-    with caplog.at_level(logging.INFO, logger="hypermd.evaluate"):
-        summary = evaluate(eval_cfg(folder, run_dir, "restore_meshes=true"))
-    assert summary["computed"] == 0
     pictured = [r for r in lost if r["testset"] == "published" or r["level"] == LEVELS[1]]  # picture_levels=[0.3]
-    assert summary["restored_meshes"] == len(pictured) == 2 * (2 + 2)  # 2 methods x (2 published + 2 synthetic at 0.3)
+    # Pictures of some methods only: only theirs are restored.
+    summary = evaluate(eval_cfg(folder, run_dir, "restore_meshes=true", "picture_methods=[noisy,bnf]"))
+    assert summary["computed"] == 0 and summary["restored_meshes"] == 2 + 2
+    assert {r["method"] for r in pictured if (run_dir / r["mesh_file"]).exists()} == {"bnf"}
+    with pytest.raises(ValueError, match=r"picture_methods \['gnf'\] are not among methods"):
+        evaluate(eval_cfg(folder, run_dir, "picture_methods=[bnf,gnf]"))
+    with caplog.at_level(logging.INFO, logger="hypermd.evaluate"):
+        summary = evaluate(eval_cfg(folder, run_dir, "restore_meshes=true", "redraw_pictures=true"))
+    assert summary["computed"] == 0
+    assert summary["restored_meshes"] == 2 * 2  # gcn's: 2 published + 2 synthetic at 0.3
     for r in lost:
         path = run_dir / r["mesh_file"]
         assert path.exists() == (r in pictured)
@@ -297,9 +303,9 @@ def test_restore_meshes_recomputes_lost_meshes_for_the_pictures_and_keeps_the_re
     assert {p: p.read_bytes() for p in (run_dir / "results").rglob("*.json")} == results
     assert all(p.stat().st_mtime_ns > drawn[p] for p in drawn)
     assert not [m for m in caplog.messages if "pictures kept" in m or "drawn without" in m or "E_a" in m]
-    assert len([m for m in caplog.messages if "denoised mesh restored" in m]) == len(pictured)
+    assert len([m for m in caplog.messages if "denoised mesh restored" in m]) == len(pictured) // 2
     history = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["history"]
-    assert history[-1]["restored_meshes"] == len(pictured)
+    assert [h.get("restored_meshes") for h in history[-2:]] == [4, 4]
     # A record that no longer matches what its method gives: the mesh is restored all the same, with a warning.
     record = next(r for r in pictured if r["method"] == "bnf" and r["testset"] == "published")
     (run_dir / record["mesh_file"]).unlink()
