@@ -234,6 +234,9 @@ def noise_ratio(input_normals: np.ndarray, guidance: np.ndarray, patches: sp.csr
     mean over median 1-ring bend is low, i.e. on smooth surfaces) fits better
     but holds out no better (3.590): the smooth meshes disagree (a procedural
     knot wants no steps at any noise, nefertiti 16 from Gaussian 0.2 on).
+    A learned per-facet strength (``benchmarks/refine_facet_gate.py``: an
+    MLP on facet measures, trained on fresh procedural shapes) holds out no
+    better either: 5.860 against this gate's 5.843 on the 6 held-out meshes.
     """
     rows = rows_of(patches)
     other = rows != patches.indices
