@@ -1,0 +1,7 @@
+- experiment=zoo_wide_mid
+- model=hyper_md
+- init_from=runs/curve/mid_cont/stage1/final.ckpt
+- stages.stage1.epochs=30
+- stages.stage1.lr=3e-4
+- stages.stage2.epochs=32
+- stages.stage3.epochs=32

@@ -1,0 +1,5 @@
+- experiment=zoo_wide_mid
+- model=hyper_md_no_hypernet
+- init_from=runs/curve/mid_cont/stage1/final.ckpt
+- stages.stage1.epochs=30
+- stages.stage1.lr=3e-4
