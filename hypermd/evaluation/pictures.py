@@ -50,11 +50,17 @@ def _stack(rows: Sequence[Path], path: Path) -> None:
 
 
 def wrap_title(title: str, width: int = 22) -> str:
-    """Break each line of a panel title longer than ``width`` before its last dot (``hyper_md.shared_cpu`` -> two lines)."""
+    """Panel title lines of at most ``width`` characters where names allow: a longer line breaks before its last dot
+    (``hyper_md.shared_cpu`` -> two lines), and a part still longer before its last underscore within ``width``
+    (``gcn_denoiser_head_retrained`` -> ``gcn_denoiser_head`` / ``_retrained``), so neighbouring titles do not overlap."""
     lines = []
     for line in title.split("\n"):
         cut = line.rfind(".")
-        lines += [line[:cut], line[cut:]] if len(line) > width and cut > 0 else [line]
+        for part in [line[:cut], line[cut:]] if len(line) > width and cut > 0 else [line]:
+            while len(part) > width and (cut := part.rfind("_", 1, width)) > 0:
+                lines.append(part[:cut])
+                part = part[cut:]
+            lines.append(part)
     return "\n".join(lines)
 
 
