@@ -115,10 +115,7 @@ def compute_result(
 def _run(case: Case, method: Method, run_dir: Path, identity: dict, category: Any, surface: bool, device: str | None) -> dict[str, Any]:
     outcome = run_method(method, case.vertices, case.faces, case.clean, device)
     target = mesh_path(run_dir, case, method)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    save_mesh(target, outcome.vertices, case.faces)
-    # Score the mesh as stored (PLY keeps float32 coordinates), so that re-scoring a saved file gives the table's value.
-    stored, _ = load_mesh(target)
+    stored = _store_mesh(target, outcome.vertices, case.faces)
     record: dict[str, Any] = {
         "testset": case.testset,
         "mesh": case.mesh,
@@ -146,6 +143,14 @@ def _run(case: Case, method: Method, run_dir: Path, identity: dict, category: An
     return record
 
 
+def _store_mesh(target: Path, vertices: Any, faces: Any) -> Any:
+    """Save a denoised mesh at ``target`` and return its vertices as stored: scores are of the mesh as saved (PLY keeps
+    float32 coordinates), so that re-scoring a saved file gives the table's value."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    save_mesh(target, vertices, faces)
+    return load_mesh(target)[0]
+
+
 def restore_meshes(
     case: Case, methods: Sequence[Method], records: Sequence[dict[str, Any]], run_dir: Path, device: str | None = None
 ) -> list[str]:
@@ -171,10 +176,7 @@ def restore_meshes(
         method = by_key[record["method"]]
         where = unit_name(case.testset, case.name, method.label)
         try:
-            outcome = run_method(method, case.vertices, case.faces, case.clean, device)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            save_mesh(target, outcome.vertices, case.faces)
-            stored, _ = load_mesh(target)
+            stored = _store_mesh(target, run_method(method, case.vertices, case.faces, case.clean, device).vertices, case.faces)
         except Exception as exc:
             raise failure(where, exc) from exc
         if case.clean is not None:
