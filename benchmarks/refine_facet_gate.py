@@ -70,9 +70,11 @@ STEPS = 16
 TRAIN_FACETS = 4000
 
 
-def facet_measures(case: dict, schedule: Schedule, refiner: GuidedFiltering) -> tuple[np.ndarray, np.ndarray, float]:
+def facet_measures(
+    case: dict, network_normals: np.ndarray, schedule: Schedule, refiner: GuidedFiltering
+) -> tuple[np.ndarray, np.ndarray, float]:
     """(F, 12) measures of every facet without ground truth (angles as log1p of degrees), the flat share (F,) and the
-    mesh's noise ratio (the shipped gate's measure)."""
+    mesh's noise ratio (the shipped gate's measure); ``network_normals``: the facet normals of the network's mesh."""
     guidance, faces = case["guidance"], case["faces"]
     patches = refiner.patches
     rows, cols = rows_of(patches), patches.indices
@@ -90,7 +92,7 @@ def facet_measures(case: dict, schedule: Schedule, refiner: GuidedFiltering) -> 
     np.maximum.at(bend_max, rows[other], bends)
     inputs = face_normals(case["noisy"], faces)
     moved = normal_angles(inputs, guidance)
-    left = normal_angles(face_normals(case["vertices"], faces), guidance)
+    left = normal_angles(network_normals, guidance)
     local = [np.log1p(x) for x in (bend, bend_max, ring_mean(bend), moved, ring_mean(moved), left)] + [share, ring_mean(share)]
     median_bend = float(np.median(bends))
     whole = (noise_ratio(inputs, guidance, patches), bends.mean() / max(median_bend, 1e-12), median_bend, float(np.median(moved)))
@@ -136,10 +138,10 @@ def collect(schedule: Schedule, cases: list[dict], facets: int | None, rng: np.r
     out = []
     for case in cases:
         refiner = GuidedFiltering(case["faces"], len(case["vertices"]), radius=schedule.refine_radius)
-        x, share, ratio = facet_measures(case, schedule, refiner)
+        network_normals, clean = face_normals(case["vertices"], case["faces"]), face_normals(case["clean"], case["faces"])
+        x, share, ratio = facet_measures(case, network_normals, schedule, refiner)
         taken = schedule.refine_steps(ratio)  # what the shipped gate runs
-        clean = face_normals(case["clean"], case["faces"])
-        work, errors = case["vertices"], {0: normal_angles(face_normals(case["vertices"], case["faces"]), clean)}
+        work, errors = case["vertices"], {0: normal_angles(network_normals, clean)}
         for step in range(1, STEPS + 1):
             work = refiner(work, lambda n, v: case["guidance"], schedule.refine_sigma_r, 1, schedule.refine_vertex_iterations, share)
             if step in (taken, STEPS):
@@ -147,7 +149,7 @@ def collect(schedule: Schedule, cases: list[dict], facets: int | None, rng: np.r
         keep = rng.choice(len(x), min(facets, len(x)), replace=False) if facets else slice(None)
         out.append({"mesh": case["mesh"], "kind": case["kind"], "level": case["level"], "x": x[keep], "share": share,
                     "ratio": ratio, "e0": errors[0][keep], "shipped": errors[taken][keep], "e16": errors[STEPS][keep],
-                    "case": case, "refiner": refiner})
+                    "case": case, "refiner": refiner, "clean_normals": clean})
         print(f"{case['mesh']} {case['kind']} {case['level']:g}: network {errors[0].mean():.3f} 16 steps {errors[STEPS].mean():.3f}", flush=True)
     return out
 
@@ -164,8 +166,7 @@ def main() -> None:
     schedule = Schedule.from_mapping(zoo.resolve(args.model).defaults, iterations=args.iterations)
     rng = np.random.default_rng(0)
     fresh = fresh_synthetic(args.train_seed, args.train_shapes, 15000)
-    no_held_out = ["(none)"]  # the fresh shapes alone
-    train = collect(schedule, network_outputs(args.model, args.iterations, args.cache, no_held_out, NOISE, fresh), TRAIN_FACETS, rng)
+    train = collect(schedule, network_outputs(args.model, args.iterations, args.cache, [], NOISE, fresh), TRAIN_FACETS, rng)
     held = collect(schedule, network_outputs(args.model, args.iterations, args.cache, None, NOISE), None, rng)
     gate = train_gate(train)
     rows = []
@@ -174,7 +175,7 @@ def main() -> None:
         case = c["case"]
         work = c["refiner"](case["vertices"], lambda n, v: case["guidance"], schedule.refine_sigma_r, STEPS,
                             schedule.refine_vertex_iterations, c["share"] * p)
-        run = normal_angles(face_normals(work, case["faces"]), face_normals(case["clean"], case["faces"])).mean()
+        run = normal_angles(face_normals(work, case["faces"]), c["clean_normals"]).mean()
         rows.append({"mesh": c["mesh"], "kind": c["kind"], "level": c["level"], "network": float(c["e0"].mean()),
                      "steps16": float(c["e16"].mean()), "shipped_gate": float(c["shipped"].mean()), "mean_strength": float(p.mean()),
                      "learned_proxy": float((p * c["e16"] + (1 - p) * c["e0"]).mean()), "learned_run": float(run)})
@@ -190,7 +191,7 @@ def main() -> None:
     print(f"{'mean over meshes':26s} " + " ".join(f"{v:13.3f}" for v in np.mean(means, axis=0)))
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"model": args.model, "schedule": {k: getattr(schedule, k) for k in Schedule.fields()}, "train_seed": args.train_seed,
+        args.out.write_text(json.dumps({"model": args.model, "schedule": schedule.asdict(), "train_seed": args.train_seed,
                                         "train_shapes": args.train_shapes, "rows": rows}, indent=1) + "\n", encoding="utf-8")
 
 

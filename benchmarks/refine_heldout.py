@@ -37,6 +37,8 @@ CAD_LIKE = {"cad", "mechanical2", "cad_flange_000012_s0"}
 def is_cad(name: str) -> bool:
     """A CAD-like mesh: one of :data:`CAD_LIKE` or a procedural CAD shape (``cad_<family>_<index>_s<seed>``)."""
     return name in CAD_LIKE or name.startswith("cad_")
+
+
 STEPS = (1, 2, 4, 8, 12, 16)
 
 
@@ -50,16 +52,17 @@ def network_outputs(
 ) -> list[dict]:
     """Every held-out case (``noise`` levels) with the network's vertices and predicted normals, cached as npz.
 
+    ``only``: the held-out meshes to keep (None: all of them; an empty list: none, ``extra`` alone).
     ``extra``: more clean meshes ``(name, vertices, faces)`` the model never trained on, after the held-out ones.
     """
     runner = zoo.resolve(model)
     schedule = Schedule.from_mapping(runner.defaults, iterations=iterations)
-    meshes = [m for m in validation_meshes(zoo.entries()[model].config) if not only or m[0] in only] + list(extra)
+    meshes = [m for m in validation_meshes(zoo.entries()[model].config) if only is None or m[0] in only] + list(extra)
     cache.mkdir(parents=True, exist_ok=True)
     out = []
     for case in noisy_cases(meshes, noise):
         path = cache / f"{model}.{iterations}.{case['mesh']}.{case['kind']}{case['level']:g}.npz"
-        saved = np.load(path) if path.exists() else None
+        saved = dict(np.load(path)) if path.exists() else None  # read once (an NpzFile reads at every access)
         # A name is not a mesh (a procedural shape's name omits its face range): a cached output must fit its case.
         if saved is None or saved["vertices"].shape != case["noisy"].shape or len(saved["guidance"]) != len(case["faces"]):
             for vertices, guidance, _ in runner.network_steps(case["noisy"], case["faces"], schedule):

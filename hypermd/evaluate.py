@@ -115,6 +115,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     run_dir.mkdir(parents=True, exist_ok=True)
     methods = resolve_methods(_plain(cfg.methods), cfg.tune, _plain(cfg.tuned_methods), _plain(cfg.grids), cfg.iterations)
     drawn = picture_methods(methods, _plain(cfg.get("picture_methods")))
+    drawn_keys = {m.key for m in drawn}
     names = _plain(cfg.meshes)
     entries = [e for name, spec in cfg.testsets.items() for e in testset_entries(name, spec, cfg.levels, names)]
     testsets = {name: testset_levels(spec, cfg.levels) for name, spec in cfg.testsets.items()}
@@ -144,7 +145,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 (records if case.clean is not None else scans).extend(found)
                 if _wants_pictures(cfg, case.level) and case_methods(case, drawn):
                     force = bool(cfg.redraw_pictures)
-                    shown = [r for r in found if r["method"] in {m.key for m in drawn}]
+                    shown = [r for r in found if r["method"] in drawn_keys]
                     back = restore_meshes(case, drawn, shown, run_dir, cfg.device) if cfg.restore_meshes else []
                     restored += len(back)
                     redraw = bool(new) or bool(back) or force
