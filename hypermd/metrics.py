@@ -125,6 +125,16 @@ def mesh_errors(
     )
 
 
+def normal_angle_degrees(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Angle in degrees between the directions of ``pred`` and ``target``, (B, 3), (B, 3) -> (B,) float64.
+
+    Both are normalized first; atan2 of the cross and dot products stays accurate near 0 and 180 degrees.
+    """
+    p = torch.nn.functional.normalize(pred.to(torch.float64), dim=-1)
+    t = torch.nn.functional.normalize(target.to(torch.float64), dim=-1)
+    return torch.rad2deg(torch.atan2(torch.linalg.cross(p, t).norm(dim=-1), (p * t).sum(-1)))
+
+
 class NormalAngleError(Metric):
     """Mean angle in degrees between predicted and target unit normals, (B, 3) batches; also per category.
 
@@ -142,9 +152,7 @@ class NormalAngleError(Metric):
         self.add_state("count", default=torch.zeros(n_categories + 1, dtype=torch.float64), dist_reduce_fx="sum")
 
     def update(self, pred: torch.Tensor, target: torch.Tensor, category: torch.Tensor | None = None) -> None:  # type: ignore[override]
-        p = torch.nn.functional.normalize(pred.detach().to(torch.float64), dim=-1)
-        t = torch.nn.functional.normalize(target.detach().to(torch.float64), dim=-1)
-        angle = torch.rad2deg(torch.atan2(torch.linalg.cross(p, t).norm(dim=-1), (p * t).sum(-1)))
+        angle = normal_angle_degrees(pred.detach(), target.detach())
         cat = torch.zeros_like(angle, dtype=torch.long) if category is None else category.detach().long().clamp(0, self.n_categories)
         self.total += torch.bincount(cat, weights=angle, minlength=self.n_categories + 1)
         self.count += torch.bincount(cat, minlength=self.n_categories + 1).to(torch.float64)

@@ -10,6 +10,7 @@ from conftest import shared_mesh
 from hypermd.geometry import MeshError, add_gaussian_noise, load_mesh
 from hypermd.metrics import (
     NormalAngleError,
+    normal_angle_degrees,
     angular_error,
     check_pair,
     mesh_errors,
@@ -79,6 +80,19 @@ def test_normal_angle_error_per_category():
     assert math.isclose(out["angle/cat01"].item(), 22.5, rel_tol=1e-9)
     assert math.isclose(out["angle/cat12"].item(), 90.0, rel_tol=1e-9)
     assert "angle/cat05" not in out
+
+
+def test_normal_angle_degrees_matches_arccos_and_resolves_small_angles():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(200, 3)), rng.normal(size=(200, 3)) * rng.uniform(0.1, 5.0, size=(200, 1))
+    ua, ub = a / np.linalg.norm(a, axis=1, keepdims=True), b / np.linalg.norm(b, axis=1, keepdims=True)
+    reference = np.degrees(np.arccos(np.clip((ua * ub).sum(1), -1.0, 1.0)))
+    got = normal_angle_degrees(torch.from_numpy(a).float(), torch.from_numpy(b))
+    assert got.dtype == torch.float64 and got.shape == (200,)
+    np.testing.assert_allclose(got.numpy(), reference, atol=1e-4)
+    # 1e-6 rad apart: arccos of the float64 dot product loses it, atan2 keeps it
+    tiny = normal_angle_degrees(torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64), torch.tensor([[1.0, 1e-6, 0.0]], dtype=torch.float64))
+    assert math.isclose(tiny.item(), math.degrees(1e-6), rel_tol=1e-6)
 
 
 def test_score_cli_json_and_refusal(tmp_path, sphere, capsys):
