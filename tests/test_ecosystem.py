@@ -369,6 +369,65 @@ def test_feature_batches_have_a_length():
     assert len(batches) == 3 and sum(len(b) for b in batches) == 300 and len(list(batches)) == 3
 
 
+class _RandomPatches:
+    """A stand-in for PatchDataset: ``dataset[int_array]`` gives a contract batch of seeded random patches."""
+
+    def __init__(self, n: int, nodes: int = 8, k: int = 4) -> None:
+        g = torch.Generator().manual_seed(0)
+        self.features = torch.randn(n, nodes, 16, generator=g)
+        self.neighbors = torch.randint(0, nodes, (n, nodes, k), generator=g)
+        self.target = torch.nn.functional.normalize(torch.randn(n, 3, generator=g), dim=-1)
+        self.alpha = torch.rand(n, 2, generator=g) * 90
+        self.category = torch.randint(1, 13, (n,), generator=g)
+
+    def __len__(self) -> int:
+        return len(self.target)
+
+    def __getitem__(self, rows):
+        rows = torch.as_tensor(rows)
+        return {
+            "features": self.features[rows], "neighbors": self.neighbors[rows],
+            "mask": torch.ones(len(rows), self.features.shape[1], dtype=torch.bool),
+            "target": self.target[rows], "alpha": self.alpha[rows], "category": self.category[rows],
+        }
+
+
+def test_extracted_features_preallocated_equal_the_concatenated_and_follow_the_index():
+    from hypermd.lit.features import extract_features
+    from hypermd.models import create_model
+
+    net = create_model("hyper_md", preset="cpu")
+    net.train()
+    data = _RandomPatches(300)
+    batches = patch_batches(data, batch_size=64, max_patches=200, seed=3)
+    assert batches.patches == 200
+    fast = extract_features(net, batches)  # preallocated: the loader announces its patches
+    plain = extract_features(net, list(batches))  # a list does not: pieces concatenated
+    assert net.training  # the mode is restored
+    assert len(fast) == 200 and fast.tensors["h"].shape == (200, 2 * net.config.fusion_width)
+    for key in ("h", "target", "alpha", "category"):
+        assert fast.tensors[key].dtype == plain.tensors[key].dtype
+        assert torch.equal(fast.tensors[key], plain.tensors[key]), key
+    # row i is patch batches.index[i]
+    assert torch.equal(fast.tensors["category"], data.category[torch.as_tensor(batches.index)])
+    with torch.inference_mode():
+        net.eval()
+        one = net.extract(*(data[batches.index[:1]][k] for k in ("features", "neighbors", "mask")))
+    torch.testing.assert_close(fast.tensors["h"][:1], one, rtol=1e-5, atol=1e-6)
+
+
+def test_extract_features_refuses_a_loader_that_breaks_its_count():
+    from hypermd.lit.features import extract_features
+    from hypermd.models import create_model
+
+    net = create_model("gcn_denoiser", preset="cpu")
+    short = patch_batches(_RandomPatches(100), batch_size=32)
+    short.index = short.index[:50]  # yields 50 ...
+    short.__class__ = type("Liar", (patch_batches,), {"patches": property(lambda self: 80)})  # ... announces 80
+    with pytest.raises(ValueError, match="yielded 50 patches, not the 80 it announced"):
+        extract_features(net, short)
+
+
 # --- slow: whole runs as users start them ---------------------------------------------------------
 
 
