@@ -23,8 +23,28 @@ Also per noise level of the cache (Gaussian 0.1 ... impulsive 0.6), as trained a
 alpha^n is there to adapt the network to the noise intensity. A model whose offsets the angles steer should lose
 clearly more than the run-to-run spread when they are scrambled.
 
-Result (``python benchmarks/alpha_sensitivity.py hyper_md.wide_mid_long2 hyper_md.wide_mid_long2_data2x``) in the
-module's record ``runs/alpha_sensitivity/`` and the issue's closing note.
+Result (``python benchmarks/alpha_sensitivity.py hyper_md.wide_mid_long2 hyper_md.wide_mid_long2_data2x
+hyper_md.wide_mid_long2_dataall --out runs/alpha_sensitivity/wide_mid_long2_feature_budget.json``, about 2 minutes on
+one thread; the printout beside it as ``.txt``): three hyper_md on the same stage 1 whose stages 2-3 trained 8 + 8
+epochs over 300k, 600k and all 1.28M cached training features, on the 32,768 validation patches:
+
+=====================  ======  ======  ======
+condition              300k    600k    1.28M
+=====================  ======  ======  ======
+as trained             7.573   7.500   7.437
+alpha shuffled         7.653   7.651   7.657
+alpha at its median    7.597   7.550   7.536
+alpha^n shuffled       7.645   7.623   7.613
+alpha^g shuffled       7.593   7.543   7.510
+category shuffled      8.029   8.016   8.012
+no offsets             7.579   7.543   7.506
+=====================  ======  ======  ======
+
+N_M's offsets are steered by the angles (scrambling them is worse than no offsets at all) and what they add grows
+with the features they train on: 0.006 degrees over the candidates at 300k, 0.043 at 600k, 0.069 at 1.28M, while
+the cost of scrambled angles grows from 0.08 to 0.22 and alpha^g, nearly unused at 300k, starts to count. The
+category candidates matter more (0.45-0.58 when scrambled). The offsets help at every noise level of the 1.28M
+model (0.03-0.12 degrees), with no trend in the level (Gaussian mean 0.064, impulsive 0.073).
 """
 
 from __future__ import annotations
@@ -143,9 +163,10 @@ def main(argv: list[str] | None = None) -> int:
     records = [measure(m, args.patches, args.seed) for m in args.models]
     names = list(records[0]["mean_E_a"])
     print(f"mean angle (degrees) on {records[0]['patches']} validation patches of the held-out meshes, one network pass")
-    print(f"{'condition':<22}" + "".join(f"{r['model'][-28:]:>30}" for r in records))
+    width = max(len(r["model"]) for r in records) + 2
+    print(f"{'condition':<22}" + "".join(f"{r['model']:>{width}}" for r in records))
     for k in names:
-        print(f"{k:<22}" + "".join(f"{r['mean_E_a'].get(k, float('nan')):>30.3f}" for r in records))
+        print(f"{k:<22}" + "".join(f"{r['mean_E_a'].get(k, float('nan')):>{width}.3f}" for r in records))
     for r in records:
         print(f"\n{r['model']}: by noise level (as trained / alpha shuffled / no offsets)")
         for level, v in r["by_noise_level"].items():
