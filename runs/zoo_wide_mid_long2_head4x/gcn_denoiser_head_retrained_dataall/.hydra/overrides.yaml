@@ -1,0 +1,7 @@
+- experiment=zoo_wide_mid
+- model=gcn_denoiser_head_retrained
+- init_from=runs/curve/mid_cont/stage1/final.ckpt
+- stages.stage1.epochs=30
+- stages.stage1.lr=3e-4
+- features.max_patches=null
+- stages.stage2.epochs=16

@@ -1,0 +1,6 @@
+- experiment=zoo_wide_mid
+- model=hyper_md
+- init_from=runs/curve/mid_cont/stage1/final.ckpt
+- stages.stage1.epochs=30
+- stages.stage1.lr=3e-4
+- features.max_patches=null
