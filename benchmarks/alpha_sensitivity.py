@@ -65,46 +65,27 @@ from hypermd.models.denoiser import decode_normal
 
 
 def held_out_patches(entry: zoo.ZooEntry, patches: int | None, seed: int):
-    """The model's validation patches (its recorded data config), a seeded subset of ``patches`` of them, and noise levels."""
+    """Batches of the model's validation patches (its recorded data config; at most ``patches`` of them, a seeded
+    subset), the noise level of each patch in batch order, and the levels' names."""
     import hydra
     from omegaconf import OmegaConf
 
-    data = hydra.utils.instantiate(OmegaConf.create(entry.config)["data"])
+    config = OmegaConf.create(entry.config)["data"]
+    data = hydra.utils.instantiate(config)
     data.setup("fit")
     val = data.val_dataset
-    rows = np.arange(len(val))
-    if patches is not None and patches < len(val):
-        rows = np.sort(np.random.default_rng(seed).choice(len(val), size=patches, replace=False))
-    noise = hydra.utils.instantiate(OmegaConf.create(entry.config)["data"]["noise"]).describe()
+    batches = patch_batches(val, 256, patches, seed)
+    noise = hydra.utils.instantiate(config["noise"]).describe()
     # the cache's copy index runs over levels, then over the noisy copies of a level
-    copies = np.asarray(val._arrays()["copy"][val.index[rows]], dtype=np.int64) // int(noise["copies"])
+    copies = np.asarray(val._arrays()["copy"][val.index[batches.index]], dtype=np.int64) // int(noise["copies"])
     levels = [f"{kind} {level:g}" for kind, level in noise["levels"]]
-    return val, rows, copies, levels
-
-
-class _Subset:
-    """``dataset`` restricted to ``rows`` (what :func:`patch_batches` indexes)."""
-
-    def __init__(self, dataset, rows: np.ndarray) -> None:
-        self.dataset, self.rows = dataset, rows
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def __getitem__(self, position):
-        return self.dataset[self.rows[position]]
+    return val, batches, copies, levels
 
 
 @torch.inference_mode()
 def angle_errors(net, h: torch.Tensor, target: torch.Tensor, alpha: torch.Tensor, category: torch.Tensor, offsets: bool = True) -> np.ndarray:
     """Per-patch angle (degrees) between the head's prediction on features ``h`` and ``target``."""
-    hypernet = net.hypernet
-    if not offsets:
-        net.hypernet = None
-    try:
-        out = torch.cat([net.head_forward(h[s : s + 8192], alpha[s : s + 8192], category[s : s + 8192]) for s in range(0, len(h), 8192)])
-    finally:
-        net.hypernet = hypernet
+    out = torch.cat([net.head_forward(h[s : s + 8192], alpha[s : s + 8192], category[s : s + 8192], offsets) for s in range(0, len(h), 8192)])
     return normal_angle_degrees(decode_normal(out), target).numpy()
 
 
@@ -115,8 +96,8 @@ def measure(name: str, patches: int | None, seed: int) -> dict:
     if net.hypernet is None:
         raise SystemExit(f"error: {name} has no hyper-network (N_M); give a hyper_md model")
     start = time.perf_counter()
-    val, rows, copies, levels = held_out_patches(entry, patches, seed)
-    feats = extract_features(net, patch_batches(_Subset(val, rows), 256), f"M_FE features ({name})")
+    val, batches, copies, levels = held_out_patches(entry, patches, seed)
+    feats = extract_features(net, batches, f"M_FE features ({name})")
     h, target, alpha, category = (feats.tensors[k] for k in ("h", "target", "alpha", "category"))
     rng = np.random.default_rng(seed + 1)
     perm = torch.from_numpy(rng.permutation(len(h)))

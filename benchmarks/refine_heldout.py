@@ -62,7 +62,10 @@ def network_outputs(
     out = []
     for case in noisy_cases(meshes, noise):
         path = cache / f"{model}.{iterations}.{case['mesh']}.{case['kind']}{case['level']:g}.npz"
-        saved = dict(np.load(path)) if path.exists() else None  # read once (an NpzFile reads at every access)
+        saved = None
+        if path.exists():
+            with np.load(path) as stored:  # read once (an NpzFile reads at every access) and closed
+                saved = dict(stored)
         # A name is not a mesh (a procedural shape's name omits its face range): a cached output must fit its case.
         if saved is None or saved["vertices"].shape != case["noisy"].shape or len(saved["guidance"]) != len(case["faces"]):
             for vertices, guidance, _ in runner.network_steps(case["noisy"], case["faces"], schedule):

@@ -392,7 +392,20 @@ class _RandomPatches:
         }
 
 
-def test_extracted_features_preallocated_equal_the_concatenated_and_follow_the_index():
+class _Announced:
+    """Patch batches that announce ``patches`` in all, whatever they yield."""
+
+    def __init__(self, batches: list, patches: int) -> None:
+        self.batches, self.patches = batches, patches
+
+    def __len__(self) -> int:
+        return len(self.batches)
+
+    def __iter__(self):
+        return iter(self.batches)
+
+
+def test_extracted_features_equal_a_loop_over_the_batches_and_follow_the_index():
     from hypermd.lit.features import extract_features
     from hypermd.models import create_model
 
@@ -401,31 +414,35 @@ def test_extracted_features_preallocated_equal_the_concatenated_and_follow_the_i
     data = _RandomPatches(300)
     batches = patch_batches(data, batch_size=64, max_patches=200, seed=3)
     assert batches.patches == 200
-    fast = extract_features(net, batches)  # preallocated: the loader announces its patches
-    plain = extract_features(net, list(batches))  # a list does not: pieces concatenated
+    out = extract_features(net, batches)
     assert net.training  # the mode is restored
-    assert len(fast) == 200 and fast.tensors["h"].shape == (200, 2 * net.config.fusion_width)
-    for key in ("h", "target", "alpha", "category"):
-        assert fast.tensors[key].dtype == plain.tensors[key].dtype
-        assert torch.equal(fast.tensors[key], plain.tensors[key]), key
+    net.eval()
+    with torch.inference_mode():  # the reference: each batch through M_FE, pieces concatenated
+        pieces = [(net.extract(b["features"], b["neighbors"], b["mask"]), b) for b in batches]
+    reference = {"h": torch.cat([h for h, _ in pieces]), **{k: torch.cat([b[k] for _, b in pieces]) for k in ("target", "alpha", "category")}}
+    assert len(out) == 200 and out.tensors["h"].shape == (200, 2 * net.config.fusion_width)
+    for key, value in reference.items():
+        assert out.tensors[key].dtype == value.dtype
+        assert torch.equal(out.tensors[key], value), key
     # row i is patch batches.index[i]
-    assert torch.equal(fast.tensors["category"], data.category[torch.as_tensor(batches.index)])
+    assert torch.equal(out.tensors["category"], data.category[torch.as_tensor(batches.index)])
     with torch.inference_mode():
-        net.eval()
         one = net.extract(*(data[batches.index[:1]][k] for k in ("features", "neighbors", "mask")))
-    torch.testing.assert_close(fast.tensors["h"][:1], one, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(out.tensors["h"][:1], one, rtol=1e-5, atol=1e-6)
 
 
-def test_extract_features_refuses_a_loader_that_breaks_its_count():
+def test_extract_features_refuses_a_loader_that_breaks_or_lacks_its_count():
     from hypermd.lit.features import extract_features
     from hypermd.models import create_model
 
     net = create_model("gcn_denoiser", preset="cpu")
-    short = patch_batches(_RandomPatches(100), batch_size=32)
-    short.index = short.index[:50]  # yields 50 ...
-    short.__class__ = type("Liar", (patch_batches,), {"patches": property(lambda self: 80)})  # ... announces 80
+    batches = list(patch_batches(_RandomPatches(50), batch_size=32))  # 32 + 18 patches
     with pytest.raises(ValueError, match="yielded 50 patches, not the 80 it announced"):
-        extract_features(net, short)
+        extract_features(net, _Announced(batches, 80))
+    with pytest.raises(ValueError, match="yielded more than the 40 patches it announced"):
+        extract_features(net, _Announced(batches, 40))
+    with pytest.raises(TypeError, match="announce their patch count"):
+        extract_features(net, batches)
 
 
 # --- slow: whole runs as users start them ---------------------------------------------------------

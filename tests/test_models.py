@@ -166,18 +166,22 @@ def test_hyper_head_matches_per_facet_weights():
     alpha = torch.rand(40, 2, generator=g, dtype=torch.float64) * 90.0
     category = torch.arange(40) % 12 + 1
     fast = model.head_forward(h, alpha, category)
+    base = model.head_forward(h, None, category, offsets=False)  # the candidates alone: no alpha needed
     bank, hyper = model.candidates, model.hypernet
     for i in range(40):
         features = hyper(alpha[i : i + 1])
-        x = h[i]
+        x, y = h[i], h[i]
         for layer, (weight, bias) in enumerate(zip(bank.weights, bank.biases)):
             f = features[layer][0]
             w = weight[category[i] - 1] + torch.einsum("k,koi->oi", f, hyper.weight_basis[layer])  # the facet's own matrix
             b = bias[category[i] - 1] + f @ hyper.bias_basis[layer]
             x = w @ x + b
+            y = weight[category[i] - 1] @ y + bias[category[i] - 1]
             if layer < len(bank.weights) - 1:
-                x = F.leaky_relu(x, bank.negative_slope)
+                x, y = F.leaky_relu(x, bank.negative_slope), F.leaky_relu(y, bank.negative_slope)
         torch.testing.assert_close(fast[i], x)
+        torch.testing.assert_close(base[i], y)
+    assert not torch.allclose(fast, base)  # the randomized offsets do change the output
 
 
 def test_grouped_candidates_match_a_loop_over_categories():

@@ -84,33 +84,37 @@ def extract_features(net: torch.nn.Module, loader: Iterable[Mapping[str, Tensor]
     net
         A registered model; it runs in eval mode and its mode is restored after.
     loader
-        Contract patch batches, e.g. :func:`patch_batches` of ``PatchDataModule.train_dataset``.
+        Contract patch batches that say how many patches they hold in all (``loader.patches``):
+        :func:`patch_batches` of ``PatchDataModule.train_dataset``, for instance.
+
+    Raises
+    ------
+    TypeError
+        A loader without ``patches``.
+    ValueError
+        A loader that yields more or fewer patches than it announced.
 
     Notes
     -----
-    A loader that says how many patches it yields (``loader.patches``, as :func:`patch_batches` does) gets its
-    rows written into tensors allocated once at the first batch. Collecting per-batch pieces and concatenating
-    them (what any other iterable gets) needs twice the features' memory at the end and, worse, leaves the
-    allocator's heap fragmented: the small pieces kept alive between each batch's freed activations pin it, so
-    glibc returned none of it. Measured with the ``mid`` preset over 100k patches (100 MB of features), the
+    The rows are written into tensors allocated once, at the first batch. Collecting per-batch pieces and
+    concatenating them (what this did before) needs twice the features' memory at the end and, worse, leaves
+    the allocator's heap fragmented: the small pieces kept alive between each batch's freed activations pin it,
+    so glibc returned none of it. Measured with the ``mid`` preset over 100k patches (100 MB of features), the
     process's anonymous memory grew by 836 MB with the pieces (90 MB after ``malloc_trim``) and by 164 MB
     preallocated; a fit over the 1.28M training patches of the zoo's data held 8.2 GB of anonymous memory
     in stage 3 with the pieces, for 1.3 GB of features.
     """
+    total = getattr(loader, "patches", None)
+    if total is None:
+        raise TypeError(f"extract_features needs batches that announce their patch count (.patches), e.g. patch_batches; got {type(loader).__name__}")
     was_training = net.training
     net.eval()
-    total = getattr(loader, "patches", None)
-    parts: dict[str, list[Tensor]] = {k: [] for k in FEATURE_KEYS}
     out: dict[str, Tensor] = {}
     filled = 0
     device = next(net.parameters()).device
-    for batch in tqdm(loader, desc=description, leave=False, total=getattr(loader, "__len__", lambda: None)()):
+    for batch in tqdm(loader, desc=description, leave=False, total=len(loader)):
         h = net.extract(batch["features"].to(device).float(), batch["neighbors"].to(device).long(), batch["mask"].to(device))
         rows = {"h": h.float().cpu(), **{key: batch[key] for key in FEATURE_KEYS[1:]}}
-        if total is None:
-            for key, value in rows.items():
-                parts[key].append(value)
-            continue
         if not out:
             out = {key: torch.empty((total, *value.shape[1:]), dtype=value.dtype) for key, value in rows.items()}
         n = len(rows["h"])
@@ -120,8 +124,6 @@ def extract_features(net: torch.nn.Module, loader: Iterable[Mapping[str, Tensor]
             out[key][filled : filled + n] = value
         filled += n
     net.train(was_training)
-    if total is None:
-        return FeatureDataset({k: torch.cat(v) for k, v in parts.items()})
     if filled != total:
         raise ValueError(f"the loader yielded {filled} patches, not the {total} it announced")
     return FeatureDataset(out)

@@ -108,7 +108,7 @@ class HyperMD(nn.Module):
         """M_FE, ``(B, N, C), (B, N, K), (B, N) -> (B, D)``; see :meth:`Denoiser.extract`."""
         return self.denoiser.extract(features, neighbors, mask)
 
-    def head_forward(self, h: Tensor, alpha: Tensor | None = None, category: Tensor | None = None) -> Tensor:
+    def head_forward(self, h: Tensor, alpha: Tensor | None = None, category: Tensor | None = None, offsets: bool = True) -> Tensor:
         """The (customized) M_NI on pooled features.
 
         Parameters
@@ -119,6 +119,9 @@ class HyperMD(nn.Module):
             alpha^n, alpha^g in degrees; needed when ``uses_offsets``.
         category : (B,) int64
             Table 1 category in 1..12; needed when ``uses_candidates``.
+        offsets
+            False: the candidates alone, without N_M's fine-grained offsets (what stage 2 left; diagnostics compare
+            the two, ``benchmarks/alpha_sensitivity.py``); alpha is then not needed.
 
         Returns
         -------
@@ -126,7 +129,8 @@ class HyperMD(nn.Module):
         """
         if self.candidates is None:
             return self.denoiser.head(h)
-        if self.uses_offsets and alpha is None:
+        hypernet = self.hypernet if offsets else None
+        if hypernet is not None and alpha is None:
             raise ValueError("this model's hyper-network needs alpha")
         if self.uses_candidates and category is None:
             raise ValueError("this model's candidates need category")
@@ -134,7 +138,7 @@ class HyperMD(nn.Module):
             index = category - 1
         else:
             index = torch.zeros(h.shape[0], dtype=torch.long, device=h.device)
-        return self.candidates(h, index, self.hypernet, alpha)
+        return self.candidates(h, index, hypernet, alpha)
 
     def forward(self, batch: Mapping[str, Tensor]) -> Tensor:
         """``(B, 3)`` prediction in (0, 1) space from a patch batch (alpha and category used when needed)."""
