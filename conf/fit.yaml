@@ -10,7 +10,8 @@ defaults:
   - stages: default
   - experiment: null
 
-# null runs every stage the model needs; 1, 2 or 3 runs that stage only (with init_from for 2 and 3);
+# null runs every stage the model needs; 1, 2 or 3 runs that stage only (with init_from for 2 and 3); a list,
+# e.g. [2,3] with init_from=STAGE1.ckpt, runs those consecutive stages on one feature extraction;
 # cascade trains GCN-Denoiser's second network on the first one's output (hypermd/cascade.py, stages.cascade).
 stage: null
 # Checkpoint of the previous stage, for `stage=2` / `stage=3`; for `stage=cascade` the first network

@@ -10,6 +10,7 @@ Examples::
     python -m hypermd.fit model=hyper_md                      # stages 1 -> 2 -> 3 on synthetic meshes
     python -m hypermd.fit model=gcn_denoiser data=shared      # stage 1 only, on ../shared/meshes/train
     python -m hypermd.fit model=hyper_md stage=2 init_from=outputs/.../stage1/final.ckpt
+    python -m hypermd.fit model=hyper_md stage=[2,3] init_from=outputs/.../stage1/final.ckpt   # the head on a given N_D
     python -m hypermd.fit model=hyper_md run_dir=outputs/fit/hyper_md/2026-12-12_08-00-00   # resume
     python -m hypermd.fit experiment=zoo_wide_cpu stage=cascade init_from=hyper_md.wide_cpu_adaptive   # a second network
     python -m hypermd.fit -m model=hyper_md,hyper_md_no_coarse,hyper_md_no_fine,hyper_md_no_alpha_n,hyper_md_no_alpha_g
@@ -144,6 +145,42 @@ def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int, plan: dict
     )
 
 
+def asked_stages(stage: Any, needs: tuple[int, ...] | list[int], model: str) -> list[int]:
+    """The stages a ``stage=`` value runs: ``null`` every stage the model needs, ``2`` that one, ``[2,3]`` those.
+
+    A list must name consecutive stages of the model in order (``stage=[2,3] init_from=STAGE1.ckpt`` trains the
+    head on one feature extraction, e.g. on other data than the stage 1 it starts from was trained on).
+    """
+    if stage is None:
+        return list(needs)
+    values = list(stage) if OmegaConf.is_list(stage) or isinstance(stage, (list, tuple)) else [stage]
+    try:
+        stages = [int(v) for v in values]
+    except (TypeError, ValueError):
+        raise ValueError(f"stage={stage}: expected null, a stage number or a list of them (e.g. stage=[2,3])") from None
+    wrong = [s for s in stages if s not in needs]
+    if not stages or wrong:
+        raise ValueError(f"model {model!r} has stages {list(needs)}; cannot run {wrong or stages}")
+    first = list(needs).index(stages[0])
+    if stages != list(needs)[first : first + len(stages)]:
+        raise ValueError(f"stage={stages}: a list of stages must be consecutive stages of {model!r} in order, one of {list(needs)}")
+    return stages
+
+
+def _stage1_from(init_from: Path) -> dict[str, Any]:
+    """The stage-1 record of a run whose first stage is later (``stage=[2,3] init_from=STAGE1.ckpt``).
+
+    ``cpu_minutes`` is the checkpoint's own training time and ``start_cpu_minutes`` that of the start it continued
+    (both saved with it), so the zoo's training total counts the stage 1 the head was trained on.
+    """
+    checkpoint = load_torch(init_from, allow_unsealed=True)
+    cpu = checkpoint.get("hypermd_cpu_seconds")
+    record: dict[str, Any] = {"from": str(init_from), "cpu_minutes": None if cpu is None else float(cpu) / 60.0}
+    if checkpoint.get("hypermd_start_cpu_seconds"):  # 0.0 in a stage 1 trained from scratch
+        record.update(start="(recorded in the checkpoint)", start_cpu_minutes=float(checkpoint["hypermd_start_cpu_seconds"]) / 60.0)
+    return record
+
+
 def _start_cpu(init_from: Path) -> dict[str, Any]:
     """A continued stage 1's record of the CPU time that trained its start (``init_from``), where that file has one.
 
@@ -257,10 +294,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         return train_cascade(cfg, watch, _trainer)
     run_dir = Path(cfg.run_dir)
     needs = create_model(cfg.model.name, **_container(cfg.model.kwargs)).needs_stages
-    stages = [int(cfg.stage)] if cfg.stage is not None else list(needs)
-    wrong = [s for s in stages if s not in needs]
-    if wrong:
-        raise ValueError(f"model {cfg.model.name!r} has stages {needs}; cannot run {wrong}")
+    stages = asked_stages(cfg.stage, needs, cfg.model.name)
     start_from: Path | None = Path(cfg.init_from) if cfg.init_from else None
     if stages[0] != 1 and start_from is None:
         # a single later stage in a run folder continues from the stage before it there
@@ -276,6 +310,8 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
     summary: dict[str, Any] = {"model": cfg.model.name, "kwargs": _container(cfg.model.kwargs), "stages": {}}
     earlier = json.loads((run_dir / "summary.json").read_text())["stages"] if (run_dir / "summary.json").exists() else {}
     previous = start_from
+    if stages[0] != 1 and 1 in needs and cfg.init_from is not None and int(read_torch_stage(Path(cfg.init_from))) == 1:
+        summary["stages"]["stage1"] = earlier.get("stage1") or _stage1_from(Path(cfg.init_from))
     features: tuple | None = None
     key = stage1_key(cfg)
     cap = cfg.features.max_patches

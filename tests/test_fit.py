@@ -176,7 +176,42 @@ def test_single_stage_from_checkpoint(tmp_path, mesh_folder):
     train(fit_cfg(tmp_path / "a", mesh_folder, "model=gcn_denoiser", "reuse_stage1=false"))
     ckpt = tmp_path / "a" / "run" / "stage1" / "final.ckpt"
     summary = train(fit_cfg(tmp_path / "b", mesh_folder, "model=hyper_md_no_fine", "stage=2", f"init_from={ckpt}"))
-    assert list(summary["stages"]) == ["stage2"]
+    assert list(summary["stages"]) == ["stage1", "stage2"]
+    # the stage 1 the head was trained on is recorded with its own CPU time, so the zoo's total counts it
+    own = load_torch(ckpt, allow_unsealed=True)["hypermd_cpu_seconds"] / 60.0
+    assert summary["stages"]["stage1"] == {"from": str(ckpt), "cpu_minutes": pytest.approx(own)}
+    assert summary["stages"]["stage2"]["seconds"] > 0
+
+
+def test_a_list_of_stages_from_a_stage1_checkpoint(tmp_path, mesh_folder, monkeypatch):
+    # stage=[2,3] trains the head on one feature extraction (e.g. on other data than stage 1's) and exports it
+    import hypermd.fit as fit
+
+    train(fit_cfg(tmp_path / "a", mesh_folder, "model=gcn_denoiser", "reuse_stage1=false"))
+    ckpt = tmp_path / "a" / "run" / "stage1" / "final.ckpt"
+    calls = []
+    real = fit.extract_features
+    monkeypatch.setattr(fit, "extract_features", lambda *a, **k: calls.append(a[2]) or real(*a, **k))
+    summary = train(fit_cfg(tmp_path / "b", mesh_folder, "model=hyper_md", "stage=[2,3]", f"init_from={ckpt}"))
+    assert list(summary["stages"]) == ["stage1", "stage2", "stage3"]
+    assert summary["stages"]["stage1"]["from"] == str(ckpt)
+    assert len(calls) == 2  # train and validation features, once for both stages
+    run = tmp_path / "b" / "run"
+    first, third = _weights(ckpt, "net.denoiser."), _weights(run / "stage3" / "final.ckpt", "net.denoiser.")
+    assert first and all(torch.equal(first[k], third[k]) for k in first)  # N_D untouched by the head's stages
+    assert (run / "model.pt").exists() and json.loads((run / "summary.json").read_text())["stages"]["stage1"]["from"] == str(ckpt)
+    # rerun: both stages done, the records kept
+    again = train(fit_cfg(tmp_path / "b", mesh_folder, "model=hyper_md", "stage=[2,3]", f"init_from={ckpt}"))
+    assert again["stages"]["stage2"] == summary["stages"]["stage2"] and again["stages"]["stage1"] == summary["stages"]["stage1"]
+
+
+@pytest.mark.parametrize(
+    "stage, message",
+    [("[3,2]", "consecutive stages"), ("[1,3]", "consecutive stages"), ("[2,4]", "cannot run \\[4\\]"), ("[]", "cannot run"), ("two", "expected null")],
+)
+def test_a_wrong_list_of_stages_is_refused(tmp_path, mesh_folder, stage, message):
+    with pytest.raises(ValueError, match=message):
+        train(fit_cfg(tmp_path, mesh_folder, "model=hyper_md", f"stage={stage}"))
 
 
 def _weights(path: Path, prefix: str) -> dict[str, torch.Tensor]:

@@ -3,6 +3,8 @@
 Their stage 1 (runs/curve/mid_cont2) continued runs/curve/mid_cont, which continued runs/curve/mid. fit records
 only the direct start's own CPU time (``start_cpu_minutes``: mid_cont's 33.1 CPU-minutes), so the 71.0 of the mid
 run itself (hyper_md.wide_mid_long's ``start_cpu_minutes``, its first session backfilled) is added here, once.
+A head trained on that stage 1 by ``fit stage=[2,3] init_from=runs/curve/mid_cont2/stage1/final.ckpt`` records the
+file's own 108.9 CPU-minutes only (the file predates the start record): it gets hyper_md.wide_mid_long2's chain.
 Run from the repository root: ``python runs/zoo_wide_mid_long2/backfill_start_chain.py``.
 """
 
@@ -13,11 +15,23 @@ from hypermd import zoo
 mid = zoo.entries()["hyper_md.wide_mid_long"].metrics["training"]["stage1"]["start_cpu_minutes"]
 
 
+STAGE1 = "runs/curve/mid_cont2/stage1/final.ckpt"
+chain = zoo.entries()["hyper_md.wide_mid_long2"].metrics["training"]["stage1"]  # mended already
+
+
 def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
     training = dict(entry.metrics["training"])
     stage1 = dict(training["stage1"])
     if "start_chain" in stage1:
         return entry  # already done
+    if stage1.get("from") == STAGE1 and "start_cpu_minutes" not in stage1:
+        # a head trained from that file (fit stage=[2,3] init_from=...): the file carries only its own CPU time,
+        # and its chain is the one of hyper_md.wide_mid_long2's stage 1 (the same file)
+        stage1.update(start=chain["start"], start_cpu_minutes=chain["start_cpu_minutes"], start_chain=chain["start_chain"])
+        training["stage1"] = stage1
+        if training.get("cpu_minutes_total") is not None:
+            training["cpu_minutes_total"] += chain["start_cpu_minutes"]
+        return dataclasses.replace(entry, metrics={**entry.metrics, "training": training})
     stage1["start_chain"] = f"runs/curve/mid_cont ({stage1['start_cpu_minutes']:.1f} CPU-min) after runs/curve/mid ({mid:.1f})"
     stage1["start_cpu_minutes"] += mid
     training["stage1"] = stage1
