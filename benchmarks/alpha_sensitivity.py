@@ -89,12 +89,16 @@ def angle_errors(net, h: torch.Tensor, target: torch.Tensor, alpha: torch.Tensor
     return normal_angle_degrees(decode_normal(out), target).numpy()
 
 
-def measure(name: str, patches: int | None, seed: int) -> dict:
-    """Every condition of the module docstring for zoo model ``name``."""
-    entry = zoo.entries()[name]
+def measure(name: str, patches: int | None, seed: int, patches_of: str | None = None) -> dict:
+    """Every condition of the module docstring for zoo model ``name`` (on ``patches_of``'s validation patches if given).
+
+    A model without N_M (e.g. ``gcn_denoiser_head_retrained``, the control of a hyper_md row) gets "as trained" alone.
+    """
+    entries = zoo.entries()
+    entry = entries[patches_of or name]
     net = zoo.load(name).eval()
-    if net.hypernet is None:
-        raise SystemExit(f"error: {name} has no hyper-network (N_M); give a hyper_md model")
+    if not hasattr(net, "head_forward"):
+        raise SystemExit(f"error: {name} has no head on pooled features (a {type(net).__name__}); give a hyper_md-family model")
     start = time.perf_counter()
     val, batches, copies, levels = held_out_patches(entry, patches, seed)
     feats = extract_features(net, batches, f"M_FE features ({name})")
@@ -102,13 +106,12 @@ def measure(name: str, patches: int | None, seed: int) -> dict:
     rng = np.random.default_rng(seed + 1)
     perm = torch.from_numpy(rng.permutation(len(h)))
     shuffled = alpha[perm]
-    conditions = {
-        "as trained": (alpha, category, True),
-        "alpha shuffled": (shuffled, category, True),
-        "alpha at its median": (alpha.median(dim=0).values.expand_as(alpha).contiguous(), category, True),
-        "alpha^n shuffled": (torch.stack([shuffled[:, 0], alpha[:, 1]], 1), category, True),
-        "alpha^g shuffled": (torch.stack([alpha[:, 0], shuffled[:, 1]], 1), category, True),
-    }
+    conditions = {"as trained": (alpha, category, True)}
+    if net.hypernet is not None:
+        conditions["alpha shuffled"] = (shuffled, category, True)
+        conditions["alpha at its median"] = (alpha.median(dim=0).values.expand_as(alpha).contiguous(), category, True)
+        conditions["alpha^n shuffled"] = (torch.stack([shuffled[:, 0], alpha[:, 1]], 1), category, True)
+        conditions["alpha^g shuffled"] = (torch.stack([alpha[:, 0], shuffled[:, 1]], 1), category, True)
     if net.uses_candidates:
         conditions["category shuffled"] = (alpha, category[torch.from_numpy(rng.permutation(len(h)))], True)
         conditions["no offsets"] = (alpha, category, False)
@@ -116,14 +119,14 @@ def measure(name: str, patches: int | None, seed: int) -> dict:
     by_level = {
         levels[lv]: {
             "patches": int((copies == lv).sum()),
-            "as trained": float(errors["as trained"][copies == lv].mean()),
-            "alpha shuffled": float(errors["alpha shuffled"][copies == lv].mean()),
+            **{k: float(errors[k][copies == lv].mean()) for k in ("as trained", "alpha shuffled") if k in errors},
             **({"no offsets": float(errors["no offsets"][copies == lv].mean())} if "no offsets" in errors else {}),
         }
         for lv in np.unique(copies)
     }
     return {
         "model": name,
+        "patches_of": patches_of or name,
         "patches": len(h),
         "held_out_meshes": list(val.meshes),
         "seed": seed,
@@ -135,15 +138,20 @@ def measure(name: str, patches: int | None, seed: int) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("models", nargs="+", help="zoo names of hyper_md models")
+    parser.add_argument("models", nargs="+", help="zoo names of hyper_md models (or of a head-only control: as trained alone)")
+    parser.add_argument(
+        "--patches-of", default=None, metavar="MODEL",
+        help="measure every model on this zoo model's validation patches (its recorded data config), e.g. to compare runs trained on other data",
+    )
     parser.add_argument("--patches", type=int, default=None, help="measure a seeded random subset of this many validation patches (default: all)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=None, help="JSON record (default runs/alpha_sensitivity/<first model>.json)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    records = [measure(m, args.patches, args.seed) for m in args.models]
-    names = list(records[0]["mean_E_a"])
-    print(f"mean angle (degrees) on {records[0]['patches']} validation patches of the held-out meshes, one network pass")
+    records = [measure(m, args.patches, args.seed, args.patches_of) for m in args.models]
+    names = list(dict.fromkeys(k for r in records for k in r["mean_E_a"]))
+    of = f" ({args.patches_of}'s)" if args.patches_of else ""
+    print(f"mean angle (degrees) on {records[0]['patches']} validation patches{of} of the held-out meshes, one network pass")
     width = max(len(r["model"]) for r in records) + 2
     print(f"{'condition':<22}" + "".join(f"{r['model']:>{width}}" for r in records))
     for k in names:
@@ -151,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in records:
         print(f"\n{r['model']}: by noise level (as trained / alpha shuffled / no offsets)")
         for level, v in r["by_noise_level"].items():
-            print(f"  {level:<14} {v['patches']:>6}  {v['as trained']:7.3f}  {v['alpha shuffled']:7.3f}  {v.get('no offsets', float('nan')):7.3f}")
+            print(f"  {level:<14} {v['patches']:>6}  {v['as trained']:7.3f}  {v.get('alpha shuffled', float('nan')):7.3f}  {v.get('no offsets', float('nan')):7.3f}")
     out = args.out or Path("runs/alpha_sensitivity") / f"{args.models[0]}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"command": "python benchmarks/alpha_sensitivity.py " + " ".join(sys.argv[1:]), "records": records}, indent=2))

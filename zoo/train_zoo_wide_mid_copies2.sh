@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The default's N_D trained on more distinct data: stage 1 continued from runs/curve/mid_cont2 (the default's stage 1,
+# trained on one noisy copy per level) for 30 more epochs of 100k patches, warm restart at 3e-4, on two noisy copies
+# per level (data.noise.copies=2: 2.56M distinct training patches instead of 1.28M; copy 0 is the noise of before).
+# Its validation patches are the copies=2 config's subset, so its curve starts from what mid_cont2's N_D scores there
+# (python benchmarks/alpha_sensitivity.py hyper_md_no_hypernet.wide_mid_long2 --patches-of hyper_md.wide_mid_long2_copies2).
+# Then, as for the default (zoo/train_zoo_wide_mid_long2.sh, zoo/train_zoo_wide_mid_long2_head4x.sh hyper_md_dataall):
+# hyper_md's stages 2 + 3 over every cached training patch, its schedule searched on the held-out training meshes,
+# the cascade and its schedule (the test set only measures).
+# Run from the repository root:  bash zoo/train_zoo_wide_mid_copies2.sh [stage1]   (logs in runs/zoo_wide_mid_copies2/;
+# `stage1` stops after the N_D). Each fit resumes its run folder when run again, so an interrupted run goes on by
+# running the same line. The fit of hyper_md finds the N_D in the stage-1 store (key 13bbcb977a66d92e: same data,
+# N_D, stage-1 settings and start); on a machine whose store lacks it, seed it from the committed run:
+#   cp runs/curve/mid_cont3_copies2/stage1/final.ckpt "${HYPERMD_CACHE:-$HOME/.cache/hypermd}/stage1/13bbcb977a66d92e.ckpt"
+set -euo pipefail
+export OMP_NUM_THREADS=1
+T=${HYPERMD_MESHES:-../shared/meshes}/test
+L=runs/zoo_wide_mid_copies2
+CONT="data.noise.copies=2 init_from=runs/curve/mid_cont2/stage1/final.ckpt stages.stage1.epochs=30 stages.stage1.lr=3e-4"
+mkdir -p $L
+python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid $CONT threads=1 \
+  hydra.run.dir=runs/curve/mid_cont3_copies2 >> $L/stage1.log 2>&1
+[ "${1:-}" = stage1 ] && exit 0
+python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md $CONT features.max_patches=null threads=1 \
+  hydra.run.dir=$L/hyper_md >> $L/hyper_md.log 2>&1
+python -m hypermd.publish $L/hyper_md --tag wide_mid_copies2 --no-tune >> $L/publish.log 2>&1
+python -m hypermd.publish --retune hyper_md.wide_mid_copies2 --iterations 2 --test "$T" >> $L/publish.log 2>&1
+python -m hypermd.fit experiment=zoo_wide_mid stage=cascade init_from=hyper_md.wide_mid_copies2 data.build_workers=1 \
+  stages.cascade.epochs=5 threads=1 run_dir=runs/cascade/hyper_md.wide_mid_copies2 >> $L/cascade.log 2>&1
+python -m hypermd.publish runs/cascade/hyper_md.wide_mid_copies2 --tag wide_mid_copies2_cascade >> $L/publish.log 2>&1
+GRID=$(python -c "
+from hypermd import zoo
+d = zoo.entries()['hyper_md.wide_mid_copies2'].denoise
+print(f\"refine_iterations=0,4,8,16 refine_sigma_r={d['refine_sigma_r']} refine_flat_angle={d['refine_flat_angle']} refine_light_ratio=0,2.75\")")
+python -m hypermd.publish --retune hyper_md.wide_mid_copies2_cascade --iterations 2 --grid $GRID --test "$T" >> $L/publish.log 2>&1
