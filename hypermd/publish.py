@@ -356,7 +356,9 @@ def _noise_text(noise: str) -> str:
     if len(levels) < 2 or not all(levels[:2]):
         return noise
     (g, i) = levels[:2]
-    return f"Gaussian {min(g):g}-{max(g):g}, impulsive {min(i) * 100:g}-{max(i) * 100:g} %"
+    copies = re.search(r"(\d+) cop\(y/ies\) per level", noise)
+    more = f", {copies.group(1)} copies per level" if copies and int(copies.group(1)) > 1 else ""
+    return f"Gaussian {min(g):g}-{max(g):g}, impulsive {min(i) * 100:g}-{max(i) * 100:g} %{more}"
 
 
 def zoo_table(root: Path | None = None) -> str:

@@ -238,3 +238,12 @@ def test_zoo_table_schedule_names_the_flat_angle_and_the_cascade():
     gated = {**stored, "refine_light_ratio": 2.75}
     assert _schedule_text(gated) == "2 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), cascade"
     assert _schedule_text({**gated, "refine_light_iterations": 4, "refine_iterations": 3}) == "2 + 3 (σ_r 0.1, flat 5°, 3 below noise ratio 2.75), cascade"
+
+
+def test_zoo_table_noise_names_more_than_one_copy_per_level():
+    from hypermd.publish import _noise_text
+
+    one = "Gaussian [0.1, 0.3, 0.7] x mean edge length, impulsive [0.1, 0.6] of vertices, 1 cop(y/ies) per level, along normal"
+    assert _noise_text(one) == "Gaussian 0.1-0.7, impulsive 10-60 %"
+    assert _noise_text(one.replace("1 cop(y/ies)", "2 cop(y/ies)")) == "Gaussian 0.1-0.7, impulsive 10-60 %, 2 copies per level"
+    assert _noise_text("paired noisy meshes") == "paired noisy meshes"
