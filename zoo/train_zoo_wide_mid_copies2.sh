@@ -9,9 +9,10 @@
 # the cascade and its schedule (the test set only measures).
 # Run from the repository root:  bash zoo/train_zoo_wide_mid_copies2.sh [stage1]   (logs in runs/zoo_wide_mid_copies2/;
 # `stage1` stops after the N_D). Each fit resumes its run folder when run again, so an interrupted run goes on by
-# running the same line. The fit of hyper_md finds the N_D in the stage-1 store (key 13bbcb977a66d92e: same data,
-# N_D, stage-1 settings and start); on a machine whose store lacks it, seed it from the committed run:
-#   cp runs/curve/mid_cont3_copies2/stage1/final.ckpt "${HYPERMD_CACHE:-$HOME/.cache/hypermd}/stage1/13bbcb977a66d92e.ckpt"
+# running the same line. hyper_md's stages start from the committed N_D itself (stage=[2,3] init_from=...), so a new
+# machine needs no stage-1 store entry. (That N_D's checkpoint carries the CPU time of mid_cont2, its start, but not
+# of mid_cont2's own chain, mid_cont and mid: runs/zoo_wide_mid_long2/backfill_start_chain.py must add those 104.1
+# CPU-minutes to the entries, as it does for the *.wide_mid_long2 ones.)
 set -euo pipefail
 export OMP_NUM_THREADS=1
 T=${HYPERMD_MESHES:-../shared/meshes}/test
@@ -21,7 +22,8 @@ mkdir -p $L
 python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid $CONT threads=1 \
   hydra.run.dir=runs/curve/mid_cont3_copies2 >> $L/stage1.log 2>&1
 [ "${1:-}" = stage1 ] && exit 0
-python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md $CONT features.max_patches=null threads=1 \
+python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md data.noise.copies=2 'stage=[2,3]' \
+  init_from=runs/curve/mid_cont3_copies2/stage1/final.ckpt features.max_patches=null threads=1 \
   hydra.run.dir=$L/hyper_md >> $L/hyper_md.log 2>&1
 python -m hypermd.publish $L/hyper_md --tag wide_mid_copies2 --no-tune >> $L/publish.log 2>&1
 python -m hypermd.publish --retune hyper_md.wide_mid_copies2 --iterations 2 --test "$T" >> $L/publish.log 2>&1
