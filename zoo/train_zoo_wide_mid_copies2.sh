@@ -35,3 +35,4 @@ from hypermd import zoo
 d = zoo.entries()['hyper_md.wide_mid_copies2'].denoise
 print(f\"refine_iterations=0,4,8,16 refine_sigma_r={d['refine_sigma_r']} refine_flat_angle={d['refine_flat_angle']} refine_light_ratio=0,2.75\")")
 python -m hypermd.publish --retune hyper_md.wide_mid_copies2_cascade --iterations 2 --grid $GRID --test "$T" >> $L/publish.log 2>&1
+python runs/zoo_wide_mid_long2/backfill_start_chain.py

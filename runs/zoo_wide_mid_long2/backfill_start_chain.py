@@ -5,6 +5,8 @@ only the direct start's own CPU time (``start_cpu_minutes``: mid_cont's 33.1 CPU
 run itself (hyper_md.wide_mid_long's ``start_cpu_minutes``, its first session backfilled) is added here, once.
 A head trained on that stage 1 by ``fit stage=[2,3] init_from=runs/curve/mid_cont2/stage1/final.ckpt`` records the
 file's own 108.9 CPU-minutes only (the file predates the start record): it gets hyper_md.wide_mid_long2's chain.
+The `*.wide_mid_copies2*` entries' stage 1 (runs/curve/mid_cont3_copies2, zoo/train_zoo_wide_mid_copies2.sh) continued
+mid_cont2, whose 108.9 CPU-minutes its checkpoint carries, but not mid_cont2's own chain (mid_cont and mid, 104.1): added.
 Run from the repository root: ``python runs/zoo_wide_mid_long2/backfill_start_chain.py``.
 """
 
@@ -16,7 +18,15 @@ mid = zoo.entries()["hyper_md.wide_mid_long"].metrics["training"]["stage1"]["sta
 
 
 STAGE1 = "runs/curve/mid_cont2/stage1/final.ckpt"
+STAGE1_COPIES2 = "runs/curve/mid_cont3_copies2/stage1/final.ckpt"
 chain = zoo.entries()["hyper_md.wide_mid_long2"].metrics["training"]["stage1"]  # mended already
+
+
+def _add(entry: zoo.ZooEntry, training: dict, stage1: dict, minutes: float) -> zoo.ZooEntry:
+    training["stage1"] = stage1
+    if training.get("cpu_minutes_total") is not None:
+        training["cpu_minutes_total"] += minutes
+    return dataclasses.replace(entry, metrics={**entry.metrics, "training": training})
 
 
 def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
@@ -28,18 +38,17 @@ def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
         # a head trained from that file (fit stage=[2,3] init_from=...): the file carries only its own CPU time,
         # and its chain is the one of hyper_md.wide_mid_long2's stage 1 (the same file)
         stage1.update(start=chain["start"], start_cpu_minutes=chain["start_cpu_minutes"], start_chain=chain["start_chain"])
-        training["stage1"] = stage1
-        if training.get("cpu_minutes_total") is not None:
-            training["cpu_minutes_total"] += chain["start_cpu_minutes"]
-        return dataclasses.replace(entry, metrics={**entry.metrics, "training": training})
+        return _add(entry, training, stage1, chain["start_cpu_minutes"])
+    if stage1.get("from") == STAGE1_COPIES2:
+        # the checkpoint's start record is mid_cont2's own time; mid_cont2's chain comes on top
+        stage1["start_chain"] = f"runs/curve/mid_cont2 ({stage1.get('start_cpu_minutes', 0.0):.1f} CPU-min) after {chain['start_chain']}"
+        stage1["start_cpu_minutes"] = stage1.get("start_cpu_minutes", 0.0) + chain["start_cpu_minutes"]
+        return _add(entry, training, stage1, chain["start_cpu_minutes"])
     stage1["start_chain"] = f"runs/curve/mid_cont ({stage1['start_cpu_minutes']:.1f} CPU-min) after runs/curve/mid ({mid:.1f})"
     stage1["start_cpu_minutes"] += mid
-    training["stage1"] = stage1
-    if training.get("cpu_minutes_total") is not None:
-        training["cpu_minutes_total"] += mid
-    return dataclasses.replace(entry, metrics={**entry.metrics, "training": training})
+    return _add(entry, training, stage1, mid)
 
 
-for name in zoo.list("*.wide_mid_long2*"):
+for name in zoo.list("*.wide_mid_long2*") + zoo.list("*.wide_mid_copies2*"):
     entry = zoo.update_entry(name, fix)
     print(name, round(entry.metrics["training"]["cpu_minutes_total"], 2), "CPU-min")
