@@ -60,6 +60,7 @@ hydra:
         run_dir=outputs/fit/hyper_md/<time>                resume an interrupted run
         compile=true                                       stage 1 through torch.compile (about 1.4x on CPU)
         stage=2 init_from=PATH.ckpt                        one stage from a checkpoint
+        stage=[2,3] init_from=STAGE1.ckpt                  the head's stages on a given N_D (one feature extraction)
         stage=cascade init_from=ZOO_NAME|MODEL.pt          a second network on the first's output (model.pt with both)
         experiment=zoo_shared_cpu                          the zoo's recipe
         hydra/launcher=slurm -m ...                        submit to SLURM (pip install "hypermd[cluster]")
