@@ -10,7 +10,7 @@ Examples::
     python -m hypermd.fit model=hyper_md                      # stages 1 -> 2 -> 3 on synthetic meshes
     python -m hypermd.fit model=gcn_denoiser data=shared      # stage 1 only, on ../shared/meshes/train
     python -m hypermd.fit model=hyper_md stage=2 init_from=outputs/.../stage1/final.ckpt
-    python -m hypermd.fit model=hyper_md stage=[2,3] init_from=outputs/.../stage1/final.ckpt   # the head on a given N_D
+    python -m hypermd.fit model=hyper_md 'stage=[2,3]' init_from=outputs/.../stage1/final.ckpt   # the head on a given N_D
     python -m hypermd.fit model=hyper_md run_dir=outputs/fit/hyper_md/2026-12-12_08-00-00   # resume
     python -m hypermd.fit experiment=zoo_wide_cpu stage=cascade init_from=hyper_md.wide_cpu_adaptive   # a second network
     python -m hypermd.fit -m model=hyper_md,hyper_md_no_coarse,hyper_md_no_fine,hyper_md_no_alpha_n,hyper_md_no_alpha_g
@@ -310,8 +310,12 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
     summary: dict[str, Any] = {"model": cfg.model.name, "kwargs": _container(cfg.model.kwargs), "stages": {}}
     earlier = json.loads((run_dir / "summary.json").read_text())["stages"] if (run_dir / "summary.json").exists() else {}
     previous = start_from
-    if stages[0] != 1 and 1 in needs and cfg.init_from is not None and int(read_torch_stage(Path(cfg.init_from))) == 1:
-        summary["stages"]["stage1"] = earlier.get("stage1") or _stage1_from(Path(cfg.init_from))
+    # a later stage keeps the records of the stages before it: this folder's own (stage=2, then stage=3), or the
+    # stage-1 checkpoint it starts from (stage=[2,3] init_from=...), so the run's training total stays whole
+    for before in (s for s in needs if s < stages[0] and f"stage{s}" in earlier):
+        summary["stages"][f"stage{before}"] = earlier[f"stage{before}"]
+    if stages[0] != 1 and "stage1" not in summary["stages"] and cfg.init_from is not None and int(read_torch_stage(Path(cfg.init_from))) == 1:
+        summary["stages"]["stage1"] = _stage1_from(Path(cfg.init_from))
     features: tuple | None = None
     key = stage1_key(cfg)
     cap = cfg.features.max_patches

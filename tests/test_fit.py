@@ -223,9 +223,12 @@ def test_a_later_stage_alone_continues_from_the_run_folders_stage_before(tmp_pat
     # stage=2 then stage=3 in one run folder: stage 3 starts from stage 2's weights, not from a fresh net
     cfg = lambda *o: fit_cfg(tmp_path, mesh_folder, "model=hyper_md", "reuse_stage1=false", *o)
     train(cfg("stage=1"))
-    train(cfg("stage=2"))
-    train(cfg("stage=3"))
+    second = train(cfg("stage=2"))
+    third = train(cfg("stage=3"))
     run = tmp_path / "run"
+    # each later run keeps the records of the stages before it, so the last summary is the whole run's
+    assert list(third["stages"]) == ["stage1", "stage2", "stage3"]
+    assert third["stages"]["stage2"] == second["stages"]["stage2"] and third["stages"]["stage1"] == second["stages"]["stage1"]
     s1, s2, s3 = (run / f"stage{k}" / "final.ckpt" for k in (1, 2, 3))
     for prefix in ("net.denoiser.", "net.candidates."):
         before, after = _weights(s2, prefix), _weights(s3, prefix)  # both frozen in stage 3
