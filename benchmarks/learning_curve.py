@@ -18,7 +18,8 @@ epochs, patches seen, CPU-minutes, E_a) and draws the curves.
 ``--continued RUN PARENT``: RUN is a new stage 1 started from PARENT's final
 N_D (``init_from=``, e.g. a warm restart of the schedule); its CPU-minutes and
 patches are counted after PARENT's, and it is drawn dashed in PARENT's colour.
-PARENT may itself be an earlier ``--continued`` RUN (drawn dotted).
+PARENT may itself be an earlier ``--continued`` RUN (drawn dotted, a third generation dash-dot).
+``--note RUN TEXT`` adds a remark to RUN's legend entry and table row.
 """
 
 from __future__ import annotations
@@ -85,11 +86,16 @@ def continued(run: Path, parent: dict) -> dict:
 
 
 def plot_label(curve: dict) -> str:
-    """``mid preset``, ``mid preset, continued``, ``mid preset, continued x2``."""
+    """``mid preset``, ``mid preset, continued``, ``mid preset, continued x2``, then the run's ``--note`` if any."""
+    note = f" ({curve['note']})" if curve.get("note") else ""
     if "parent" not in curve:
-        return f"{curve['label']} preset"
+        return f"{curve['label']} preset{note}"
     again = f" x{curve['generation']}" if curve["generation"] > 1 else ""
-    return f"{curve['parent']} preset, continued{again}"
+    return f"{curve['parent']} preset, continued{again}{note}"
+
+
+#: Line styles of continuations by generation (1: dashed, 2: dotted, 3 and later: dash-dot).
+CONTINUED_STYLES = ("--", ":", "-.")
 
 
 def main() -> None:
@@ -98,6 +104,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, help="PNG of the curves (needs matplotlib)")
     parser.add_argument("--continued", nargs=2, action="append", type=Path, default=[], metavar=("RUN", "PARENT"),
                         help="RUN continues PARENT's stage 1 (PARENT must be one of the runs)")
+    parser.add_argument("--note", nargs=2, action="append", default=[], metavar=("RUN", "TEXT"),
+                        help="a remark for RUN's legend entry and table row (e.g. that it validates on other patches)")
     args = parser.parse_args()
     curves = [read_curve(run) for run in args.runs]
     by_run = dict(zip(args.runs, curves))
@@ -106,12 +114,16 @@ def main() -> None:
             raise SystemExit(f"--continued {run} {parent}: {parent} is not one of the runs")
         curves.append(continued(run, by_run[parent]))
         by_run[run] = curves[-1]  # a later --continued may continue this one
+    for run, text in args.note:
+        if Path(run) not in by_run:
+            raise SystemExit(f"--note {run}: not one of the runs or --continued runs")
+        by_run[Path(run)]["note"] = text
     print("| preset | validations | patches seen (M) | CPU-minutes | val E_a first | val E_a best | val E_a last |")
     print("|---|---|---|---|---|---|---|")
     for c in curves:
         seen = c["steps"][-1] * c["batch"] / 1e6
         print(
-            f"| {c['label']} | {len(c['steps'])} | {seen:.2f} | {c['cpu_minutes'][-1]:.0f} | "
+            f"| {c['label']}{' (' + c['note'] + ')' if c.get('note') else ''} | {len(c['steps'])} | {seen:.2f} | {c['cpu_minutes'][-1]:.0f} | "
             f"{c['angle'][0]:.2f} | {min(c['angle']):.2f} | {c['angle'][-1]:.2f} |"
         )
     for c in curves:
@@ -126,7 +138,7 @@ def main() -> None:
         fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
         colours = {}
         for c in curves:
-            style = {"color": colours[c["parent"]], "linestyle": "--" if c["generation"] == 1 else ":"} if "parent" in c else {}
+            style = {"color": colours[c["parent"]], "linestyle": CONTINUED_STYLES[min(c["generation"], len(CONTINUED_STYLES)) - 1]} if "parent" in c else {}
             (line,) = ax.plot(c["cpu_minutes"], c["angle"], marker="o", markersize=3, label=plot_label(c), **style)
             colours.setdefault(c["label"], line.get_color())
         ax.set_xlabel("stage-1 training CPU-minutes")
