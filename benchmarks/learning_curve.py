@@ -145,7 +145,7 @@ def main() -> None:
         ax.set_ylabel("validation E_a (degrees, patches of held-out meshes)")
         ax.set_title("Learning curves: mixed source, wide noise (Gaussian 0.1-0.7, impulsive 10-60 %)", fontsize=9)
         ax.grid(alpha=0.3)
-        ax.legend()
+        ax.legend(fontsize=7)
         fig.tight_layout()
         args.out.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(args.out)
