@@ -1,0 +1,7 @@
+- experiment=zoo_wide_mid
+- model=hyper_md
+- data.noise.copies=2
+- features.max_patches=null
+- init_from=runs/curve/mid_cont2/stage1/final.ckpt
+- stage=[2,3]
+- threads=1
