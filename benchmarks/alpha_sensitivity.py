@@ -94,8 +94,7 @@ def measure(name: str, patches: int | None, seed: int, patches_of: str | None = 
 
     A model without N_M (e.g. ``gcn_denoiser_head_retrained``, the control of a hyper_md row) gets "as trained" alone.
     """
-    entries = zoo.entries()
-    entry = entries[patches_of or name]
+    entry = zoo.entries()[patches_of or name]
     net = zoo.load(name).eval()
     if not hasattr(net, "head_forward"):
         raise SystemExit(f"error: {name} has no head on pooled features (a {type(net).__name__}); give a hyper_md-family model")

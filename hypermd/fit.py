@@ -167,18 +167,27 @@ def asked_stages(stage: Any, needs: tuple[int, ...] | list[int], model: str) -> 
     return stages
 
 
-def _stage1_from(init_from: Path) -> dict[str, Any]:
-    """The stage-1 record of a run whose first stage is later (``stage=[2,3] init_from=STAGE1.ckpt``).
+def _stage1_from(init_from: Path) -> dict[str, Any] | None:
+    """The stage-1 record of a run whose first stage is later (``stage=[2,3] init_from=STAGE1.ckpt``); None when
+    ``init_from`` is not a stage-1 checkpoint.
 
     ``cpu_minutes`` is the checkpoint's own training time and ``start_cpu_minutes`` that of the start it continued
     (both saved with it), so the zoo's training total counts the stage 1 the head was trained on.
     """
     checkpoint = load_torch(init_from, allow_unsealed=True)
-    cpu = checkpoint.get("hypermd_cpu_seconds")
-    record: dict[str, Any] = {"from": str(init_from), "cpu_minutes": None if cpu is None else float(cpu) / 60.0}
-    if checkpoint.get("hypermd_start_cpu_seconds"):  # 0.0 in a stage 1 trained from scratch
-        record.update(start="(recorded in the checkpoint)", start_cpu_minutes=float(checkpoint["hypermd_start_cpu_seconds"]) / 60.0)
+    if int(checkpoint.get("hypermd_stage", 3)) != 1:
+        return None
+    own, start = _checkpoint_cpu(checkpoint)
+    record: dict[str, Any] = {"from": str(init_from), "cpu_minutes": None if own is None else own / 60.0}
+    if start:  # 0.0 in a stage 1 trained from scratch
+        record.update(start="(recorded in the checkpoint)", start_cpu_minutes=start / 60.0)
     return record
+
+
+def _checkpoint_cpu(checkpoint: dict[str, Any]) -> tuple[float | None, float]:
+    """A checkpoint's own training CPU seconds (None if older than the CPU record) and those of the start it continued."""
+    own = checkpoint.get("hypermd_cpu_seconds")
+    return (None if own is None else float(own)), float(checkpoint.get("hypermd_start_cpu_seconds", 0.0) or 0.0)
 
 
 def _start_cpu(init_from: Path) -> dict[str, Any]:
@@ -189,11 +198,10 @@ def _start_cpu(init_from: Path) -> dict[str, Any]:
     ``start_cpu_minutes``. (Checkpoints older than the start record carry only their own seconds:
     ``runs/zoo_wide_mid_long2/backfill_start_chain.py`` mended the zoo entries that met one.)
     """
-    checkpoint = load_torch(init_from, allow_unsealed=True)
-    cpu = checkpoint.get("hypermd_cpu_seconds")
-    if cpu is None:  # older than the CPU record
+    own, start = _checkpoint_cpu(load_torch(init_from, allow_unsealed=True))
+    if own is None:  # older than the CPU record
         return {"start": str(init_from)}
-    return {"start": str(init_from), "start_cpu_minutes": (float(cpu) + float(checkpoint.get("hypermd_start_cpu_seconds", 0.0))) / 60.0}
+    return {"start": str(init_from), "start_cpu_minutes": (own + start) / 60.0}
 
 
 def _module(cfg: DictConfig, stage: int) -> StageModule:
@@ -314,8 +322,10 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
     # stage-1 checkpoint it starts from (stage=[2,3] init_from=...), so the run's training total stays whole
     for before in (s for s in needs if s < stages[0] and f"stage{s}" in earlier):
         summary["stages"][f"stage{before}"] = earlier[f"stage{before}"]
-    if stages[0] != 1 and "stage1" not in summary["stages"] and cfg.init_from is not None and int(read_torch_stage(Path(cfg.init_from))) == 1:
-        summary["stages"]["stage1"] = _stage1_from(Path(cfg.init_from))
+    if stages[0] != 1 and "stage1" not in summary["stages"] and cfg.init_from is not None:
+        record = _stage1_from(Path(cfg.init_from))  # one read of the file: its stage and its CPU record
+        if record is not None:
+            summary["stages"]["stage1"] = record
     features: tuple | None = None
     key = stage1_key(cfg)
     cap = cfg.features.max_patches
