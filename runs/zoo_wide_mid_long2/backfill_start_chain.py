@@ -6,7 +6,8 @@ run itself (hyper_md.wide_mid_long's ``start_cpu_minutes``, its first session ba
 A head trained on that stage 1 by ``fit stage=[2,3] init_from=runs/curve/mid_cont2/stage1/final.ckpt`` records the
 file's own 108.9 CPU-minutes only (the file predates the start record): it gets hyper_md.wide_mid_long2's chain.
 The `*.wide_mid_copies2*` entries' stage 1 (runs/curve/mid_cont3_copies2, zoo/train_zoo_wide_mid_copies2.sh) continued
-mid_cont2, whose 108.9 CPU-minutes its checkpoint carries, but not mid_cont2's own chain (mid_cont and mid, 104.1): added.
+mid_cont2, whose 108.9 CPU-minutes its checkpoint carries, but not mid_cont2's own chain (mid_cont and mid, 104.1): added,
+whether the entry took that stage 1 from the file (``from``) or from the stage-1 store (``start`` is mid_cont2).
 Run from the repository root: ``python runs/zoo_wide_mid_long2/backfill_start_chain.py``.
 """
 
@@ -39,8 +40,9 @@ def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
         # and its chain is the one of hyper_md.wide_mid_long2's stage 1 (the same file)
         stage1.update(start=chain["start"], start_cpu_minutes=chain["start_cpu_minutes"], start_chain=chain["start_chain"])
         return _add(entry, training, stage1, chain["start_cpu_minutes"])
-    if stage1.get("from") == STAGE1_COPIES2:
-        # the checkpoint's start record is mid_cont2's own time; mid_cont2's chain comes on top
+    if stage1.get("from") == STAGE1_COPIES2 or stage1.get("start") == STAGE1:
+        # stage 1 is mid_cont3_copies2 (taken from its file, or reused from the stage-1 store as N_D alone is): the
+        # checkpoint's start record is mid_cont2's own time; mid_cont2's chain comes on top
         stage1["start_chain"] = f"runs/curve/mid_cont2 ({stage1.get('start_cpu_minutes', 0.0):.1f} CPU-min) after {chain['start_chain']}"
         stage1["start_cpu_minutes"] = stage1.get("start_cpu_minutes", 0.0) + chain["start_cpu_minutes"]
         return _add(entry, training, stage1, chain["start_cpu_minutes"])
