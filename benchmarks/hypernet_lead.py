@@ -162,12 +162,44 @@ def table(run_dir: Path) -> str:
     return "\n".join(lines)
 
 
+def breakdown() -> str:
+    """hyper_md's held-out lead per held-out mesh and per noise setting, for every paired comparison."""
+    found = zoo.entries()
+    rows = []
+    for _, data, full, control, alone in GROUPS:
+        first = held_out(found[full]) if full in found else None
+        for role, name in (("control", control), ("N_D alone", alone)):
+            row = held_out(found[name]) if name in found else None
+            if first is None or row is None or first["schedule"] != row["schedule"] or paired(first["cases"], row["cases"]) is None:
+                continue
+            rows.append((f"`{full}` over {role} (`{name}`)", {k: row["cases"][k] - first["cases"][k] for k in first["cases"]}))
+    if not rows:
+        return ""
+    meshes = list(dict.fromkeys(k[0] for k in rows[0][1]))
+    noises = sorted({(k[1], k[2]) for k in rows[0][1]})
+    head = [*meshes, *(f"{kind} {level:g}" for kind, level in noises)]
+    lines = ["| comparison | " + " | ".join(head) + " |", "|---|" + "---:|" * len(head)]
+    for label, diff in rows:
+        cells = []
+        for mesh in meshes:
+            v = [d for k, d in diff.items() if k[0] == mesh]
+            cells.append(f"{sum(v) / len(v):+.3f}")
+        for kind, level in noises:
+            v = [d for k, d in diff.items() if (k[1], k[2]) == (kind, level)]
+            cells.append(f"{sum(v) / len(v):+.3f}")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluate", type=Path, default=Path("runs/evaluate/wide"), help="evaluate run folder with the test records")
     parser.add_argument("--out", type=Path, help="also write the table to this Markdown file (between its markers)")
     args = parser.parse_args(argv)
     text = table(args.evaluate)
+    more = breakdown()
+    if more:
+        text += "\n\nHeld-out lead (row's E_a minus hyper_md's, same schedule) per held-out mesh and noise setting:\n\n" + more
     print(text)
     if args.out is not None:
         begin, end = "<!-- hypernet_lead table -->", "<!-- end hypernet_lead table -->"
