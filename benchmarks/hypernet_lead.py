@@ -21,8 +21,10 @@ Columns, all in degrees of mean E_a:
   comparison favours it slightly.
 * ``ahead``: this row's held-out E_a minus hyper_md's (positive: hyper_md is better), and ``won``: on how many of
   the 24 cases hyper_md's E_a is lower, with the standard error of the mean paired per-case difference (present
-  when both rows recorded their per-case results under the same schedule). The per-case spread is not the spread between
-  training seeds; no reseeded run has been measured.
+  when both rows recorded their per-case results under the same schedule), and in %: the geometric mean of the
+  per-case ratios (row / hyper_md) minus 1, which weighs every case alike. The mean E_a does not: one held-out mesh,
+  dragon (a 25k-face Stanford dragon, 15-21 degrees at every noise setting where the others are at 1-8), holds about
+  half of it. The per-case spread is not the spread between training seeds; no reseeded run has been measured.
 * ``synthetic``: the test set's synthetic table (6 meshes x 3 Gaussian levels, simple / complex means) from the
   evaluate run's records, when all 18 records of the row exist for its current file and schedule, and ``ahead``
   there: the mean of the two averages minus hyper_md's (the issue's measure); ``pairs``: the 5 published pairs (the
@@ -101,15 +103,17 @@ def synthetic(entry: zoo.ZooEntry, run_dir: Path) -> dict[str, float] | None:
     return {kind: sum(v) / len(v) for kind, v in by_kind.items()}
 
 
-def paired(a: dict, b: dict) -> tuple[int, int, float] | None:
-    """Cases where ``a`` is lower, cases compared, standard error of the mean difference a - b."""
+def paired(a: dict, b: dict) -> tuple[int, int, float, float] | None:
+    """Cases where ``a`` is lower, cases compared, standard error of the mean difference a - b, and the geometric
+    mean of the per-case ratios b / a minus 1 (b's relative excess over a, every case weighted alike)."""
     keys = sorted(set(a) & set(b))
     if len(keys) < 2 or len(keys) != len(a) or len(keys) != len(b):
         return None
     d = [a[k] - b[k] for k in keys]
     mean = sum(d) / len(d)
     sd = math.sqrt(sum((x - mean) ** 2 for x in d) / (len(d) - 1))
-    return sum(x < 0 for x in d), len(d), sd / math.sqrt(len(d))
+    relative = math.exp(sum(math.log(b[k] / a[k]) for k in keys) / len(keys)) - 1.0
+    return sum(x < 0 for x in d), len(d), sd / math.sqrt(len(d)), relative
 
 
 def _f(value: float | None, digits: int = 3) -> str:
@@ -143,7 +147,7 @@ def table(run_dir: Path) -> str:
                 if first["schedule"] == row["schedule"]:
                     stats = paired(first["cases"], row["cases"])
                     if stats is not None:
-                        won = f"{stats[0]}/{stats[1]} (±{stats[2]:.3f})"
+                        won = f"{stats[0]}/{stats[1]} (±{stats[2]:.3f}; {100 * stats[3]:+.1f} %)"
                 else:
                     lead += " (other schedule)"
             syn = synthetic(entry, run_dir)

@@ -25,12 +25,13 @@ def lead():
 def test_paired_counts_and_standard_error(lead):
     a = {("m", "gaussian", 0.1): 1.0, ("m", "gaussian", 0.3): 2.0, ("n", "impulsive", 0.3): 3.5}
     b = {("m", "gaussian", 0.1): 1.5, ("m", "gaussian", 0.3): 2.1, ("n", "impulsive", 0.3): 3.0}
-    won, n, se = lead.paired(a, b)
+    won, n, se, relative = lead.paired(a, b)
     d = [-0.5, -0.1, 0.5]
     mean = sum(d) / 3
     expected = math.sqrt(sum((x - mean) ** 2 for x in d) / 2) / math.sqrt(3)
     assert (won, n) == (2, 3)
     assert se == pytest.approx(expected)
+    assert relative == pytest.approx((1.5 / 1.0 * 2.1 / 2.0 * 3.0 / 3.5) ** (1 / 3) - 1)
     # different case lists are not paired
     assert lead.paired(a, {**b, ("o", "gaussian", 0.5): 1.0}) is None
     assert lead.paired({}, {}) is None
