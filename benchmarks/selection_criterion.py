@@ -1,0 +1,128 @@
+"""Which aggregate should choose a schedule on the held-out cases: the mean E_a, or a scale-free one?
+
+Run: ``python benchmarks/selection_criterion.py MODEL [--iterations 2] [--out runs/selection/MODEL.json]``
+(a zoo name; about 10-15 minutes for a ``mid`` model on one thread).
+
+``publish --retune`` chooses the cheapest schedule within 0.5 % of the best *mean* E_a over the model's held-out
+training cases (:func:`hypermd.tune.choose_schedule`). The cases differ in scale by an order of magnitude: dragon
+(a 25k-face Stanford dragon) sits at 15-21 degrees where the other held-out meshes sit at 1-8, so about half of the
+mean is one mesh, and a setting that suits dragon can win the mean while losing on most cases. A geometric mean
+over the cases (the mean of log E_a) weighs every case alike: a 10 % change counts the same on any mesh.
+
+This runs :func:`hypermd.tune.schedule_search` once (the default refinement grid at one network iteration count;
+the test set is never read) and reports, for both criteria:
+
+* the chosen setting (the same cheapest-within-0.5 % rule) and the other criterion's value of it;
+* leave one held-out mesh out: each mesh's E_a under the setting each criterion picks on the other five meshes,
+  which is the transfer to an unseen mesh that a selection rule is for, scored both as a mean and as a geometric
+  mean over the left-out meshes' cases.
+
+The full search (every setting's per-case E_a) goes to ``--out``, so other rules can be tried without rerunning it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from hypermd import zoo  # noqa: E402
+from hypermd.publish import validation_meshes  # noqa: E402
+from hypermd.tune import schedule_search  # noqa: E402
+
+
+def arithmetic(values: Sequence[float]) -> float:
+    return sum(values) / len(values)
+
+
+def geometric(values: Sequence[float]) -> float:
+    return math.exp(sum(math.log(max(v, 1e-9)) for v in values) / len(values))
+
+
+CRITERIA: dict[str, Callable[[Sequence[float]], float]] = {"mean": arithmetic, "geomean": geometric}
+
+
+def choose(rows: Sequence[dict[str, Any]], score: Callable[[dict[str, Any]], float], tolerance: float = 0.005) -> dict[str, Any]:
+    """:func:`hypermd.tune.choose_schedule`'s rule under any score: the cheapest setting within ``tolerance`` of the best."""
+    best = min(score(r) for r in rows)
+    near = [r for r in rows if score(r) <= best * (1.0 + tolerance)]
+    return min(near, key=lambda r: (r["schedule"]["iterations"], r["schedule"]["refine_iterations"], score(r)))
+
+
+def leave_one_mesh_out(search: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """For each criterion: per held-out mesh, the setting chosen on the other meshes and the left-out mesh's E_a."""
+    meshes, noise = search["meshes"], search["noise"]
+    per = len(noise)
+    out: dict[str, dict[str, Any]] = {}
+    for name, aggregate in CRITERIA.items():
+        picks, left_out = {}, []
+        for m, mesh in enumerate(meshes):
+            keep = [i for i in range(len(meshes) * per) if i // per != m]
+            row = choose(search["settings"], lambda r, keep=keep: aggregate([r["per_case"][i] for i in keep]))
+            own = row["per_case"][m * per : (m + 1) * per]
+            picks[mesh] = {"schedule": row["schedule"], "E_a": own}
+            left_out += own
+        out[name] = {"per_mesh": picks, "mean": arithmetic(left_out), "geomean": geometric(left_out)}
+    return out
+
+
+def _short(schedule: dict[str, Any]) -> str:
+    return (
+        f"{schedule['iterations']} it, {schedule['refine_iterations']} steps, sigma_r {schedule['refine_sigma_r']:g}, "
+        f"flat {schedule['refine_flat_angle']:g}, light {schedule['refine_light_ratio']:g}"
+    )
+
+
+def report(search: dict[str, Any]) -> str:
+    rows = search["settings"]
+    lines = []
+    for name, aggregate in CRITERIA.items():
+        row = choose(rows, lambda r, f=aggregate: f(r["per_case"]))
+        others = ", ".join(f"{o} {f(row['per_case']):.4f}" for o, f in CRITERIA.items())
+        lines.append(f"chosen by {name:8s}: {_short(row['schedule'])}  ({others})")
+    lines.append("")
+    lines.append("leave one held-out mesh out (setting chosen on the other meshes, E_a on the left-out one):")
+    lomo = leave_one_mesh_out(search)
+    header = "mesh".ljust(26) + "".join(f"{name:>12s}" for name in CRITERIA)
+    lines.append(header)
+    for mesh in search["meshes"]:
+        cells = "".join(f"{arithmetic(lomo[name]['per_mesh'][mesh]['E_a']):12.4f}" for name in CRITERIA)
+        lines.append(mesh.ljust(26) + cells)
+    for agg in CRITERIA:
+        lines.append(f"{'all, ' + agg:26s}" + "".join(f"{lomo[name][agg]:12.4f}" for name in CRITERIA))
+    lines.append("")
+    for name in CRITERIA:
+        for mesh in search["meshes"]:
+            lines.append(f"{name} without {mesh}: {_short(lomo[name]['per_mesh'][mesh]['schedule'])}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("model", help="zoo name of a learned model")
+    parser.add_argument("--iterations", type=int, default=2, help="network iterations (the refinement grid is searched at this count)")
+    parser.add_argument("--out", type=Path, help="write the whole search (every setting's per-case E_a) as JSON")
+    args = parser.parse_args(argv)
+    entry = zoo.entries()[args.model]
+    start = time.perf_counter()
+    search = schedule_search(zoo.load(args.model), validation_meshes(entry.config), iterations=[args.iterations], progress=True)
+    search["seconds"] = round(time.perf_counter() - start, 1)
+    search["model"] = args.model
+    text = report(search)
+    print(text)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(search, indent=1))
+        args.out.with_suffix(".txt").write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
