@@ -61,6 +61,17 @@ GROUPS: list[tuple[str, str, str, str | None, str | None]] = [
      "gcn_denoiser_head_retrained.wide_mid_copies2", "hyper_md_no_hypernet.wide_mid_copies2"),
 ]
 
+#: More rows of a group, by its hyper_md: (role, zoo name).
+EXTRA: dict[str, list[tuple[str, str]]] = {
+    "hyper_md.wide_mid_copies2": [("control, seed 1", "gcn_denoiser_head_retrained.wide_mid_copies2_seed1")],
+}
+
+
+def _rows(full: str, control: str | None, alone: str | None) -> list[tuple[str, str]]:
+    """The group's (role, name) rows after hyper_md, leaving out the roles it has no model for."""
+    rows = [("control", control), *EXTRA.get(full, []), ("N_D alone", alone)]
+    return [(role, name) for role, name in rows if name is not None]
+
 
 def held_out(entry: zoo.ZooEntry) -> dict[str, Any] | None:
     """Held-out mean E_a, network alone, per-case E_a and where the schedule came from; None if not recorded."""
@@ -133,9 +144,7 @@ def table(run_dir: Path) -> str:
             continue
         first = held_out(found[full])
         first_syn = synthetic(found[full], run_dir)
-        for role, name in (("hyper_md", full), ("control", control), ("N_D alone", alone)):
-            if name is None:
-                continue
+        for role, name in [("hyper_md", full), *_rows(full, control, alone)]:
             if name not in found:
                 missing.append(name)
                 continue
@@ -172,7 +181,7 @@ def breakdown() -> str:
     rows = []
     for _, data, full, control, alone in GROUPS:
         first = held_out(found[full]) if full in found else None
-        for role, name in (("control", control), ("N_D alone", alone)):
+        for role, name in _rows(full, control, alone):
             row = held_out(found[name]) if name in found else None
             if first is None or row is None or first["schedule"] != row["schedule"] or paired(first["cases"], row["cases"]) is None:
                 continue
