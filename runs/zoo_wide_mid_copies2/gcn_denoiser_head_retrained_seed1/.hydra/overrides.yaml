@@ -1,0 +1,9 @@
+- experiment=zoo_wide_mid
+- model=gcn_denoiser_head_retrained
+- data.noise.copies=2
+- stage=2
+- stages.stage2.epochs=16
+- features.max_patches=null
+- init_from=runs/curve/mid_cont3_copies2/stage1/final.ckpt
+- seed=1
+- threads=1
