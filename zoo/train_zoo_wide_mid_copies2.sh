@@ -8,13 +8,16 @@
 # hyper_md's stages 2 + 3 over every cached training patch, its schedule searched on the held-out training meshes,
 # the cascade and its schedule (the test set only measures).
 # Run from the repository root:  bash zoo/train_zoo_wide_mid_copies2.sh [stage1|cascade]   (logs in
-# runs/zoo_wide_mid_copies2/; `stage1` stops after the N_D, `cascade` starts at the cascade, from the zoo entry
-# hyper_md.wide_mid_copies2 published and retuned, for a machine that has the entry but not the run folder). Each fit resumes its run folder
-# when run again, so an interrupted run goes on by running the same line. hyper_md's stages start from the committed
-# N_D itself (stage=[2,3] init_from=...), so a new machine needs no stage-1 store entry. (That N_D's checkpoint
-# carries the CPU time of mid_cont2, its start, but not of mid_cont2's own chain, mid_cont and mid:
-# runs/zoo_wide_mid_long2/backfill_start_chain.py must add those 104.1 CPU-minutes to the entries, as it does for the
-# *.wide_mid_long2 ones.)
+# runs/zoo_wide_mid_copies2/; `stage1` stops after the N_D, `cascade` starts after hyper_md's fit and publish, at the
+# schedule search and the cascade, from the zoo entry hyper_md.wide_mid_copies2, for a machine that has the entry but
+# not the run folder). Each fit resumes its run folder when run again, so an interrupted run goes on by running the
+# same line. (2026-12-20: the fit and the publish ran, then the search was stopped for lack of session time and the
+# entry measured with hyper_md.wide_mid_long2's schedule, publish --retune --schedule-from, as the table rows of
+# zoo/train_zoo_wide_mid_copies2_rows.sh are; `bash zoo/train_zoo_wide_mid_copies2.sh cascade` goes on from there.)
+# hyper_md's stages start from the committed N_D itself (stage=[2,3] init_from=...), so a new machine needs no
+# stage-1 store entry. (That N_D's checkpoint carries the CPU time of mid_cont2, its start, but not of mid_cont2's
+# own chain, mid_cont and mid: runs/zoo_wide_mid_long2/backfill_start_chain.py must add those 104.1 CPU-minutes to
+# the entries, as it does for the *.wide_mid_long2 ones.)
 set -euo pipefail
 export OMP_NUM_THREADS=1
 T=${HYPERMD_MESHES:-../shared/meshes}/test
@@ -29,15 +32,15 @@ python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md data.noise.copies=2
   init_from=runs/curve/mid_cont3_copies2/stage1/final.ckpt features.max_patches=null threads=1 \
   hydra.run.dir=$L/hyper_md >> $L/hyper_md.log 2>&1
 python -m hypermd.publish $L/hyper_md --tag wide_mid_copies2 --no-tune >> $L/publish.log 2>&1
-# the first network's schedule search on one core, beside its cascade's training on the other: the cascade's first
-# pass (one network iteration, no refinement) depends on neither
+fi
+# the first network's schedule search on one core (about 38 minutes), beside its cascade's training on the other: the
+# cascade's first pass (one network iteration, no refinement) depends on neither
 python -m hypermd.publish --retune hyper_md.wide_mid_copies2 --iterations 2 --test "$T" >> $L/retune.log 2>&1 &
 RETUNE=$!
-fi
 python -m hypermd.fit experiment=zoo_wide_mid stage=cascade init_from=hyper_md.wide_mid_copies2 data.build_workers=1 \
   stages.cascade.epochs=5 threads=1 run_dir=runs/cascade/hyper_md.wide_mid_copies2 >> $L/cascade.log 2>&1
 python -m hypermd.publish runs/cascade/hyper_md.wide_mid_copies2 --tag wide_mid_copies2_cascade >> $L/publish.log 2>&1
-[ -z "${RETUNE:-}" ] || wait $RETUNE
+wait $RETUNE
 GRID=$(python -c "
 from hypermd import zoo
 d = zoo.entries()['hyper_md.wide_mid_copies2'].denoise

@@ -1,0 +1,7 @@
+- experiment=zoo_wide_mid
+- model=hyper_md
+- data.noise.copies=2
+- stage=[2,3]
+- init_from=runs/curve/mid_cont3_copies2/stage1/final.ckpt
+- features.max_patches=null
+- threads=1
