@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from hypermd import zoo  # noqa: E402
 from hypermd.publish import validation_meshes  # noqa: E402
-from hypermd.tune import schedule_search  # noqa: E402
+from hypermd.tune import choose_schedule, schedule_search  # noqa: E402
 
 
 def arithmetic(values: Sequence[float]) -> float:
@@ -49,11 +49,10 @@ def geometric(values: Sequence[float]) -> float:
 CRITERIA: dict[str, Callable[[Sequence[float]], float]] = {"mean": arithmetic, "geomean": geometric}
 
 
-def choose(rows: Sequence[dict[str, Any]], score: Callable[[dict[str, Any]], float], tolerance: float = 0.005) -> dict[str, Any]:
-    """:func:`hypermd.tune.choose_schedule`'s rule under any score: the cheapest setting within ``tolerance`` of the best."""
-    best = min(score(r) for r in rows)
-    near = [r for r in rows if score(r) <= best * (1.0 + tolerance)]
-    return min(near, key=lambda r: (r["schedule"]["iterations"], r["schedule"]["refine_iterations"], score(r)))
+def choose(rows: Sequence[dict[str, Any]], score: Callable[[dict[str, Any]], float]) -> dict[str, Any]:
+    """The row :func:`hypermd.tune.choose_schedule` (its cheapest-within-0.5 % rule) picks under ``score``."""
+    chosen = choose_schedule({"settings": rows}, score=score)
+    return next(r for r in rows if r["schedule"] == chosen)
 
 
 def leave_one_mesh_out(search: dict[str, Any]) -> dict[str, dict[str, Any]]:

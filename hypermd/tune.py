@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -194,14 +194,18 @@ def schedule_search(
     }
 
 
-def choose_schedule(search: Mapping[str, Any], tolerance: float = 0.005) -> dict[str, Any]:
-    """The cheapest schedule of a :func:`schedule_search` within ``tolerance`` (relative) of the best mean E_a.
+def choose_schedule(
+    search: Mapping[str, Any], tolerance: float = 0.005, score: Callable[[Mapping[str, Any]], float] | None = None
+) -> dict[str, Any]:
+    """The cheapest schedule of a :func:`schedule_search` within ``tolerance`` (relative) of the best score.
 
-    Cost order: network iterations, then refinement steps (a network iteration
-    costs far more than a filtering step).
+    ``score`` maps a setting's row to the number minimized (default its mean E_a over the cases; e.g. a
+    geometric mean of ``row["per_case"]``, ``benchmarks/selection_criterion.py``). Cost order: network
+    iterations, then refinement steps (a network iteration costs far more than a filtering step).
     """
+    score = score or (lambda r: r["mean_E_a"])
     rows = search["settings"]
-    best = min(r["mean_E_a"] for r in rows)
-    near = [r for r in rows if r["mean_E_a"] <= best * (1.0 + tolerance)]
-    chosen = min(near, key=lambda r: (r["schedule"]["iterations"], r["schedule"]["refine_iterations"], r["mean_E_a"]))
+    best = min(score(r) for r in rows)
+    near = [r for r in rows if score(r) <= best * (1.0 + tolerance)]
+    chosen = min(near, key=lambda r: (r["schedule"]["iterations"], r["schedule"]["refine_iterations"], score(r)))
     return dict(chosen["schedule"])

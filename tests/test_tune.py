@@ -87,6 +87,8 @@ def test_choose_schedule_takes_the_cheapest_near_the_best():
     search = {"settings": [row(4, 6, 3.000), row(2, 12, 3.010), row(2, 3, 3.012), row(1, 0, 3.5), row(4, 0, 3.2)]}
     assert choose_schedule(search, tolerance=0.005) == {"iterations": 2, "refine_iterations": 3}
     assert choose_schedule(search, tolerance=0.0) == {"iterations": 4, "refine_iterations": 6}
+    # another score (here: E_a distance from 3.2) is minimized by the same cheapest-near-the-best rule
+    assert choose_schedule(search, tolerance=0.0, score=lambda r: abs(r["mean_E_a"] - 3.2) + 1.0) == {"iterations": 4, "refine_iterations": 0}
     assert choose_iterations([10.0, 5.0, 4.02, 4.0, 4.1], tolerance=0.01) == 2
 
 
