@@ -1,7 +1,9 @@
 """Which aggregate should choose a schedule on the held-out cases: the mean E_a, or a scale-free one?
 
 Run: ``python benchmarks/selection_criterion.py MODEL [--iterations 2] [--out runs/selection/MODEL.json]``
-(a zoo name; about 10-15 minutes for a ``mid`` model on one thread).
+(a zoo name; about 10-15 minutes for a ``mid`` model on one thread), or
+``python benchmarks/selection_criterion.py --search zoo/searches/MODEL.json`` to analyse a saved search instead
+(``publish --retune`` writes its whole search there; seconds).
 
 ``publish --retune`` chooses the cheapest schedule within 0.5 % of the best *mean* E_a over the model's held-out
 training cases (:func:`hypermd.tune.choose_schedule`). The cases differ in scale by an order of magnitude: dragon
@@ -105,15 +107,23 @@ def report(search: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("model", help="zoo name of a learned model")
+    parser.add_argument("model", nargs="?", help="zoo name of a learned model (its refinement grid is searched)")
+    parser.add_argument("--search", type=Path, help="analyse this saved search (zoo/searches/NAME.json, or an --out file) instead")
     parser.add_argument("--iterations", type=int, default=2, help="network iterations (the refinement grid is searched at this count)")
     parser.add_argument("--out", type=Path, help="write the whole search (every setting's per-case E_a) as JSON")
     args = parser.parse_args(argv)
-    entry = zoo.entries()[args.model]
-    start = time.perf_counter()
-    search = schedule_search(zoo.load(args.model), validation_meshes(entry.config), iterations=[args.iterations], progress=True)
-    search["seconds"] = round(time.perf_counter() - start, 1)
-    search["model"] = args.model
+    if (args.model is None) == (args.search is None):
+        parser.error("give a zoo MODEL to search, or --search FILE to analyse")
+    if args.search is not None:
+        search = json.loads(args.search.read_text())
+        if len(search["meshes"]) < 2:
+            parser.error(f"--search {args.search}: leaving one mesh out needs at least 2 held-out meshes, it has {search['meshes']}")
+    else:
+        entry = zoo.entries()[args.model]
+        start = time.perf_counter()
+        search = schedule_search(zoo.load(args.model), validation_meshes(entry.config), iterations=[args.iterations], progress=True)
+        search["seconds"] = round(time.perf_counter() - start, 1)
+        search["model"] = args.model
     text = report(search)
     print(text)
     if args.out is not None:

@@ -47,6 +47,7 @@ from . import zoo
 from ._cli import Parser, fail
 from .data.datamodule import held_out_meshes
 from .evaluation.testsets import load_cases, testset_entries
+from .atomic import atomic_write
 from .export import read_model_file, write_model_file
 from .inference import Schedule, default_batch_size, pick_device
 from .metrics import mesh_errors
@@ -106,6 +107,10 @@ def validation_meshes(config: Any) -> list[tuple[str, Any, Any]]:
     return held_out_meshes(source, float(data.val_fraction), int(data.seed))
 
 
+#: Folder of the zoo directory that holds each retuned entry's whole schedule search (``searches/NAME.json``).
+SEARCHES = "searches"
+
+
 def retune(
     name: str,
     zoo_dir: Path | None = None,
@@ -127,7 +132,10 @@ def retune(
     count searches the refinement alone, a third of the cost of the default search.
     ``grid``: the refinement settings searched (default
     :data:`~hypermd.tune.REFINE_GRID`; e.g. one new field tried at an earlier
-    search's choice), recorded with the result.
+    search's choice), recorded with the result. The whole search, every
+    setting's E_a per case, is written to ``zoo/searches/NAME.json`` (the
+    record's ``search_file``, relative to the zoo directory; replaced by the
+    next retune, as the record is).
     """
     root = zoo_dir or zoo.ZOO_DIR
     net = zoo.load(name, root)
@@ -158,8 +166,14 @@ def retune(
         row = row_of(schedule)
         return [{**case, "E_a": e} for case, e in zip(cases, row["per_case"], strict=True)] if row else []
 
+    # The whole search (every setting's per-case E_a) beside the index, for other selection rules
+    # (benchmarks/selection_criterion.py --search) without running it again; the entry keeps its best 8 rows.
+    search_file = Path(SEARCHES) / f"{name}.json"
+    (root / SEARCHES).mkdir(parents=True, exist_ok=True)
+    atomic_write(root / search_file, json.dumps({"model": name, "sha256": entry.sha256, "how": how, **search}, indent=1) + "\n")
     validation: dict[str, Any] = {
         "how": how,
+        "search_file": search_file.as_posix(),
         "meshes": search["meshes"],
         "noise": search["noise"],
         "chosen": chosen,
@@ -383,8 +397,6 @@ def zoo_table(root: Path | None = None) -> str:
 
 def write_table(readme: Path, root: Path | None = None) -> None:
     """Replace the zoo table between :data:`TABLE_BEGIN` and :data:`TABLE_END` in ``readme``."""
-    from .atomic import atomic_write
-
     text = readme.read_text()
     if TABLE_BEGIN not in text or TABLE_END not in text:
         fail(f"{readme}: no zoo table markers ({TABLE_BEGIN} ... {TABLE_END})")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import zlib
 
 import numpy as np
@@ -152,6 +153,14 @@ def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monke
     (chosen,) = record["chosen_per_case"]
     (row,) = [r for r in record["best"] if r["schedule"] == record["chosen"]]
     assert chosen["mesh"] == "box" and chosen["E_a"] == row["mean_E_a"]
+    # the whole search beside the index: every setting with its per-case E_a, the entry's rows among them
+    saved = json.loads((root / record["search_file"]).read_text())
+    assert record["search_file"] == "searches/gcn_denoiser.t.json"
+    assert saved["model"] == "gcn_denoiser.t" and saved["sha256"] == zoo.entries(root)["gcn_denoiser.t"].sha256
+    assert saved["how"] == record["how"] and saved["meshes"] == ["box"] and saved["noise"] == [["gaussian", 0.3]]
+    assert len(saved["settings"]) == 2 and all(len(r["per_case"]) == 1 for r in saved["settings"])
+    assert [{k: v for k, v in r.items() if k != "per_case"} for r in saved["settings"]] == record["best"]
+    assert choose_schedule(saved) == record["chosen"]
     with pytest.raises(SystemExit):
         publish.main(["--retune", "gcn_denoiser.t", "--iterations", "0"])
 

@@ -1,0 +1,80 @@
+"""benchmarks/selection_criterion.py: the two criteria, leave-one-mesh-out, and the analysis of a saved search."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "selection_criterion.py"
+
+
+@pytest.fixture(scope="module")
+def sel():
+    spec = importlib.util.spec_from_file_location("selection_criterion", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _schedule(steps: int) -> dict:
+    return {"iterations": 2, "refine_iterations": steps, "refine_sigma_r": 0.1, "refine_flat_angle": 5.0, "refine_light_ratio": 0.0}
+
+
+def _search() -> dict:
+    # Two noise settings per mesh. "big" is at 20 degrees and likes 16 steps; "a" and "b" sit at 1-2 degrees and
+    # like none: the mean follows "big", the geometric mean the two small meshes.
+    per_case = {
+        0: [1.0, 1.0, 2.0, 2.0, 20.0, 20.0],
+        16: [1.5, 1.5, 3.0, 3.0, 18.0, 18.0],
+    }
+    rows = [{"schedule": _schedule(k), "mean_E_a": sum(v) / len(v), "per_case": v} for k, v in per_case.items()]
+    return {"meshes": ["a", "b", "big"], "noise": [["gaussian", 0.1], ["gaussian", 0.3]], "settings": rows}
+
+
+def test_the_mean_follows_the_large_mesh_and_the_geometric_mean_the_small_ones(sel):
+    search = _search()
+    by_mean = sel.choose(search["settings"], lambda r: sel.arithmetic(r["per_case"]))
+    by_geo = sel.choose(search["settings"], lambda r: sel.geometric(r["per_case"]))
+    assert by_mean["schedule"]["refine_iterations"] == 16  # mean 7.50 against 7.67 for 0 steps
+    assert by_geo["schedule"]["refine_iterations"] == 0
+    assert sel.geometric([1.0, 4.0]) == pytest.approx(2.0)
+
+
+def test_leave_one_mesh_out_by_hand(sel):
+    lomo = sel.leave_one_mesh_out(_search())
+    # without "a": the mean over b, big is 11.0 for 0 steps and 10.5 for 16 -> 16; a then scores 1.5
+    # without "b": 10.5 (0) vs 9.75 (16) -> 16; b scores 3.0. Without "big": 1.5 (0) vs 2.25 (16) -> 0; big scores 20.
+    mean = lomo["mean"]["per_mesh"]
+    assert [mean[m]["schedule"]["refine_iterations"] for m in ("a", "b", "big")] == [16, 16, 0]
+    assert [mean[m]["E_a"] for m in ("a", "b", "big")] == [[1.5, 1.5], [3.0, 3.0], [20.0, 20.0]]
+    assert lomo["mean"]["mean"] == pytest.approx((1.5 * 2 + 3.0 * 2 + 20.0 * 2) / 6)
+    # the geometric mean: without "a", sqrt(2*20)=6.32 (0) vs sqrt(3*18)=7.35 (16) -> 0, and so on: 0 everywhere
+    geo = lomo["geomean"]["per_mesh"]
+    assert [geo[m]["schedule"]["refine_iterations"] for m in ("a", "b", "big")] == [0, 0, 0]
+    assert lomo["geomean"]["geomean"] == pytest.approx(math.exp((2 * math.log(1) + 2 * math.log(2) + 2 * math.log(20)) / 6))
+
+
+def test_main_analyses_a_saved_search_and_refuses_bad_arguments(sel, tmp_path, capsys):
+    path = tmp_path / "search.json"
+    path.write_text(json.dumps(_search()))
+    assert sel.main(["--search", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "chosen by mean    : 2 it, 16 steps" in out and "chosen by geomean : 2 it, 0 steps" in out
+    assert "mean without big: 2 it, 0 steps" in out
+    for argv, message in [
+        ([], "give a zoo MODEL to search, or --search FILE to analyse"),
+        (["some.model", "--search", str(path)], "give a zoo MODEL to search, or --search FILE to analyse"),
+    ]:
+        with pytest.raises(SystemExit):
+            sel.main(argv)
+        assert message in capsys.readouterr().err
+    one = _search()
+    one["meshes"], one["noise"] = ["a"], [["gaussian", 0.1]]
+    path.write_text(json.dumps(one))
+    with pytest.raises(SystemExit):
+        sel.main(["--search", str(path)])
+    assert "leaving one mesh out needs at least 2 held-out meshes" in capsys.readouterr().err
