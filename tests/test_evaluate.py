@@ -470,6 +470,21 @@ def test_a_retuned_zoo_entry_does_not_reuse_its_old_results(tmp_path, monkeypatc
     assert after.identity["schedule"]["refine_iterations"] == 4 and before.identity != after.identity
 
 
+def test_a_report_shows_only_the_test_sets_of_its_own_invocation(folder, run, tmp_path):
+    # The run folder holds published-pair results of an earlier invocation; one on the synthetic test set alone
+    # must not show their table (its pairs.md) as its own.
+    run_dir = tmp_path / "run"
+    shutil.copytree(run[0], run_dir)
+    assert (run_dir / "tables" / "pairs.md").exists()
+    page = tmp_path / "synthetic.md"
+    plain = ("tune=none", "tuned_methods=[]", "grids={}", "pictures=false", "methods=[noisy,bnf]")
+    summary = evaluate(eval_cfg(folder, run_dir, *plain, "~testsets.published", f"report={page}"))
+    assert summary["computed"] == 0 and "pairs" not in summary["tables"]
+    text = page.read_text()
+    assert "## Comparison on synthetic noise (Table 2)" in text and "## Published noisy/clean pairs" not in text
+    assert not (run_dir / "tables" / "pairs.md").exists()
+
+
 def test_two_invocations_on_one_run_dir_write_their_outputs_one_at_a_time(folder, run, tmp_path, monkeypatch):
     # A stalls after writing its tables; B runs meanwhile. Unlocked, B's tables and run.json land before A's
     # report, which then shows B's methods; locked, B waits until A has written its report.

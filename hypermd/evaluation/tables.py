@@ -227,7 +227,8 @@ def write_tables(
     """Write every table (a CSV each) and one Markdown file per layout; returns the Markdown paths by layout.
 
     ``testsets`` maps each test set to its levels (``[None]`` for published pairs);
-    ``scans`` are the records of real scans (a time table when given).
+    ``scans`` are the records of real scans (a time table when given). A layout with no table
+    here loses its Markdown file, so the folder holds this invocation's layouts only.
     """
     folder.mkdir(parents=True, exist_ok=True)
     synthetic = [t for t, levels in testsets.items() if None not in levels]
@@ -245,6 +246,9 @@ def write_tables(
     written = {}
     for layout, tables in layouts.items():
         if not tables:
+            # a layout this invocation has no table for (e.g. no published pairs among its test sets): an
+            # earlier invocation's file would otherwise be shown by the report as if it were this one's
+            (folder / f"{layout}.md").unlink(missing_ok=True)
             continue
         for table in tables:
             (folder / f"{table.key}.csv").write_text(table.csv(), encoding="utf-8")
