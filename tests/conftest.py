@@ -64,6 +64,16 @@ def odd_mesh() -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(v, dtype=np.float64), np.asarray(faces, dtype=np.int64)
 
 
+def load_benchmark(name: str):
+    """The script ``benchmarks/NAME.py`` as a module (benchmarks are scripts, not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def shared_mesh(*parts: str) -> Path:
     """Path of a real mesh under ../shared/meshes, skipping the test when it is absent."""
     path = SHARED_MESHES.joinpath(*parts)

@@ -2,24 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
 
 import pytest
+from conftest import load_benchmark
 
 from hypermd import zoo
-
-SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "hypernet_lead.py"
 
 
 @pytest.fixture(scope="module")
 def lead():
-    spec = importlib.util.spec_from_file_location("hypernet_lead", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("hypernet_lead")
 
 
 def test_paired_counts_and_standard_error(lead):
