@@ -114,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if (args.model is None) == (args.search is None):
         parser.error("give a zoo MODEL to search, or --search FILE to analyse")
+    if args.search is not None and args.iterations != parser.get_default("iterations"):
+        parser.error("--iterations sets the count searched; a saved --search has its own")
     if args.search is not None:
         search = json.loads(args.search.read_text())
         if len(search["meshes"]) < 2:

@@ -45,9 +45,9 @@ import yaml
 
 from . import zoo
 from ._cli import Parser, fail
+from .atomic import atomic_write
 from .data.datamodule import held_out_meshes
 from .evaluation.testsets import load_cases, testset_entries
-from .atomic import atomic_write
 from .export import read_model_file, write_model_file
 from .inference import Schedule, default_batch_size, pick_device
 from .metrics import mesh_errors

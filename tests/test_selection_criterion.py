@@ -62,6 +62,7 @@ def test_main_analyses_a_saved_search_and_refuses_bad_arguments(sel, tmp_path, c
     for argv, message in [
         ([], "give a zoo MODEL to search, or --search FILE to analyse"),
         (["some.model", "--search", str(path)], "give a zoo MODEL to search, or --search FILE to analyse"),
+        (["--search", str(path), "--iterations", "3"], "--iterations sets the count searched; a saved --search has its own"),
     ]:
         with pytest.raises(SystemExit):
             sel.main(argv)
