@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
+import statistics
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -40,15 +40,12 @@ from hypermd.publish import validation_meshes  # noqa: E402
 from hypermd.tune import choose_schedule, schedule_search  # noqa: E402
 
 
-def arithmetic(values: Sequence[float]) -> float:
-    return sum(values) / len(values)
-
-
 def geometric(values: Sequence[float]) -> float:
-    return math.exp(sum(math.log(max(v, 1e-9)) for v in values) / len(values))
+    """Geometric mean; an exact 0 (a case denoised perfectly) counts as 1e-9 instead of raising."""
+    return statistics.geometric_mean([max(v, 1e-9) for v in values])
 
 
-CRITERIA: dict[str, Callable[[Sequence[float]], float]] = {"mean": arithmetic, "geomean": geometric}
+CRITERIA: dict[str, Callable[[Sequence[float]], float]] = {"mean": statistics.fmean, "geomean": geometric}
 
 
 def choose(rows: Sequence[dict[str, Any]], score: Callable[[dict[str, Any]], float]) -> dict[str, Any]:
@@ -70,7 +67,7 @@ def leave_one_mesh_out(search: dict[str, Any]) -> dict[str, dict[str, Any]]:
             own = row["per_case"][m * per : (m + 1) * per]
             picks[mesh] = {"schedule": row["schedule"], "E_a": own}
             left_out += own
-        out[name] = {"per_mesh": picks, "mean": arithmetic(left_out), "geomean": geometric(left_out)}
+        out[name] = {"per_mesh": picks, "mean": statistics.fmean(left_out), "geomean": geometric(left_out)}
     return out
 
 
@@ -94,7 +91,7 @@ def report(search: dict[str, Any]) -> str:
     header = "mesh".ljust(26) + "".join(f"{name:>12s}" for name in CRITERIA)
     lines.append(header)
     for mesh in search["meshes"]:
-        cells = "".join(f"{arithmetic(lomo[name]['per_mesh'][mesh]['E_a']):12.4f}" for name in CRITERIA)
+        cells = "".join(f"{statistics.fmean(lomo[name]['per_mesh'][mesh]['E_a']):12.4f}" for name in CRITERIA)
         lines.append(mesh.ljust(26) + cells)
     for agg in CRITERIA:
         lines.append(f"{'all, ' + agg:26s}" + "".join(f"{lomo[name][agg]:12.4f}" for name in CRITERIA))

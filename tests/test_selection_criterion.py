@@ -31,7 +31,7 @@ def _search() -> dict:
 
 def test_the_mean_follows_the_large_mesh_and_the_geometric_mean_the_small_ones(sel):
     search = _search()
-    by_mean = sel.choose(search["settings"], lambda r: sel.arithmetic(r["per_case"]))
+    by_mean = sel.choose(search["settings"], lambda r: sel.CRITERIA["mean"](r["per_case"]))
     by_geo = sel.choose(search["settings"], lambda r: sel.geometric(r["per_case"]))
     assert by_mean["schedule"]["refine_iterations"] == 16  # mean 7.50 against 7.67 for 0 steps
     assert by_geo["schedule"]["refine_iterations"] == 0
@@ -73,3 +73,9 @@ def test_main_analyses_a_saved_search_and_refuses_bad_arguments(sel, tmp_path, c
     with pytest.raises(SystemExit):
         sel.main(["--search", str(path)])
     assert "leaving one mesh out needs at least 2 held-out meshes" in capsys.readouterr().err
+
+
+def test_geometric_mean_takes_a_perfect_case(sel):
+    assert sel.geometric([2.0, 8.0]) == pytest.approx(4.0)
+    # statistics.geometric_mean alone raises on an exact 0; the criterion counts it as 1e-9
+    assert sel.geometric([0.0, 4.0]) == pytest.approx(math.sqrt(1e-9 * 4.0))
