@@ -24,6 +24,7 @@ import trimesh
 
 from .geometry import check_mesh
 from .inference import DenoiseReport, Schedule
+from .inference.schedule import MAX_VIEWS
 
 __all__ = ["DenoiseReport", "denoise", "main"]
 
@@ -76,7 +77,7 @@ def denoise(
         leave free, :func:`hypermd.inference.network.choose_threads`).
     **schedule
         Other :class:`~hypermd.inference.Schedule` fields of a learned model:
-        ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
+        ``views`` (patch views averaged per facet), ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
         ``refine_vertex_iterations``, ``refine_flat_angle``,
         ``refine_light_ratio``, ``refine_light_iterations``, ``cascade`` (the
         second network of a model trained with ``fit stage=cascade``).
@@ -121,6 +122,11 @@ def _main(argv: list[str]) -> int:
     parser.add_argument("--model", help="zoo name, model file (.pt), checkpoint (.ckpt) or baseline name (default: the zoo's best)")
     parser.add_argument("--iterations", type=int, help="network iterations, 0..1000 (default: the model's validated value)")
     parser.add_argument("--vertex-iterations", type=int, help="vertex updates per iteration, 0..1000 (default: the model's)")
+    parser.add_argument(
+        "--views", type=int,
+        help="patch views per facet, 1..8: the net also sees each patch turned about its normal and the predictions are averaged "
+        "(costs that many times the network's time; default: the model's)",
+    )
     parser.add_argument("--refine-iterations", type=int, help="guided refinement steps after the network (0: none; default: the model's)")
     parser.add_argument("--refine-sigma-r", type=float, help="range sigma of the refinement, in (0, 2] (default: the model's)")
     parser.add_argument("--refine-radius", type=float, help="refinement neighbourhood in mean adjacent-centroid distances (default: the model's)")
@@ -162,6 +168,7 @@ def _main(argv: list[str]) -> int:
         fail("--clean-dir needs --output-dir (folder mode); for one mesh use python -m hypermd.score")
     for option in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations", "refine_light_iterations"):
         number_in_range("--" + option.replace("_", "-"), getattr(args, option), 0, MAX_CLI_ITERATIONS)
+    number_in_range("--views", args.views, 1, MAX_VIEWS)
     if args.cascade and args.iterations is not None and args.iterations < 2:
         fail(f"--cascade needs --iterations >= 2 (iteration 1 runs the first network, the later ones the second), got {args.iterations}")
     overrides = {name: getattr(args, name) for name in Schedule.fields()}

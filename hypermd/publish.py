@@ -352,7 +352,7 @@ TABLE_BEGIN, TABLE_END = "<!-- zoo table: python -m hypermd.publish --table READ
 
 
 def _schedule_text(d: dict[str, Any]) -> str:
-    """``network iterations + refinement steps (σ_r, flat angle)``, and ``cascade`` when the second network runs."""
+    """``network iterations + refinement steps (σ_r, flat angle)``, ``cascade`` when the second network runs, ``k views``."""
     refine = int(d.get("refine_iterations", 0))
     details = [f"σ_r {d.get('refine_sigma_r')}"] if refine else []
     if refine and float(d.get("refine_flat_angle", 0.0)) > 0:
@@ -361,7 +361,8 @@ def _schedule_text(d: dict[str, Any]) -> str:
         light = Schedule.from_mapping(d).refine_steps(0.0)  # the steps a gated input runs
         details.append(f"{light} below noise ratio {float(d['refine_light_ratio']):g}")
     text = f"{d['iterations']} + {refine}" + (f" ({', '.join(details)})" if details else "")
-    return text + (", cascade" if d.get("cascade") else "")
+    views = int(d.get("views", 1))
+    return text + (", cascade" if d.get("cascade") else "") + (f", {views} views" if views > 1 else "")
 
 
 def _noise_text(noise: str) -> str:
@@ -419,7 +420,8 @@ def parse_grid(items: Sequence[str]) -> dict[str, tuple[Any, ...]]:
         if not sep or not values:
             fail(f"--grid: {item!r} is not FIELD=V1,V2")
         if field not in Schedule.fields():
-            fail(f"--grid: {field!r} is not a schedule setting (refinement settings: {[f for f in Schedule.fields() if f.startswith('refine_')]})")
+            searched = [f for f in Schedule.fields() if f.startswith("refine_")] + ["views"]
+            fail(f"--grid: {field!r} is not a schedule setting (the search varies: {searched})")
         try:
             grid[field] = tuple((int if field in counts else float)(v) for v in values.split(","))
         except ValueError:
@@ -436,7 +438,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--schedule-from", metavar="NAME", help="with --retune: take this zoo model's schedule instead of searching (ablations), measured on the held-out meshes")
     parser.add_argument(
         "--grid", nargs="+", metavar="FIELD=V1,V2",
-        help="with --retune: search these refinement settings instead of the default grid (e.g. refine_iterations=0,16 refine_sigma_r=0.1)",
+        help="with --retune: search these refinement settings (and views) instead of the default grid (e.g. refine_iterations=0,16 refine_sigma_r=0.1 views=1,2)",
     )
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")

@@ -124,6 +124,8 @@ def schedule_search(
     grid
         Refinement settings, :class:`~hypermd.inference.Schedule` field -> values
         (default :data:`REFINE_GRID`); fields not named keep the model's values.
+        It may also name ``views`` (patch views per facet): the network then
+        runs once per case and views count, the refinement settings on each.
     noise
         ``(kind, level)`` cases per mesh.
 
@@ -135,9 +137,13 @@ def schedule_search(
     if not isinstance(runner, LearnedDenoiser):
         raise ValueError(f"schedule tuning needs a learned model, got {runner.label!r}")
     grid = dict(REFINE_GRID if grid is None else grid)
+    # Patch views change the network's output: the network runs once per case and views count.
+    views_wanted = sorted({int(v) for v in grid.pop("views", (runner.schedule.views,))})
     network_fields = sorted(k for k in grid if not k.startswith("refine_"))
-    if network_fields:  # the network runs once per case with the model's schedule; only the refinement varies
-        raise ValueError(f"schedule_search varies refinement settings only; {network_fields} are the model's (set its denoise defaults)")
+    if network_fields:  # the network runs once per case (and views count) with the model's schedule; the refinement varies
+        raise ValueError(
+            f"schedule_search varies refinement settings and views only; {network_fields} are the model's (set its denoise defaults)"
+        )
     counts = sorted({int(i) for i in iterations})
     if not counts or counts[0] < 1:
         raise ValueError(f"iterations must be counts >= 1, got {list(iterations)}")
@@ -156,31 +162,34 @@ def schedule_search(
     for n_case, case in enumerate(cases):
         faces, clean = case["faces"], case["clean"]
         input_normals = face_normals(case["noisy"], faces)
-        steps = runner.network_steps(case["noisy"], faces, base)
-        for count, (vertices, guidance, _) in enumerate(steps, start=1):
-            if count not in counts:
-                continue
-            refiners: dict[float, GuidedFiltering] = {}  # one neighbourhood per radius, on the mesh the refinement starts from
+        for views in views_wanted:
+            steps = runner.network_steps(case["noisy"], faces, dataclasses.replace(base, views=views))
+            for count, (vertices, guidance, _) in enumerate(steps, start=1):
+                if count not in counts:
+                    continue
+                refiners: dict[float, GuidedFiltering] = {}  # one neighbourhood per radius, on the mesh the refinement starts from
 
-            def refiner_of(radius: float) -> GuidedFiltering:
-                if radius not in refiners:  # (not setdefault: it would build one every time)
-                    refiners[radius] = GuidedFiltering(faces, len(vertices), radius=radius, updater=steps.context.updater)
-                return refiners[radius]
+                def refiner_of(radius: float) -> GuidedFiltering:
+                    if radius not in refiners:  # (not setdefault: it would build one every time)
+                        refiners[radius] = GuidedFiltering(faces, len(vertices), radius=radius, updater=steps.context.updater)
+                    return refiners[radius]
 
-            ratio = None  # the case's noise ratio at this count, measured once when a setting gates on it
-            for setting in settings:
-                schedule = Schedule.from_mapping(base.asdict(), **{**setting, "iterations": count, "refine_iterations": 0})
-                if schedule.refine_light_ratio and ratio is None:
-                    ratio = noise_ratio(input_normals, guidance, refiner_of(schedule.refine_radius).patches)
-                # The steps each wanted count runs on this case (fewer below a light ratio), each run once, nested.
-                taken = {t: dataclasses.replace(schedule, refine_iterations=t).refine_steps(ratio) for t in steps_wanted}
-                results, work, done = {0: vertices}, vertices, 0
-                for target in sorted(set(taken.values()) - {0}):
-                    refiner = refiner_of(schedule.refine_radius)
-                    work = refine(work, faces, guidance, dataclasses.replace(schedule, refine_iterations=target - done), refiner)
-                    results[target], done = work, target
-                for target in steps_wanted:
-                    record(dataclasses.replace(schedule, refine_iterations=target), results[taken[target]], clean, faces)
+                ratio = None  # the case's noise ratio at this count, measured once when a setting gates on it
+                for setting in settings:
+                    schedule = Schedule.from_mapping(
+                        base.asdict(), **{**setting, "iterations": count, "views": views, "refine_iterations": 0}
+                    )
+                    if schedule.refine_light_ratio and ratio is None:
+                        ratio = noise_ratio(input_normals, guidance, refiner_of(schedule.refine_radius).patches)
+                    # The steps each wanted count runs on this case (fewer below a light ratio), each run once, nested.
+                    taken = {t: dataclasses.replace(schedule, refine_iterations=t).refine_steps(ratio) for t in steps_wanted}
+                    results, work, done = {0: vertices}, vertices, 0
+                    for target in sorted(set(taken.values()) - {0}):
+                        refiner = refiner_of(schedule.refine_radius)
+                        work = refine(work, faces, guidance, dataclasses.replace(schedule, refine_iterations=target - done), refiner)
+                        results[target], done = work, target
+                    for target in steps_wanted:
+                        record(dataclasses.replace(schedule, refine_iterations=target), results[taken[target]], clean, faces)
         if progress:
             print(f"tuning case {n_case + 1}/{len(cases)}: {case['mesh']} {case['kind']} {case['level']:g}", flush=True)
     rows = [
@@ -201,11 +210,17 @@ def choose_schedule(
 
     ``score`` maps a setting's row to the number minimized (default its mean E_a over the cases; e.g. a
     geometric mean of ``row["per_case"]``, ``benchmarks/selection_criterion.py``). Cost order: network
-    iterations, then refinement steps (a network iteration costs far more than a filtering step).
+    passes (iterations times views), then refinement steps (a network pass costs far more than a filtering step).
+    A row without ``views`` (a search saved before the field) counts one view.
     """
     score = score or (lambda r: r["mean_E_a"])
     rows = search["settings"]
     best = min(score(r) for r in rows)
     near = [r for r in rows if score(r) <= best * (1.0 + tolerance)]
-    chosen = min(near, key=lambda r: (r["schedule"]["iterations"], r["schedule"]["refine_iterations"], score(r)))
+
+    def cost(r: Mapping[str, Any]) -> tuple[int, int, float]:
+        s = r["schedule"]
+        return (int(s["iterations"]) * int(s.get("views", 1)), int(s["refine_iterations"]), score(r))
+
+    chosen = min(near, key=cost)
     return dict(chosen["schedule"])

@@ -41,8 +41,31 @@ def test_schedule_search_scores_what_denoise_would_produce(box):
         assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
     with pytest.raises(ValueError, match="needs a learned model"):
         schedule_search("bnf", [("box", v, f)])
-    with pytest.raises(ValueError, match=r"refinement settings only; \['vertex_iterations'\]"):
+    with pytest.raises(ValueError, match=r"refinement settings and views only; \['vertex_iterations'\]"):
         schedule_search(net, [("box", v, f)], grid={"vertex_iterations": (2, 5)})  # the network phase runs once, with the model's
+
+
+def test_schedule_search_tries_views_as_denoise_runs_them(box):
+    v, f = box
+    torch.manual_seed(0)
+    net = create_model("gcn_denoiser").eval()
+    net.denoise_defaults = {"iterations": 2, "vertex_iterations": 5}
+    grid = {"views": (1, 2), "refine_iterations": (0, 2), "refine_sigma_r": (0.3,)}
+    search = schedule_search(net, [("box", v, f)], iterations=(2,), grid=grid, noise=[("gaussian", 0.3)])
+    rows = {(r["schedule"]["views"], r["schedule"]["refine_iterations"]): r for r in search["settings"]}
+    assert sorted(rows) == [(1, 0), (1, 2), (2, 0), (2, 2)]
+    (case,) = noisy_cases([("box", v, f)], [("gaussian", 0.3)])
+    runner = zoo.resolve(net)
+    for (views, refine_iterations), row in rows.items():
+        out, _ = runner.run(case["noisy"], f, views=views, refine_iterations=refine_iterations, refine_sigma_r=0.3)
+        assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
+    assert rows[(1, 0)]["mean_E_a"] != rows[(2, 0)]["mean_E_a"]
+    # without views in the grid the model's own count runs: the views=1 rows of the search above
+    plain = schedule_search(net, [("box", v, f)], iterations=(2,), grid={"refine_iterations": (0, 2), "refine_sigma_r": (0.3,)},
+                            noise=[("gaussian", 0.3)])
+    assert {r["schedule"]["refine_iterations"]: r["mean_E_a"] for r in plain["settings"]} == {
+        k[1]: r["mean_E_a"] for k, r in rows.items() if k[0] == 1
+    }
 
 
 def test_schedule_search_tries_the_flat_angle_as_denoise_runs_it(box):
@@ -91,6 +114,12 @@ def test_choose_schedule_takes_the_cheapest_near_the_best():
     # another score (here: E_a distance from 3.2) is minimized by the same cheapest-near-the-best rule
     assert choose_schedule(search, tolerance=0.0, score=lambda r: abs(r["mean_E_a"] - 3.2) + 1.0) == {"iterations": 4, "refine_iterations": 0}
     assert choose_iterations([10.0, 5.0, 4.02, 4.0, 4.1], tolerance=0.01) == 2
+    # a network pass costs iterations x views: 2 iterations of 2 views cost as 4 iterations of 1, more than 3 of 1
+    passes = {"settings": [{"schedule": {"iterations": 2, "views": 2, "refine_iterations": 0}, "mean_E_a": 3.00},
+                           {"schedule": {"iterations": 3, "views": 1, "refine_iterations": 0}, "mean_E_a": 3.01},
+                           {"schedule": {"iterations": 2, "views": 1, "refine_iterations": 0}, "mean_E_a": 3.10}]}
+    assert choose_schedule(passes, tolerance=0.005)["iterations"] == 3
+    assert choose_schedule(passes, tolerance=0.0)["views"] == 2
 
 
 def test_one_seed_rule_for_training_tuning_and_evaluation(box):
@@ -182,7 +211,7 @@ def test_publish_retune_grid_searches_the_given_settings(tmp_path, monkeypatch, 
         (["refine_sigma_r"], "--grid: 'refine_sigma_r' is not FIELD=V1,V2"),
         (["sigma=0.1"], "--grid: 'sigma' is not a schedule setting"),
         (["refine_iterations=1.5"], "--grid: 'refine_iterations=1.5': values must be integers"),
-        (["vertex_iterations=2,5"], "--grid: schedule_search varies refinement settings only"),
+        (["vertex_iterations=2,5"], "--grid: schedule_search varies refinement settings and views only"),
         (["refine_sigma_r=3"], "--grid: refine_sigma_r must lie in (0, 2], got 3.0"),
     ]:
         with pytest.raises(SystemExit):

@@ -228,7 +228,7 @@ def test_publish_set_default_moves_the_default(tiny_zoo, monkeypatch):
     assert zoo.default_name(root) == "other.t0"
 
 
-def test_zoo_table_schedule_names_the_flat_angle_and_the_cascade():
+def test_zoo_table_schedule_names_the_flat_angle_the_cascade_and_the_views():
     from hypermd.publish import _schedule_text
 
     assert _schedule_text({"iterations": 4}) == "4 + 0"
@@ -238,6 +238,8 @@ def test_zoo_table_schedule_names_the_flat_angle_and_the_cascade():
     gated = {**stored, "refine_light_ratio": 2.75}
     assert _schedule_text(gated) == "2 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), cascade"
     assert _schedule_text({**gated, "refine_light_iterations": 4, "refine_iterations": 3}) == "2 + 3 (σ_r 0.1, flat 5°, 3 below noise ratio 2.75), cascade"
+    assert _schedule_text({**stored, "views": 2}) == "2 + 16 (σ_r 0.1, flat 5°), cascade, 2 views"
+    assert _schedule_text({"iterations": 4, "views": 1}) == "4 + 0"
 
 
 def test_zoo_table_noise_names_more_than_one_copy_per_level():

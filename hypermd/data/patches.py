@@ -142,6 +142,35 @@ class PatchBatch:
         return torch.einsum("bji,bj->bi", self.rotation[rows].to(vectors.dtype), vectors)
 
 
+#: Feature columns that hold a 3-vector in the patch frame: centroid, normal and the three corners.
+VECTOR_COLUMNS = ((0, 3), (3, 6), (6, 9), (9, 12), (12, 15))
+
+
+def spin_about_normal(angle: float) -> torch.Tensor:
+    """The rotation by ``angle`` (radians) about the patch frame's +z, the dominant normal: (3, 3) float64."""
+    c, s = float(np.cos(angle)), float(np.sin(angle))
+    return torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
+
+
+def spin_features(features: torch.Tensor, angle: float) -> torch.Tensor:
+    """Node features (B, N, 16) of the same patches in their frame turned by ``angle`` about +z.
+
+    The features of the frame ``Rz(angle) R`` instead of ``R``: every vector
+    column (:data:`VECTOR_COLUMNS`) is rotated, the area is kept, padded nodes
+    stay zero. Equal (to float32 rounding) to extracting the patches with that
+    frame, without extracting them again. The frame's +x is where the patch
+    is least determined (on flat patches it is the tie-break direction of
+    :mod:`hypermd.data.frame`), so a turn about +z is the one view change that
+    keeps the patch in the distribution the network was trained on.
+    """
+    spin = spin_about_normal(angle).to(features.dtype)
+    out = features.clone()
+    b, n, _ = features.shape
+    vectors = features[:, :, : 3 * len(VECTOR_COLUMNS)].reshape(b, n, len(VECTOR_COLUMNS), 3)
+    out[:, :, : 3 * len(VECTOR_COLUMNS)] = (vectors @ spin.T).reshape(b, n, -1)
+    return out
+
+
 def _chunks(lengths: np.ndarray, facets: np.ndarray, nodes: int) -> Iterator[np.ndarray]:
     """Facets grouped by ring length (little padding), each group within CHUNK_ENTRIES."""
     order = facets[np.argsort(lengths[facets], kind="stable")]

@@ -5,12 +5,14 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Iterator
+from typing import Any
 from contextlib import contextmanager
 
 import numpy as np
 import torch
 
 from ..data.facets import FacetContext, PatchSettings, alpha_tensor
+from ..data.patches import spin_about_normal, spin_features
 from ..geometry import face_normals
 from ..models import HyperMD, decode_normal
 from .schedule import DenoiseReport, Schedule, default_batch_size
@@ -73,15 +75,29 @@ class NetworkNormals:
         Where the net runs.
     batch_size
         Patches per forward pass (default: :func:`default_batch_size` of ``device``).
+    views
+        Patch views the net sees per facet (:attr:`Schedule.views`): 1 (the
+        default) is one pass in the canonical frame; ``k > 1`` also runs the
+        frame turned by ``2 pi j / k`` about its normal (:func:`spin_features`)
+        and takes the normalized mean of the ``k`` predictions, each turned
+        back. The net's cost grows ``k`` times; patch extraction does not.
     """
 
-    def __init__(self, net: HyperMD, context: FacetContext, device: torch.device, batch_size: int | None = None) -> None:
+    def __init__(
+        self, net: HyperMD, context: FacetContext, device: torch.device, batch_size: int | None = None, views: int = 1
+    ) -> None:
         self.net = net.to(device).eval()
         self.context = context
         self.device = device
         self.batch_size = int(batch_size) if batch_size is not None else default_batch_size(device)
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        if isinstance(views, bool) or not isinstance(views, (int, np.integer)) or views < 1:
+            raise ValueError(f"views must be an integer >= 1, got {views!r}")
+        self.views = int(views)
+        # View j's frame is Rz(theta_j) R; its prediction p_j goes back to the canonical frame as Rz(theta_j)^T p_j.
+        self._spins = [2.0 * np.pi * j / self.views for j in range(self.views)]
+        self._back = [spin_about_normal(t).T.float().to(device) for t in self._spins]
         self.needs_angles = net.uses_candidates or net.uses_offsets
 
     @torch.inference_mode()
@@ -112,21 +128,12 @@ class NetworkNormals:
             t1 = time.perf_counter()
             extract += t1 - t0
             facets = chunk.facets.to(self.device)
-            raw = []
-            for lo in range(0, len(facets), self.batch_size):
-                part = slice(lo, lo + self.batch_size)
-                h = self.net.extract(
-                    chunk.features[part].to(self.device), chunk.neighbors[part].to(self.device), chunk.mask[part].to(self.device)
-                )
-                raw.append(
-                    self.net.head_forward(
-                        h,
-                        None if alpha is None else alpha[facets[part]],
-                        None if category is None else category[facets[part]],
-                    )
-                )
-            raw = torch.cat(raw)
-            local = decode_normal(raw.float()).cpu().double()
+            if self.views == 1:
+                parts = self._parts(facets)
+                raw = torch.cat([self._forward(chunk.features[part], chunk, facets, part, alpha, category) for part in parts])
+                local = decode_normal(raw.float()).cpu().double()
+            else:
+                local = torch.cat([self._mean_of_views(chunk, facets, part, alpha, category) for part in self._parts(facets)])
             world = chunk.to_world(local).numpy()
             valid = (chunk.mask.sum(dim=1) >= MIN_PATCH_NODES).numpy()
             out[chunk.facets.numpy()[valid]] = world[valid]
@@ -137,6 +144,29 @@ class NetworkNormals:
             report.add("network", infer)
         norm = np.linalg.norm(out, axis=1, keepdims=True)
         return np.where(norm > 0, out / np.where(norm > 0, norm, 1.0), current)
+
+    def _parts(self, facets: torch.Tensor) -> list[slice]:
+        return [slice(lo, lo + self.batch_size) for lo in range(0, len(facets), self.batch_size)]
+
+    def _forward(self, features: torch.Tensor, chunk: Any, facets: torch.Tensor, part: slice, alpha, category) -> torch.Tensor:
+        """The net's raw output on the patches ``part`` of ``chunk``, with node ``features`` (those patches' own)."""
+        h = self.net.extract(features.to(self.device), chunk.neighbors[part].to(self.device), chunk.mask[part].to(self.device))
+        return self.net.head_forward(
+            h, None if alpha is None else alpha[facets[part]], None if category is None else category[facets[part]]
+        )
+
+    def _mean_of_views(self, chunk: Any, facets: torch.Tensor, part: slice, alpha, category) -> torch.Tensor:
+        """Canonical-frame unit normals (b, 3) float64 of the patches ``part``: the normalized mean of every view."""
+        features = chunk.features[part]
+        canonical = decode_normal(self._forward(features, chunk, facets, part, alpha, category).float())
+        total = canonical.clone()
+        for spin, back in zip(self._spins[1:], self._back[1:]):
+            local = decode_normal(self._forward(spin_features(features, spin), chunk, facets, part, alpha, category).float())
+            total += local @ back.T  # row form of back @ p: the view's prediction in the canonical frame
+        length = total.norm(dim=-1, keepdim=True)
+        # Views that cancel (opposite predictions, never seen in practice) keep the canonical view's prediction.
+        mean = torch.where(length > 1e-6, total / length.clamp_min(1e-6), canonical)
+        return mean.cpu().double()
 
 
 class NetworkSteps:
@@ -174,8 +204,8 @@ class NetworkSteps:
         self.report = DenoiseReport(len(faces), schedule.iterations, schedule.vertex_iterations, str(device), schedule=schedule.asdict())
         t0 = time.perf_counter()
         self.context = FacetContext(faces, len(self.vertices), patch)
-        self.network = NetworkNormals(net, self.context, device, batch_size)
-        self.second = NetworkNormals(second, self.context, device, batch_size) if schedule.cascade else None
+        self.network = NetworkNormals(net, self.context, device, batch_size, schedule.views)
+        self.second = NetworkNormals(second, self.context, device, batch_size, schedule.views) if schedule.cascade else None
         self.report.add("setup", time.perf_counter() - t0)
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, np.ndarray, DenoiseReport]]:

@@ -14,6 +14,8 @@ import torch
 BATCH_SIZES = {"cpu": 256, "cuda": 8192}
 #: Angle (degrees) beyond which two guidance normals of a 1-ring lie across a sharp edge (``refine_flat_angle``).
 REFINE_SHARP_ANGLE = 40.0
+#: Most patch views a schedule may ask for (:attr:`Schedule.views`).
+MAX_VIEWS = 8
 
 
 @dataclass
@@ -72,6 +74,15 @@ class Schedule:
         Network outer iterations (>= 0).
     vertex_iterations
         Eq. 5 steps after each network prediction (>= 0).
+    views
+        Patch views per facet and network iteration, 1..:data:`MAX_VIEWS`
+        (1, the default, is the paper's single pass). With ``k`` views the
+        net also sees each patch in its frame turned by ``2 pi j / k`` about
+        the frame's normal axis, and each facet gets the normalized mean of
+        the ``k`` predictions turned back (test-time averaging over the one
+        direction the patch frame leaves least determined; see
+        :func:`hypermd.data.patches.spin_features`). It costs ``k`` times the
+        network's share of the run and no extra patch extraction.
     refine_iterations
         Guided refinement steps after the network (>= 0; 0 turns it off).
     refine_sigma_r
@@ -114,6 +125,7 @@ class Schedule:
 
     iterations: int = 10
     vertex_iterations: int = 10
+    views: int = 1
     refine_iterations: int = 0
     refine_sigma_r: float = 0.3
     refine_radius: float = 2.0
@@ -128,6 +140,9 @@ class Schedule:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
                 raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+        views = self.views
+        if isinstance(views, bool) or not isinstance(views, (int, np.integer)) or not 1 <= views <= MAX_VIEWS:
+            raise ValueError(f"views must be an integer in 1..{MAX_VIEWS}, got {views!r}")
         if not 0.0 < float(self.refine_sigma_r) <= 2.0:
             raise ValueError(f"refine_sigma_r must lie in (0, 2], got {self.refine_sigma_r!r}")
         if not 0.0 < float(self.refine_radius) <= 100.0:
