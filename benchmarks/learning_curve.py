@@ -18,7 +18,7 @@ epochs, patches seen, CPU-minutes, E_a) and draws the curves.
 ``--continued RUN PARENT``: RUN is a new stage 1 started from PARENT's final
 N_D (``init_from=``, e.g. a warm restart of the schedule); its CPU-minutes and
 patches are counted after PARENT's, and it is drawn dashed in PARENT's colour.
-PARENT may itself be an earlier ``--continued`` RUN (drawn dotted, a third generation dash-dot).
+PARENT may itself be an earlier ``--continued`` RUN (drawn dotted, a third generation dash-dot, later ones dash-dot-dot).
 ``--note RUN TEXT`` adds a remark to RUN's legend entry and table row.
 """
 
@@ -94,8 +94,8 @@ def plot_label(curve: dict) -> str:
     return f"{curve['parent']} preset, continued{again}{note}"
 
 
-#: Line styles of continuations by generation (1: dashed, 2: dotted, 3 and later: dash-dot).
-CONTINUED_STYLES = ("--", ":", "-.")
+#: Line styles of continuations by generation (1: dashed, 2: dotted, 3: dash-dot, 4 and later: dash-dot-dot).
+CONTINUED_STYLES = ("--", ":", "-.", (0, (3, 1, 1, 1, 1, 1)))
 
 
 def main() -> None:

@@ -4,18 +4,56 @@
 # level (data.noise.copies=3: 3.84M distinct training patches; copies 0 and 1 are the noise of before, so a third of
 # the data is new). The patch cache (about 8 GB) is built from scratch, since its key covers all copies. Its
 # validation patches are the copies=3 config's subset of the 6 held-out training meshes.
-# Run from the repository root:  bash zoo/train_zoo_wide_mid_copies3.sh stage1   (log in runs/zoo_wide_mid_copies3/).
+# Run from the repository root (logs in runs/zoo_wide_mid_copies3/):
+#   bash zoo/train_zoo_wide_mid_copies3.sh stage1     the N_D (runs/curve/mid_cont4_copies3)
+#   bash zoo/train_zoo_wide_mid_copies3.sh nd_alone   that N_D alone as a zoo row, hyper_md_no_hypernet.wide_mid_copies3
+#                                                      (taken from the stage-1 store, nothing trained after stage 1),
+#                                                      measured on the held-out cases with hyper_md.wide_mid_copies2's
+#                                                      schedule, as hyper_md_no_hypernet.wide_mid_copies2 (5.907)
+#   bash zoo/train_zoo_wide_mid_copies3.sh hyper_md   hyper_md's stages 2 + 3 over every cached training patch (3.84M
+#                                                      features; about 190 CPU-minutes on one thread, so two threads),
+#                                                      then its schedule search beside its cascade's fit, the cascade's
+#                                                      publish and grid retune, as zoo/train_zoo_wide_mid_copies2.sh
+#   bash zoo/train_zoo_wide_mid_copies3.sh cascade    the same from the search on, for a machine that has the entry
+#                                                      hyper_md.wide_mid_copies3 but not its run folder
 # The fit resumes its run folder when run again, so an interrupted run goes on by running the same line.
-# hyper_md's stages 2 + 3 and the cascade follow as in zoo/train_zoo_wide_mid_copies2.sh once the curve says the
-# third copy paid (stage 2 + 3 over 3.84M features is about 190 CPU-minutes: a session of its own).
+# (2026-12-21: N_D alone measured 5.795 held out against the two-copy N_D's 5.907, so the third copy paid; the
+# hyper_md step is the next session's first job.)
 set -euo pipefail
 export OMP_NUM_THREADS=1
 L=runs/zoo_wide_mid_copies3
+T=${HYPERMD_MESHES:-../shared/meshes}/test
 CONT="data.noise.copies=3 init_from=runs/curve/mid_cont3_copies2/stage1/final.ckpt stages.stage1.epochs=30 stages.stage1.lr=3e-4"
 mkdir -p $L
 case "${1:-}" in
   stage1)
     python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid $CONT threads=1 \
       hydra.run.dir=runs/curve/mid_cont4_copies3 >> $L/stage1.log 2>&1 ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_copies3.sh stage1" >&2; exit 2 ;;
+  nd_alone)
+    python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md_no_hypernet $CONT threads=1 \
+      hydra.run.dir=$L/hyper_md_no_hypernet >> $L/hyper_md_no_hypernet.log 2>&1
+    python -m hypermd.publish $L/hyper_md_no_hypernet --tag wide_mid_copies3 --no-tune >> $L/publish_hyper_md_no_hypernet.log 2>&1
+    python -m hypermd.publish --retune hyper_md_no_hypernet.wide_mid_copies3 --schedule-from hyper_md.wide_mid_copies2 \
+      --test "$T" >> $L/publish_hyper_md_no_hypernet.log 2>&1
+    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+  hyper_md|cascade)
+    if [ "$1" = hyper_md ]; then
+      python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md data.noise.copies=3 'stage=[2,3]' \
+        init_from=runs/curve/mid_cont4_copies3/stage1/final.ckpt features.max_patches=null threads=2 \
+        hydra.run.dir=$L/hyper_md >> $L/hyper_md.log 2>&1
+      python -m hypermd.publish $L/hyper_md --tag wide_mid_copies3 --no-tune >> $L/publish.log 2>&1
+    fi
+    python -m hypermd.publish --retune hyper_md.wide_mid_copies3 --iterations 2 --test "$T" >> $L/retune.log 2>&1 &
+    RETUNE=$!
+    python -m hypermd.fit experiment=zoo_wide_mid stage=cascade init_from=hyper_md.wide_mid_copies3 data.build_workers=1 \
+      stages.cascade.epochs=5 threads=1 run_dir=runs/cascade/hyper_md.wide_mid_copies3 >> $L/cascade.log 2>&1
+    python -m hypermd.publish runs/cascade/hyper_md.wide_mid_copies3 --tag wide_mid_copies3_cascade >> $L/publish.log 2>&1
+    wait $RETUNE
+    GRID=$(python -c "
+from hypermd import zoo
+d = zoo.entries()['hyper_md.wide_mid_copies3'].denoise
+print(f\"refine_iterations=0,4,8,16 refine_sigma_r={d['refine_sigma_r']} refine_flat_angle={d['refine_flat_angle']} refine_light_ratio=0,2.75\")")
+    python -m hypermd.publish --retune hyper_md.wide_mid_copies3_cascade --iterations 2 --grid $GRID --test "$T" >> $L/publish.log 2>&1
+    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_copies3.sh stage1|nd_alone|hyper_md|cascade" >&2; exit 2 ;;
 esac

@@ -1,0 +1,7 @@
+- experiment=learning_curve
+- model.kwargs.preset=mid
+- data.noise.copies=3
+- init_from=runs/curve/mid_cont3_copies2/stage1/final.ckpt
+- stages.stage1.epochs=30
+- stages.stage1.lr=3e-4
+- threads=1
