@@ -20,30 +20,12 @@
 # the entries, as it does for the *.wide_mid_long2 ones.)
 set -euo pipefail
 export OMP_NUM_THREADS=1
-T=${HYPERMD_MESHES:-../shared/meshes}/test
 L=runs/zoo_wide_mid_copies2
 CONT="data.noise.copies=2 init_from=runs/curve/mid_cont2/stage1/final.ckpt stages.stage1.epochs=30 stages.stage1.lr=3e-4"
 mkdir -p $L
 [ "${1:-}" = cascade ] || python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid $CONT threads=1 \
   hydra.run.dir=runs/curve/mid_cont3_copies2 >> $L/stage1.log 2>&1
 [ "${1:-}" = stage1 ] && exit 0
-if [ "${1:-}" != cascade ]; then
-python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md data.noise.copies=2 'stage=[2,3]' \
-  init_from=runs/curve/mid_cont3_copies2/stage1/final.ckpt features.max_patches=null threads=1 \
-  hydra.run.dir=$L/hyper_md >> $L/hyper_md.log 2>&1
-python -m hypermd.publish $L/hyper_md --tag wide_mid_copies2 --no-tune >> $L/publish.log 2>&1
-fi
-# the first network's schedule search on one core (about 38 minutes), beside its cascade's training on the other: the
-# cascade's first pass (one network iteration, no refinement) depends on neither
-python -m hypermd.publish --retune hyper_md.wide_mid_copies2 --iterations 2 --test "$T" >> $L/retune.log 2>&1 &
-RETUNE=$!
-python -m hypermd.fit experiment=zoo_wide_mid stage=cascade init_from=hyper_md.wide_mid_copies2 data.build_workers=1 \
-  stages.cascade.epochs=5 threads=1 run_dir=runs/cascade/hyper_md.wide_mid_copies2 >> $L/cascade.log 2>&1
-python -m hypermd.publish runs/cascade/hyper_md.wide_mid_copies2 --tag wide_mid_copies2_cascade >> $L/publish.log 2>&1
-wait $RETUNE
-GRID=$(python -c "
-from hypermd import zoo
-d = zoo.entries()['hyper_md.wide_mid_copies2'].denoise
-print(f\"refine_iterations=0,4,8,16 refine_sigma_r={d['refine_sigma_r']} refine_flat_angle={d['refine_flat_angle']} refine_light_ratio=0,2.75\")")
-python -m hypermd.publish --retune hyper_md.wide_mid_copies2_cascade --iterations 2 --grid $GRID --test "$T" >> $L/publish.log 2>&1
-python runs/zoo_wide_mid_long2/backfill_start_chain.py
+# shellcheck source=zoo/head_and_cascade.sh
+. zoo/head_and_cascade.sh
+head_and_cascade wide_mid_copies2 runs/curve/mid_cont3_copies2/stage1/final.ckpt 2 $L 1 "${1:-}"

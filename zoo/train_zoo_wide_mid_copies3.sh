@@ -37,23 +37,8 @@ case "${1:-}" in
       --test "$T" >> $L/publish_hyper_md_no_hypernet.log 2>&1
     python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
   hyper_md|cascade)
-    if [ "$1" = hyper_md ]; then
-      python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md data.noise.copies=3 'stage=[2,3]' \
-        init_from=runs/curve/mid_cont4_copies3/stage1/final.ckpt features.max_patches=null threads=2 \
-        hydra.run.dir=$L/hyper_md >> $L/hyper_md.log 2>&1
-      python -m hypermd.publish $L/hyper_md --tag wide_mid_copies3 --no-tune >> $L/publish.log 2>&1
-    fi
-    python -m hypermd.publish --retune hyper_md.wide_mid_copies3 --iterations 2 --test "$T" >> $L/retune.log 2>&1 &
-    RETUNE=$!
-    python -m hypermd.fit experiment=zoo_wide_mid stage=cascade init_from=hyper_md.wide_mid_copies3 data.build_workers=1 \
-      stages.cascade.epochs=5 threads=1 run_dir=runs/cascade/hyper_md.wide_mid_copies3 >> $L/cascade.log 2>&1
-    python -m hypermd.publish runs/cascade/hyper_md.wide_mid_copies3 --tag wide_mid_copies3_cascade >> $L/publish.log 2>&1
-    wait $RETUNE
-    GRID=$(python -c "
-from hypermd import zoo
-d = zoo.entries()['hyper_md.wide_mid_copies3'].denoise
-print(f\"refine_iterations=0,4,8,16 refine_sigma_r={d['refine_sigma_r']} refine_flat_angle={d['refine_flat_angle']} refine_light_ratio=0,2.75\")")
-    python -m hypermd.publish --retune hyper_md.wide_mid_copies3_cascade --iterations 2 --grid $GRID --test "$T" >> $L/publish.log 2>&1
-    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+    # shellcheck source=zoo/head_and_cascade.sh
+    . zoo/head_and_cascade.sh
+    head_and_cascade wide_mid_copies3 runs/curve/mid_cont4_copies3/stage1/final.ckpt 3 $L 2 "$1" ;;
   *) echo "usage: bash zoo/train_zoo_wide_mid_copies3.sh stage1|nd_alone|hyper_md|cascade" >&2; exit 2 ;;
 esac
