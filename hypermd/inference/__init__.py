@@ -15,6 +15,9 @@ A learned model (:class:`LearnedDenoiser`) runs its :class:`Schedule`:
    the net predicts every normal in its patch frame, which is rotated back to
    the mesh frame (:meth:`~hypermd.data.patches.PatchBatch.to_world`); the
    vertices follow the predicted normals by ``vertex_iterations`` steps of eq. 5.
+   With ``views`` > 1 each facet's prediction is the normalized mean over its
+   patch seen in frames turned about the frame's normal axis
+   (:func:`~hypermd.data.patches.spin_features`; off by default).
 2. ``refine_iterations`` steps of guided refinement (GCN-Denoiser's recipe,
    ``shared/REFERENCE.md`` "Denoising"): a joint bilateral filter of the
    current face normals whose range weight compares the *network's last
