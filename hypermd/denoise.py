@@ -124,7 +124,7 @@ def _main(argv: list[str]) -> int:
     parser.add_argument("--vertex-iterations", type=int, help="vertex updates per iteration, 0..1000 (default: the model's)")
     parser.add_argument(
         "--views", type=int,
-        help="patch views per facet, 1..8: the net also sees each patch turned about its normal and the predictions are averaged "
+        help=f"patch views per facet, 1..{MAX_VIEWS}: the net also sees each patch turned about its normal and the predictions are averaged "
         "(costs that many times the network's time; default: the model's)",
     )
     parser.add_argument("--refine-iterations", type=int, help="guided refinement steps after the network (0: none; default: the model's)")
@@ -168,7 +168,6 @@ def _main(argv: list[str]) -> int:
         fail("--clean-dir needs --output-dir (folder mode); for one mesh use python -m hypermd.score")
     for option in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations", "refine_light_iterations"):
         number_in_range("--" + option.replace("_", "-"), getattr(args, option), 0, MAX_CLI_ITERATIONS)
-    number_in_range("--views", args.views, 1, MAX_VIEWS)
     if args.cascade and args.iterations is not None and args.iterations < 2:
         fail(f"--cascade needs --iterations >= 2 (iteration 1 runs the first network, the later ones the second), got {args.iterations}")
     overrides = {name: getattr(args, name) for name in Schedule.fields()}

@@ -51,7 +51,7 @@ from .evaluation.testsets import load_cases, testset_entries
 from .export import read_model_file, write_model_file
 from .inference import Schedule, default_batch_size, pick_device
 from .metrics import mesh_errors
-from .tune import choose_iterations, choose_schedule, iteration_curve, schedule_search
+from .tune import SEARCHED_FIELDS, choose_iterations, choose_schedule, iteration_curve, schedule_search
 
 
 def measure(net: Any, test_dir: Path) -> dict[str, Any]:
@@ -420,8 +420,7 @@ def parse_grid(items: Sequence[str]) -> dict[str, tuple[Any, ...]]:
         if not sep or not values:
             fail(f"--grid: {item!r} is not FIELD=V1,V2")
         if field not in Schedule.fields():
-            searched = [f for f in Schedule.fields() if f.startswith("refine_")] + ["views"]
-            fail(f"--grid: {field!r} is not a schedule setting (the search varies: {searched})")
+            fail(f"--grid: {field!r} is not a schedule setting (the search varies: {list(SEARCHED_FIELDS)})")
         try:
             grid[field] = tuple((int if field in counts else float)(v) for v in values.split(","))
         except ValueError:

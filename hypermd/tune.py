@@ -58,6 +58,10 @@ REFINE_GRID = {
     "refine_light_ratio": (0.0, 2.75),
 }
 
+#: The schedule fields :func:`schedule_search` varies: the refinement settings, on one network run per case, and the
+#: patch views, on one network run per case and views count. Every other field is the model's own.
+SEARCHED_FIELDS = tuple(f for f in Schedule.fields() if f.startswith("refine_")) + ("views",)
+
 
 def noisy_cases(
     meshes: Sequence[tuple[str, np.ndarray, np.ndarray]], noise: Sequence[tuple[str, float]], seed: int = 1234
@@ -139,7 +143,7 @@ def schedule_search(
     grid = dict(REFINE_GRID if grid is None else grid)
     # Patch views change the network's output: the network runs once per case and views count.
     views_wanted = sorted({int(v) for v in grid.pop("views", (runner.schedule.views,))})
-    network_fields = sorted(k for k in grid if not k.startswith("refine_"))
+    network_fields = sorted(set(grid) - set(SEARCHED_FIELDS))
     if network_fields:  # the network runs once per case (and views count) with the model's schedule; the refinement varies
         raise ValueError(
             f"schedule_search varies refinement settings and views only; {network_fields} are the model's (set its denoise defaults)"
@@ -162,8 +166,10 @@ def schedule_search(
     for n_case, case in enumerate(cases):
         faces, clean = case["faces"], case["clean"]
         input_normals = face_normals(case["noisy"], faces)
+        context = None  # the case's facet pipeline (connectivity only), built once for every views count
         for views in views_wanted:
-            steps = runner.network_steps(case["noisy"], faces, dataclasses.replace(base, views=views))
+            steps = runner.network_steps(case["noisy"], faces, dataclasses.replace(base, views=views), context=context)
+            context = steps.context
             for count, (vertices, guidance, _) in enumerate(steps, start=1):
                 if count not in counts:
                     continue

@@ -64,6 +64,38 @@ def odd_mesh() -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(v, dtype=np.float64), np.asarray(faces, dtype=np.int64)
 
 
+def plain_network_normals(network, vertices, batch=256):
+    """The per-batch loop NetworkNormals ran before the chunk-level head (the plain reference; one view).
+
+    ``network`` is a :class:`hypermd.inference.network.NetworkNormals`: its net, facet pipeline and angle need.
+    """
+    from hypermd.data.facets import alpha_tensor
+    from hypermd.geometry import face_normals
+    from hypermd.inference.network import MIN_PATCH_NODES
+    from hypermd.models import decode_normal
+
+    current = face_normals(vertices, network.context.faces)
+    alpha = category = None
+    if network.needs_angles:
+        angles = network.context.angles(vertices)
+        alpha, category = alpha_tensor(angles), torch.from_numpy(angles.category)
+    out = current.copy()
+    with torch.inference_mode():
+        for chunk in network.context.patches(vertices):
+            for lo in range(0, len(chunk.facets), batch):
+                part = slice(lo, lo + batch)
+                facets = chunk.facets[part]
+                h = network.net.extract(chunk.features[part], chunk.neighbors[part], chunk.mask[part])
+                raw = network.net.head_forward(
+                    h, None if alpha is None else alpha[facets], None if category is None else category[facets]
+                )
+                world = chunk.to_world(decode_normal(raw.float()).double(), part).numpy()
+                valid = chunk.mask[part].sum(dim=1).numpy() >= MIN_PATCH_NODES
+                out[facets.numpy()[valid]] = world[valid]
+    norm = np.linalg.norm(out, axis=1, keepdims=True)
+    return np.where(norm > 0, out / np.where(norm > 0, norm, 1.0), current)
+
+
 def load_benchmark(name: str):
     """The script ``benchmarks/NAME.py`` as a module (benchmarks are scripts, not a package)."""
     import importlib.util

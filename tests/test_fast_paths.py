@@ -14,7 +14,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from conftest import SMALL, make_batch
+from conftest import SMALL, make_batch, plain_network_normals
 from hypermd.models import EdgeConv, create_model, decode_normal, knn_indices, list_models
 
 
@@ -292,34 +292,6 @@ def test_eval_of_full_patches_matches_reference(name):
         h = model.extract(batch["features"], batch["neighbors"], batch["mask"])
         h_ref = reference_extract(model.denoiser, batch["features"], batch["neighbors"], batch["mask"])
     torch.testing.assert_close(h, h_ref)
-
-
-def plain_network_normals(network, vertices, batch=256):
-    """The per-batch loop NetworkNormals ran before the chunk-level head (the plain reference)."""
-    from hypermd.data.facets import alpha_tensor
-    from hypermd.geometry import face_normals
-    from hypermd.inference.network import MIN_PATCH_NODES
-
-    current = face_normals(vertices, network.context.faces)
-    alpha = category = None
-    if network.needs_angles:
-        angles = network.context.angles(vertices)
-        alpha, category = alpha_tensor(angles), torch.from_numpy(angles.category)
-    out = current.copy()
-    with torch.inference_mode():
-        for chunk in network.context.patches(vertices):
-            for lo in range(0, len(chunk.facets), batch):
-                part = slice(lo, lo + batch)
-                facets = chunk.facets[part]
-                h = network.net.extract(chunk.features[part], chunk.neighbors[part], chunk.mask[part])
-                raw = network.net.head_forward(
-                    h, None if alpha is None else alpha[facets], None if category is None else category[facets]
-                )
-                world = chunk.to_world(decode_normal(raw.float()).double(), part).numpy()
-                valid = chunk.mask[part].sum(dim=1).numpy() >= MIN_PATCH_NODES
-                out[facets.numpy()[valid]] = world[valid]
-    norm = np.linalg.norm(out, axis=1, keepdims=True)
-    return np.where(norm > 0, out / np.where(norm > 0, norm, 1.0), current)
 
 
 @pytest.mark.parametrize("name", zoo_names())

@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import random_rotation
+from conftest import plain_network_normals, random_rotation
 import hypermd.data.patches as patches_module
-from hypermd.data.facets import FacetContext, PatchSettings, alpha_tensor
+from hypermd.data.facets import FacetContext, PatchSettings
 from hypermd.data.patches import spin_about_normal, spin_features
 from hypermd.denoise import denoise
 from hypermd.denoise import main as denoise_main
-from hypermd.geometry import add_gaussian_noise, face_normals
+from hypermd.geometry import add_gaussian_noise
 from hypermd.inference import Schedule
-from hypermd.inference.network import MIN_PATCH_NODES, NetworkNormals
-from hypermd.models import create_model, decode_normal
+from hypermd.inference.network import NetworkNormals
+from hypermd.models import create_model
 
 
 def small_net(name: str = "hyper_md", seed: int = 0):
@@ -47,30 +47,15 @@ def test_spin_features_equal_extracting_in_the_turned_frame(sphere, monkeypatch)
     np.testing.assert_array_equal(spin_features(canonical.features, 0.0).numpy(), canonical.features.numpy())
 
 
-def reference_views(net, context, vertices, views, monkeypatch):
-    """Slow reference: extract every patch again in each turned frame, predict, rotate to world, average, normalize."""
-    current = face_normals(vertices, context.faces)
-    angles = context.angles(vertices)
-    alpha, category = alpha_tensor(angles), torch.from_numpy(angles.category)
-    total = np.zeros_like(current)
-    valid_any = np.zeros(len(current), dtype=bool)
+def reference_views(network, vertices, views, monkeypatch):
+    """Slow reference: the plain one-view loop with every patch extracted again in each turned frame; the mean of the
+    views' world normals, normalized (a facet the net skips keeps its current normal in every view, hence in the mean)."""
+    total = np.zeros((len(network.context.faces), 3))
     for j in range(views):
         with monkeypatch.context() as m:
             turned_frames(m, 2.0 * math.pi * j / views)
-            with torch.inference_mode():
-                for chunk in context.patches(vertices):
-                    for lo in range(0, len(chunk.facets), 256):
-                        part = slice(lo, lo + 256)
-                        facets = chunk.facets[part]
-                        h = net.extract(chunk.features[part], chunk.neighbors[part], chunk.mask[part])
-                        raw = net.head_forward(h, alpha[facets], category[facets])
-                        world = chunk.to_world(decode_normal(raw.float()).double(), part).numpy()
-                        valid = chunk.mask[part].sum(dim=1).numpy() >= MIN_PATCH_NODES
-                        total[facets.numpy()[valid]] += world[valid]
-                        valid_any[facets.numpy()[valid]] = True
-    out = current.copy()
-    out[valid_any] = total[valid_any] / np.linalg.norm(total[valid_any], axis=1, keepdims=True)
-    return out
+            total += plain_network_normals(network, vertices)
+    return total / np.linalg.norm(total, axis=1, keepdims=True)
 
 
 @pytest.mark.parametrize("views", [2, 3, 4])
@@ -80,9 +65,10 @@ def test_views_are_the_mean_of_the_turned_frame_predictions(box, views, monkeypa
     net = small_net("hyper_md")
     context = FacetContext(f, len(noisy), PatchSettings())
     fast = NetworkNormals(net, context, torch.device("cpu"), batch_size=100, views=views)(noisy)
-    slow = reference_views(net, context, noisy, views, monkeypatch)
+    single = NetworkNormals(net, context, torch.device("cpu"), views=1)
+    slow = reference_views(single, noisy, views, monkeypatch)
     assert np.abs(fast - slow).max() < 1e-4
-    one = NetworkNormals(net, context, torch.device("cpu"), views=1)(noisy)
+    one = single(noisy)
     assert np.degrees(np.arccos(np.clip((fast * one).sum(1), -1, 1))).mean() > 0.01  # the extra views changed something
     np.testing.assert_allclose(np.linalg.norm(fast, axis=1), 1.0, atol=1e-9)
 
@@ -110,7 +96,7 @@ def test_views_out_of_range_are_refused(box, tmp_path, capsys):
         NetworkNormals(small_net(), context, torch.device("cpu"), views=0)
     with pytest.raises(SystemExit):
         denoise_main([str(tmp_path / "in.obj"), "-o", str(tmp_path / "out.obj"), "--views", "0"])
-    assert "--views" in capsys.readouterr().err
+    assert "--views must be an integer in 1..8, got 0" in capsys.readouterr().err
 
 
 def test_views_heldout_benchmark_refuses_models_it_cannot_compare(capsys):

@@ -142,8 +142,8 @@ class PatchBatch:
         return torch.einsum("bji,bj->bi", self.rotation[rows].to(vectors.dtype), vectors)
 
 
-#: Feature columns that hold a 3-vector in the patch frame: centroid, normal and the three corners.
-VECTOR_COLUMNS = ((0, 3), (3, 6), (6, 9), (9, 12), (12, 15))
+#: The node features' leading columns that are 3-vectors in the patch frame: centroid, normal and the three corners.
+VECTOR_FEATURES = 15
 
 
 def spin_about_normal(angle: float) -> torch.Tensor:
@@ -156,7 +156,7 @@ def spin_features(features: torch.Tensor, angle: float) -> torch.Tensor:
     """Node features (B, N, 16) of the same patches in their frame turned by ``angle`` about +z.
 
     The features of the frame ``Rz(angle) R`` instead of ``R``: every vector
-    column (:data:`VECTOR_COLUMNS`) is rotated, the area is kept, padded nodes
+    column (the first :data:`VECTOR_FEATURES`) is rotated, the area is kept, padded nodes
     stay zero. Equal (to float32 rounding) to extracting the patches with that
     frame, without extracting them again. The frame's +x is where the patch
     is least determined (on flat patches it is the tie-break direction of
@@ -166,8 +166,8 @@ def spin_features(features: torch.Tensor, angle: float) -> torch.Tensor:
     spin = spin_about_normal(angle).to(features.dtype)
     out = features.clone()
     b, n, _ = features.shape
-    vectors = features[:, :, : 3 * len(VECTOR_COLUMNS)].reshape(b, n, len(VECTOR_COLUMNS), 3)
-    out[:, :, : 3 * len(VECTOR_COLUMNS)] = (vectors @ spin.T).reshape(b, n, -1)
+    vectors = features[:, :, :VECTOR_FEATURES].reshape(b, n, VECTOR_FEATURES // 3, 3)
+    out[:, :, :VECTOR_FEATURES] = (vectors @ spin.T).reshape(b, n, VECTOR_FEATURES)
     return out
 
 

@@ -14,7 +14,7 @@ import torch
 from ..baselines import Baseline
 from ..baselines.guided_normal import GuidedFiltering
 from ..baselines.neighbourhood import rows_of
-from ..data.facets import PatchSettings
+from ..data.facets import FacetContext, PatchSettings
 from ..geometry import face_normals, normal_angles, normalize_scale
 from ..models import HyperMD
 from .network import NetworkSteps, torch_threads
@@ -158,6 +158,7 @@ class LearnedDenoiser:
         schedule: Schedule,
         device: str | torch.device | None = None,
         batch_size: int | None = None,
+        context: FacetContext | None = None,
     ) -> NetworkSteps:
         """The network iterations of ``schedule`` on a (normalized) mesh, one at a time.
 
@@ -165,9 +166,13 @@ class LearnedDenoiser:
         after each iteration; schedule tuning (:mod:`hypermd.tune`) uses it to
         try every refinement setting on the output of every iteration count.
         ``schedule.cascade`` runs the second network from iteration 2 on.
+        ``context``: the facet pipeline of an earlier call on the same faces
+        (connectivity only), reused instead of built again.
         """
         self._check_cascade(schedule)
-        return NetworkSteps(self.net, vertices, faces, schedule, self.patch, pick_device(device), batch_size, self.cascade)
+        return NetworkSteps(
+            self.net, vertices, faces, schedule, self.patch, pick_device(device), batch_size, self.cascade, context
+        )
 
 
 def refine(

@@ -95,9 +95,10 @@ class NetworkNormals:
         if isinstance(views, bool) or not isinstance(views, (int, np.integer)) or views < 1:
             raise ValueError(f"views must be an integer >= 1, got {views!r}")
         self.views = int(views)
-        # View j's frame is Rz(theta_j) R; its prediction p_j goes back to the canonical frame as Rz(theta_j)^T p_j.
-        self._spins = [2.0 * np.pi * j / self.views for j in range(self.views)]
-        self._back = [spin_about_normal(t).T.float().to(device) for t in self._spins]
+        # View j's frame is Rz(theta_j) R; its prediction p_j goes back to the canonical frame as Rz(theta_j)^T p_j,
+        # which for the row vectors the net returns is p_j @ Rz(theta_j).
+        self._spins = [2.0 * np.pi * j / self.views for j in range(1, self.views)]
+        self._turns = [spin_about_normal(t).float().to(device) for t in self._spins]
         self.needs_angles = net.uses_candidates or net.uses_offsets
 
     @torch.inference_mode()
@@ -160,9 +161,9 @@ class NetworkNormals:
         features = chunk.features[part]
         canonical = decode_normal(self._forward(features, chunk, facets, part, alpha, category).float())
         total = canonical.clone()
-        for spin, back in zip(self._spins[1:], self._back[1:]):
+        for spin, turn in zip(self._spins, self._turns):
             local = decode_normal(self._forward(spin_features(features, spin), chunk, facets, part, alpha, category).float())
-            total += local @ back.T  # row form of back @ p: the view's prediction in the canonical frame
+            total += local @ turn  # the view's prediction in the canonical frame
         length = total.norm(dim=-1, keepdim=True)
         # Views that cancel (opposite predictions, never seen in practice) keep the canonical view's prediction.
         mean = torch.where(length > 1e-6, total / length.clamp_min(1e-6), canonical)
@@ -196,6 +197,7 @@ class NetworkSteps:
         device: torch.device,
         batch_size: int | None,
         second: HyperMD | None = None,
+        context: FacetContext | None = None,
     ) -> None:
         if schedule.cascade and second is None:
             raise ValueError("schedule.cascade needs the second network")
@@ -203,7 +205,7 @@ class NetworkSteps:
         self.vertices = np.asarray(vertices, dtype=np.float64)
         self.report = DenoiseReport(len(faces), schedule.iterations, schedule.vertex_iterations, str(device), schedule=schedule.asdict())
         t0 = time.perf_counter()
-        self.context = FacetContext(faces, len(self.vertices), patch)
+        self.context = context if context is not None else FacetContext(faces, len(self.vertices), patch)
         self.network = NetworkNormals(net, self.context, device, batch_size, schedule.views)
         self.second = NetworkNormals(second, self.context, device, batch_size, schedule.views) if schedule.cascade else None
         self.report.add("setup", time.perf_counter() - t0)
