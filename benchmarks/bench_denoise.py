@@ -1,6 +1,6 @@
 """Denoising time at about 10k, 30k and 100k faces: a zoo model next to the classical BNF and GNF in the same run.
 
-Run: ``python benchmarks/bench_denoise.py [--model NAME] [--compare SPEC ...] [--repeats N] [--device D] [--batch-sizes B ...]``.
+Run: ``python benchmarks/bench_denoise.py [--model NAME] [--compare SPEC ...] [--repeats N] [--device D] [--batch-sizes B ...] [--meshes small cad large]``.
 Meshes: ``test/noisy/twelve.obj`` (9k faces), a procedurally generated CAD
 part of about 30k faces with Gaussian noise 0.3, and ``test/clean/lucy.obj``
 (100k faces) with Gaussian noise 0.3, from ``$HYPERMD_MESHES`` (default
@@ -32,19 +32,38 @@ from hypermd.geometry import add_gaussian_noise, load_mesh, normalize_scale
 from hypermd.metrics import angular_error
 
 
-def meshes(root: Path):
+def synthetic(index: int, min_faces: int, max_faces: int):
+    """A generated shape of ``min_faces``..``max_faces`` faces (scaled as the test meshes) and its Gaussian 0.3 copy."""
+    _, clean, f = generate_shape(index, seed=0, min_faces=min_faces, max_faces=max_faces)
+    clean, _ = normalize_scale(clean)
+    return add_gaussian_noise(clean, f, 0.3, seed=1), f, clean
+
+
+SIZES = ("small", "cad", "large")
+
+
+def meshes(root: Path, sizes: tuple[str, ...] = SIZES):
+    """The three sizes (``sizes`` picks some); where ``root`` lacks twelve or lucy (a GPU machine has no
+    ``../shared``), a generated shape of the same size class takes its place, and its label says so."""
     twelve = root / "test" / "noisy" / "twelve.obj"
-    if twelve.exists():
+    if "small" not in sizes:
+        pass
+    elif twelve.exists():
         v, f = load_mesh(twelve)
         yield "twelve (published impulsive)", v, f, load_mesh(root / "test" / "clean" / "twelve.obj")[0]
-    _, clean, f = generate_shape(4, seed=0, min_faces=26000, max_faces=34000)
-    clean, _ = normalize_scale(clean)
-    yield "synthetic CAD star, Gaussian 0.3", add_gaussian_noise(clean, f, 0.3, seed=1), f, clean
+    else:
+        yield "synthetic CAD (for twelve), Gaussian 0.3", *synthetic(2, 8000, 11000)
+    if "cad" in sizes:
+        yield "synthetic CAD star, Gaussian 0.3", *synthetic(4, 26000, 34000)
     lucy = root / "test" / "clean" / "lucy.obj"
-    if lucy.exists():
+    if "large" not in sizes:
+        pass
+    elif lucy.exists():
         clean, f = load_mesh(lucy)
         clean, _ = normalize_scale(clean)
         yield "lucy, Gaussian 0.3", add_gaussian_noise(clean, f, 0.3, seed=1), f, clean
+    else:
+        yield "synthetic organic (for lucy), Gaussian 0.3", *synthetic(5, 90000, 115000)
 
 
 def main() -> None:
@@ -55,6 +74,7 @@ def main() -> None:
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[None], help="patches per forward pass of the model")
     parser.add_argument("--compare", action="append", default=[], metavar="SPEC", help="another model, NAME[:key=value,...] (schedule overrides)")
     parser.add_argument("--no-baselines", action="store_true", help="leave out the BNF and GNF references")
+    parser.add_argument("--meshes", nargs="+", choices=SIZES, default=list(SIZES), help="which of the three sizes (default: all)")
     args = parser.parse_args()
     root = Path(os.environ.get("HYPERMD_MESHES", Path(__file__).resolve().parents[1] / ".." / "shared" / "meshes"))
     name = args.model or zoo.default_name()
@@ -67,9 +87,9 @@ def main() -> None:
     if not args.no_baselines:
         methods += [("bnf (reference)", create_baseline("bnf"), None, {}), ("gnf (reference)", create_baseline("gnf"), None, {})]
     print(f"model {name}: {net.denoise_defaults}; medians of {args.repeats} runs, methods interleaved in every repeat")
-    print(f"{'mesh':36s} {'faces':>7s} {'method':52s} {'s':>7s} {'s/it':>6s} {'ms/kf':>7s} {'x first':>7s} {'E_a':>6s}  phases (s)")
-    for label, v, f, gt in meshes(root):
-        print(f"{label:36s} {len(f):7d} {'noisy input':52s} {'':>7s} {'':>6s} {'':>7s} {'':>7s} {angular_error(v, f, gt):6.2f}")
+    print(f"{'mesh':44s} {'faces':>7s} {'method':52s} {'s':>7s} {'s/it':>6s} {'ms/kf':>7s} {'x first':>7s} {'E_a':>6s}  phases (s)")
+    for label, v, f, gt in meshes(root, tuple(args.meshes)):
+        print(f"{label:44s} {len(f):7d} {'noisy input':52s} {'':>7s} {'':>6s} {'':>7s} {'':>7s} {angular_error(v, f, gt):6.2f}")
         times = {m[0]: [] for m in methods}
         last = {}
         for _ in range(args.repeats):
@@ -84,7 +104,7 @@ def main() -> None:
             out, report = last[method_name]
             phases = ", ".join(f"{k} {x:.1f}" for k, x in report.phases.items())
             print(
-                f"{'':36s} {'':7s} {method_name:52s} {median:7.2f} {median / max(report.iterations, 1):6.2f} "
+                f"{'':44s} {'':7s} {method_name:52s} {median:7.2f} {median / max(report.iterations, 1):6.2f} "
                 f"{1e6 * median / len(f):7.2f} {median / first:7.2f} {angular_error(out, f, gt):6.2f}  {phases}"
             )
 

@@ -27,6 +27,13 @@ training path compiled (:func:`hypermd.models.compile.compile_training`),
 timed in the same interleaving, and prints its compile time (the first pass).
 Times are medians of ``--repeats``; ``--threads`` defaults to 1 because on a
 shared machine a second thread mostly waits.
+
+``--device cuda`` runs the same steps on a GPU: the patches and models move
+there, every timed step ends in ``torch.cuda.synchronize()``, the matmul
+reference is an 8192 x 8192 product (fp32 with TF32 off, as the models run),
+and the profile adds the CUDA kernels. ``--infer-batch`` and ``--train-batch``
+take several sizes, one row each, so a GPU's batch size is chosen from the
+printed patches/s (``benchmarks/device_check.sh`` runs it so).
 """
 
 from __future__ import annotations
@@ -115,12 +122,22 @@ def baseline_models(rev: str) -> object:
     return importlib.import_module(f"{baseline_package(rev).__name__}.models")
 
 
-def matmul_gflops(repeats: int, size: int = 2048) -> float:
-    a, b = torch.randn(size, size), torch.randn(size, size)
+def synchronize(device: torch.device) -> None:
+    """Wait for ``device``'s queued kernels (a no-op on a CPU), so that a wall-clock time covers the work."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def matmul_gflops(repeats: int, device: torch.device = torch.device("cpu"), size: int | None = None) -> float:
+    """fp32 GFLOP/s of a ``size`` x ``size`` product on ``device`` (2048 on a CPU, 8192 on a GPU), median of ``repeats``."""
+    size = size or (2048 if device.type == "cpu" else 8192)
+    a, b = torch.randn(size, size, device=device), torch.randn(size, size, device=device)
     times = []
     for _ in range(repeats + 1):
+        synchronize(device)
         start = time.perf_counter()
         a @ b
+        synchronize(device)
         times.append(time.perf_counter() - start)
     return 2.0 * size**3 / statistics.median(times[1:]) / 1e9
 
@@ -163,15 +180,19 @@ def training_step(model: torch.nn.Module, batch: dict[str, torch.Tensor], size: 
     return step
 
 
-def interleaved(steps: dict[str, Callable[[], None]], repeats: int) -> dict[str, float]:
-    """Median seconds of every step, timed in turn repeat by repeat after one warm-up each."""
+def interleaved(
+    steps: dict[str, Callable[[], None]], repeats: int, device: torch.device = torch.device("cpu")
+) -> dict[str, float]:
+    """Median seconds of every step, timed in turn repeat by repeat after one warm-up each (synchronized on a GPU)."""
     for step in steps.values():
         step()
     times: dict[str, list[float]] = {k: [] for k in steps}
     for _ in range(repeats):
         for name, step in steps.items():
+            synchronize(device)
             start = time.perf_counter()
             step()
+            synchronize(device)
             times[name].append(time.perf_counter() - start)
     return {k: statistics.median(v) for k, v in times.items()}
 
@@ -182,11 +203,16 @@ def counted_flop(step: Callable[[], None]) -> int:
     return counter.get_total_flops()
 
 
-def profile_table(step: Callable[[], None], rows_: int) -> str:
+def profile_table(step: Callable[[], None], rows_: int, device: torch.device = torch.device("cpu")) -> str:
     step()
-    with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU]) as prof:
+    activities = [torch.profiler.ProfilerActivity.CPU]
+    if device.type == "cuda":
+        activities.append(torch.profiler.ProfilerActivity.CUDA)
+    with torch.profiler.profile(activities=activities) as prof:
         step()
-    return prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=rows_, max_name_column_width=40)
+        synchronize(device)
+    sort = "self_cuda_time_total" if device.type == "cuda" else "self_cpu_time_total"
+    return prof.key_averages().table(sort_by=sort, row_limit=rows_, max_name_column_width=40)
 
 
 def main() -> None:
@@ -197,8 +223,8 @@ def main() -> None:
     parser.add_argument("--ring", type=int, default=2, help="patch ring (the zoo's: 2)")
     parser.add_argument("--mesh", default=None, help="an .obj (default: the first test/noisy mesh, else synthetic)")
     parser.add_argument("--patches", type=int, default=2048, help="patches per timed inference pass")
-    parser.add_argument("--infer-batch", type=int, default=256, help="patches per forward pass (denoise's CPU default)")
-    parser.add_argument("--train-batch", type=int, default=256)
+    parser.add_argument("--infer-batch", type=int, nargs="+", default=[256], help="patches per forward pass (denoise's CPU default); several: one row each")
+    parser.add_argument("--train-batch", type=int, nargs="+", default=[256], help="patches per training step; several: one row each")
     parser.add_argument("--train-patches", type=int, default=1024, help="patches per timed training pass")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--repeats", type=int, default=7)
@@ -206,32 +232,45 @@ def main() -> None:
     parser.add_argument("--compile", action="store_true", help="also time stage-1 training with the compiled EdgeConv path")
     parser.add_argument("--profile-rows", type=int, default=12)
     parser.add_argument("--no-profile", action="store_true")
+    parser.add_argument("--device", default="cpu", help="cpu (default) or cuda[:i]")
     args = parser.parse_args()
+    device = torch.device(args.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        parser.error(f"--device {args.device}: torch {torch.__version__} sees no CUDA device")
+    for flag, sizes in (("--infer-batch", args.infer_batch), ("--train-batch", args.train_batch)):
+        if min(sizes) < 1:
+            parser.error(f"{flag} sizes must be positive, got {sizes}")
+    if max(args.train_batch) > args.train_patches:
+        parser.error(f"--train-batch {max(args.train_batch)} is larger than --train-patches {args.train_patches}: no full step to time")
     torch.set_num_threads(args.threads)
+    torch.backends.cuda.matmul.allow_tf32 = False  # the models' own fp32 (the trainer's precision decides otherwise)
     torch.manual_seed(0)
 
     label, batch = mesh_patches(args.mesh, args.nodes, args.ring, max(args.patches, args.train_patches), seed=0)
+    batch = {k: v.to(device) for k, v in batch.items()}
     infer = rows(batch, 0, args.patches)
     train = rows(batch, 0, args.train_patches)
     real = batch["mask"].sum(1).float()
     base = baseline_models(args.baseline) if args.baseline else None
-    peak = matmul_gflops(args.repeats)
-    print(f"torch {torch.__version__}, {args.threads} thread(s), median of {args.repeats} repeats")
+    peak = matmul_gflops(args.repeats, device)
+    where = torch.cuda.get_device_name(device) if device.type == "cuda" else f"{args.threads} thread(s)"
+    print(f"torch {torch.__version__}, {where}, median of {args.repeats} repeats")
     print(f"patches: {label}; N = {args.nodes}, ring {args.ring}, mean real nodes {real.mean():.1f}")
-    print(f"fp32 matmul 2048^2: {peak:.1f} GFLOP/s")
+    print(f"fp32 matmul {2048 if device.type == 'cpu' else 8192}^2: {peak:.1f} GFLOP/s")
     impls = ["current"] + ([f"baseline {args.baseline}"] if base else [])
     tables = []
     print(f"\n{'model':<14} {'phase':<22} {'impl':<20} {'patches/s':>10} {'MFLOP/patch':>11} {'GFLOP/s':>8} {'of matmul':>9}")
     for name in args.models:
-        models = {"current": create_model(name, preset=args.preset)}
+        models = {"current": create_model(name, preset=args.preset).to(device)}
         if base is not None:
             other = base.create_model(name, preset=args.preset)
             other.load_state_dict(models["current"].state_dict())
-            models[impls[1]] = other
-        phases = {
-            f"inference b{args.infer_batch}": (lambda m: inference_step(m, infer, args.infer_batch), args.patches),
-            f"train stage 1 b{args.train_batch}": (lambda m: training_step(m, train, args.train_batch), args.train_patches),
-        }
+            models[impls[1]] = other.to(device)
+        phases: dict[str, tuple[Callable[[torch.nn.Module], Callable[[], None]], int]] = {}
+        for size in args.infer_batch:
+            phases[f"inference b{size}"] = (lambda m, size=size: inference_step(m, infer, size), args.patches)
+        for size in args.train_batch:
+            phases[f"train stage 1 b{size}"] = (lambda m, size=size: training_step(m, train, size), args.train_patches - args.train_patches % size)
         for phase, (make, count) in phases.items():
             steps = {impl: make(model) for impl, model in models.items()}
             shown = list(impls)
@@ -243,7 +282,7 @@ def main() -> None:
                 steps["compiled"]()  # compiles every layer shape (forward and backward)
                 print(f"{'':<14} {'':<22} {'compile + first pass':<20} {time.perf_counter() - start:>9.1f}s", flush=True)
                 shown.insert(1, "compiled")
-            seconds = interleaved(steps, args.repeats)
+            seconds = interleaved(steps, args.repeats, device)
             # FLOP of the work itself: counted on the baseline when there is one (a faster path may
             # add small products, e.g. the statistics' weighted sums, that are not the network's work).
             flop = counted_flop(steps[impls[-1]]) / count
@@ -263,7 +302,7 @@ def main() -> None:
                     print(f"{'':<14} {'':<22} {'compiled / current':<20} {seconds['current'] / seconds['compiled']:>9.2f}x")
             if not args.no_profile:
                 for impl in [i for i in ("current", "compiled") if i in steps]:
-                    tables.append((f"{name} {phase} ({impl})", profile_table(steps[impl], args.profile_rows)))
+                    tables.append((f"{name} {phase} ({impl})", profile_table(steps[impl], args.profile_rows, device)))
         models["current"].set_stage(None)
     for title, table in tables:
         print(f"\n== top operators: {title}\n{table}")
