@@ -70,6 +70,7 @@ from omegaconf import DictConfig, OmegaConf
 from ._resources import conf_dir
 from .atomic import SealedCheckpointIO, atomic_write, check_torch_file, load_torch, sha256_of
 from .cascade import is_cascade, train_cascade
+from .data.fresh import FreshNoise, FreshNoiseData
 from .export import load_net_weights, save_model
 from .inference import default_batch_size
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
@@ -107,6 +108,9 @@ def stage1_key(cfg: DictConfig) -> str:
     """
     trainer = {k: v for k, v in _container(cfg.trainer).items() if k not in ("enable_progress_bar",)}
     data = {k: v for k, v in _container(cfg.data).items() if k not in ("progress", "num_workers", "build_workers", "cache_dir")}
+    fresh = data.pop("fresh", None) or {}
+    if fresh.get("patches_per_mesh") is not None:  # off, it leaves the key of every earlier store entry as it was
+        data["fresh"] = {k: v for k, v in fresh.items() if k != "workers"}
     what = {"kwargs": _container(cfg.model.kwargs), "data": data, "stage1": _container(cfg.stages.stage1), "trainer": trainer, "seed": cfg.seed}
     if cfg.get("init_from") is not None:
         what["init_from"] = sha256_of(Path(cfg.init_from))
@@ -114,8 +118,11 @@ def stage1_key(cfg: DictConfig) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int, plan: dict[str, Any] | None = None) -> L.Trainer:
-    """The stage's Trainer; ``plan`` (``stages``, ``later_forward_patches``, ``later_epochs_ratio``) feeds the run progress bar."""
+def _trainer(
+    cfg: DictConfig, run_dir: Path, stage: int, epochs: int, plan: dict[str, Any] | None = None, reload_every_epoch: bool = False
+) -> L.Trainer:
+    """The stage's Trainer; ``plan`` (``stages``, ``later_forward_patches``, ``later_epochs_ratio``) feeds the run progress bar;
+    ``reload_every_epoch`` asks the data module for a new training loader every epoch (fresh noise)."""
     from .lit.progress import RunProgressBar
 
     stage_dir = run_dir / f"stage{stage}"
@@ -142,6 +149,7 @@ def _trainer(cfg: DictConfig, run_dir: Path, stage: int, epochs: int, plan: dict
         logger=logger,
         default_root_dir=str(run_dir),
         plugins=[SealedCheckpointIO()],  # every checkpoint sealed, atomic, verified on resume
+        **({"reload_dataloaders_every_n_epochs": 1} if reload_every_epoch else {}),
     )
 
 
@@ -232,6 +240,9 @@ def preflight(cfg: DictConfig) -> None:
             if value is not None and not resolve_path(str(value)).is_dir():
                 where = "data.source" if index == 0 else f"data.source.sources[{index - 1}]"
                 raise ValueError(f"{where}.{key}={value}: no such folder")
+    fresh = FreshNoise.from_mapping(OmegaConf.to_container(cfg.data.get("fresh") or {}, resolve=True))  # refuses bad values
+    if fresh.enabled and is_cascade(cfg.stage):
+        raise ValueError("data.fresh is for stage 1 (the N_D); the cascade trains on its first network's output: drop data.fresh")
     accelerator = str(cfg.trainer.get("accelerator", "cpu"))
     if accelerator in ("gpu", "cuda"):
         import torch
@@ -363,7 +374,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             module.net.init_candidates_from_base()
         start = time.perf_counter()
         if stage == 1:
-            data: L.LightningDataModule = datamodule
+            data: L.LightningDataModule = FreshNoiseData(datamodule) if datamodule.fresh.enabled else datamodule
         else:
             if features is None:
                 batch = default_batch_size(next(module.net.parameters()).device)
@@ -378,7 +389,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             "later_forward_patches": forward_patches if stage == 1 and later else 0,
             "later_epochs_ratio": sum(int(cfg.stages[f"stage{s}"].epochs) for s in later) / max(int(settings.epochs), 1) if stage > 1 else 0.0,
         }
-        trainer = _trainer(cfg, run_dir, stage, int(settings.epochs), plan)
+        trainer = _trainer(cfg, run_dir, stage, int(settings.epochs), plan, reload_every_epoch=isinstance(data, FreshNoiseData))
         describe_tags(trainer)
         last = stage_dir / "last.ckpt"
         resume = usable(last, f"stage {stage} last checkpoint {last}", "restarting that stage from its beginning")
@@ -397,6 +408,9 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             "train_patches": len(data.train_set) if stage > 1 else len(datamodule.train_dataset),
             "cpu_minutes": module.cpu_seconds() / 60.0,  # every session of a resumed stage, feature extraction included
         }
+        if isinstance(data, FreshNoiseData):  # this session's chunks (a resumed stage's earlier ones are in its log)
+            summary["stages"]["stage1"]["fresh"] = data.record
+            summary["stages"]["stage1"]["train_patches"] = sum(e["patches"] for e in data.record["epochs"].values())
         if start_record:
             summary["stages"]["stage1"].update(start_record)
         log.info("stage %d: %.1f s, val angle %s", stage, seconds, summary["stages"][f"stage{stage}"]["val_angle"])

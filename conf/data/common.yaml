@@ -15,3 +15,11 @@ num_workers: 0
 build_workers: 2
 seed: 0
 progress: true
+# Stage 1 on new noise every epoch (hypermd/data/fresh.py): patches_per_mesh N category-stratified patches of
+# every training mesh at every noise level, noisy copy number first_copy + epoch (null: noise.copies, the first
+# the cache lacks), built one epoch ahead by `workers` processes; validation and the later stages' features
+# stay on the cache. null: stage 1 draws from the cache.
+fresh:
+  patches_per_mesh: null
+  first_copy: null
+  workers: 1

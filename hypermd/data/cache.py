@@ -36,10 +36,33 @@ from .cache_format import CACHE_FORMAT, FIELDS, CacheSettings, PatchArrays, byte
 from .facets import FacetContext, PatchSettings, alpha_tensor
 from .sampling import stratified_subset
 
-__all__ = ["CACHE_FORMAT", "FIELDS", "CacheSettings", "PatchArrays", "build_cache", "build_mesh_patches", "bytes_per_patch", "cache_key"]
+__all__ = ["CACHE_FORMAT", "FIELDS", "CacheSettings", "PatchArrays", "build_cache", "build_mesh_patches", "bytes_per_patch", "cache_key", "copy_patches"]
 
 def _seed_for(seed: int, name: str, copy: int) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(name.encode()), copy])
+
+
+def copy_patches(context: FacetContext, noisy_vertices: np.ndarray, truth: np.ndarray, cap: int | None, rng: np.random.Generator) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The stored fields of one noisy copy's patches, ``cap`` category-stratified facets (``None``: all).
+
+    Returns the arrays of every field but ``mesh`` and ``copy`` (the caller's), and the category histogram
+    (12,) of all the copy's facets, before the cap.
+    """
+    angles = context.angles(noisy_vertices)
+    histogram = np.bincount(angles.category, minlength=N_CATEGORIES + 1)[1:]
+    chosen = stratified_subset(angles.category, cap, rng)
+    alpha = alpha_tensor(angles).numpy()
+    parts: dict[str, list[np.ndarray]] = {name: [] for name in FIELDS if name not in ("mesh", "copy")}
+    for batch in context.patches(noisy_vertices, chosen):
+        f = batch.facets.numpy()
+        parts["features"].append(batch.features.numpy().astype(np.float16))
+        parts["neighbors"].append(batch.neighbors.numpy().astype(np.uint8))
+        parts["size"].append(batch.mask.sum(dim=1).numpy().astype(np.uint8))
+        parts["target"].append(batch.to_patch(truth[f]).numpy())
+        parts["alpha"].append(alpha[f])
+        parts["category"].append(angles.category[f].astype(np.uint8))
+        parts["facet"].append(f.astype(np.int32))
+    return {name: np.concatenate(chunks).astype(FIELDS[name][0]) for name, chunks in parts.items()}, histogram
 
 
 def build_mesh_patches(source: object, index: int, settings: CacheSettings, part_dir: Path) -> dict:
@@ -66,26 +89,13 @@ def build_mesh_patches(source: object, index: int, settings: CacheSettings, part
     count = 0
     histogram = np.zeros(N_CATEGORIES, dtype=np.int64)  # of all facets, before the cap
     for copy, (_, noisy_vertices) in enumerate(noisy):
-        angles = context.angles(noisy_vertices)
-        histogram += np.bincount(angles.category, minlength=N_CATEGORIES + 1)[1:]
-        rng = _seed_for(settings.seed, sample.name, copy)
-        chosen = stratified_subset(angles.category, settings.faces_per_mesh, rng)
-        alpha = alpha_tensor(angles).numpy()
-        parts: dict[str, list[np.ndarray]] = {name: [] for name in FIELDS}
-        for batch in context.patches(noisy_vertices, chosen):
-            f = batch.facets.numpy()
-            parts["features"].append(batch.features.numpy().astype(np.float16))
-            parts["neighbors"].append(batch.neighbors.numpy().astype(np.uint8))
-            parts["size"].append(batch.mask.sum(dim=1).numpy().astype(np.uint8))
-            parts["target"].append(batch.to_patch(truth[f]).numpy())
-            parts["alpha"].append(alpha[f])
-            parts["category"].append(angles.category[f].astype(np.uint8))
-            parts["facet"].append(f.astype(np.int32))
-        n = len(chosen)
-        parts["mesh"] = [np.full(n, index, dtype=np.uint16)]
-        parts["copy"] = [np.full(n, copy, dtype=np.uint16)]
-        for name, chunks in parts.items():
-            np.save(part_dir / f"{index:05d}-{copy:04d}.{name}.npy", np.concatenate(chunks).astype(FIELDS[name][0]))
+        parts, counts = copy_patches(context, noisy_vertices, truth, settings.faces_per_mesh, _seed_for(settings.seed, sample.name, copy))
+        histogram += counts
+        n = len(parts["category"])
+        parts["mesh"] = np.full(n, index, dtype=np.uint16)
+        parts["copy"] = np.full(n, copy, dtype=np.uint16)
+        for name, values in parts.items():
+            np.save(part_dir / f"{index:05d}-{copy:04d}.{name}.npy", values)
         count += n
     return {
         "index": index,
@@ -115,8 +125,9 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def _remove_dead_builds(root: Path, name: str) -> None:
-    for tmp in root.glob(f".{name}.tmp-*"):
+def remove_dead_folders(root: Path, pattern: str) -> None:
+    """Remove the folders ``root/pattern`` whose name ends in ``-<pid>`` of a process that no longer runs."""
+    for tmp in root.glob(pattern):
         pid = tmp.name.rsplit("-", 1)[-1]
         if not pid.isdigit() or not _pid_alive(int(pid)):
             shutil.rmtree(tmp, ignore_errors=True)
@@ -180,7 +191,7 @@ def build_cache(
     if (final / "meta.json").is_file():
         return final, True
     root.mkdir(parents=True, exist_ok=True)
-    _remove_dead_builds(root, name)
+    remove_dead_folders(root, f".{name}.tmp-*")
     tmp = root / f".{name}.tmp-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     (tmp / "parts").mkdir(parents=True)

@@ -10,8 +10,9 @@ patch contract's dicts (:mod:`hypermd.data.patches`).
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import lightning as L
 import numpy as np
@@ -22,6 +23,7 @@ from ..geometry import MeshError, normalize_scale
 from ..geometry.agent import N_CATEGORIES
 from . import patches
 from .cache import CacheSettings, PatchArrays, build_cache
+from .fresh import FreshNoise
 from .sampling import BALANCE_MODES, PatchBatchSampler
 from .sources import MeshSource, NoiseProtocol
 
@@ -147,6 +149,15 @@ class PatchDataModule(L.LightningDataModule):
         Seed of the split, the cache's capped subsets and the sampling.
     progress
         Show a progress bar while building.
+    fresh
+        ``data.fresh`` (:class:`~hypermd.data.fresh.FreshNoise`): with ``patches_per_mesh`` set, stage 1
+        trains on new noisy copies every epoch (:class:`~hypermd.data.fresh.FreshNoiseData`, wrapped by
+        ``fit``); the cache still gives the validation patches and the later stages' features.
+
+    Attributes
+    ----------
+    train_sources : list of int
+        After ``setup``: the source indices of the training split's meshes.
     """
 
     def __init__(
@@ -167,6 +178,7 @@ class PatchDataModule(L.LightningDataModule):
         build_workers: int = 2,
         seed: int = 0,
         progress: bool = True,
+        fresh: Mapping[str, Any] | FreshNoise | None = None,
     ) -> None:
         super().__init__()
         if category is not None and not 1 <= category <= N_CATEGORIES:
@@ -194,6 +206,8 @@ class PatchDataModule(L.LightningDataModule):
         self.build_workers = int(build_workers)
         self.seed = int(seed)
         self.progress = progress
+        self.fresh = FreshNoise.from_mapping(fresh)
+        self.train_sources: list[int] = []
         self.arrays: PatchArrays | None = None
         self.train_dataset: PatchDataset | None = None
         self.val_dataset: PatchDataset | None = None
@@ -216,6 +230,7 @@ class PatchDataModule(L.LightningDataModule):
             keep &= np.asarray(self.arrays.fields["category"]) == self.category
         is_val = np.isin(mesh_of_patch, cache_index[sorted(val)])
         names = [m["name"] for m in meshes]
+        self.train_sources = [int(m["index"]) for k, m in enumerate(meshes) if k not in val]
         self.train_dataset = PatchDataset(
             self.arrays, np.flatnonzero(keep & ~is_val), [n for k, n in enumerate(names) if k not in val]
         )

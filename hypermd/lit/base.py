@@ -107,6 +107,10 @@ class StageModule(L.LightningModule):
         """CPU seconds this stage has used so far, over every session of a resumed run (all threads of the process)."""
         return self._cpu_before + time.process_time() - self._cpu_start
 
+    def add_cpu_seconds(self, seconds: float) -> None:
+        """Count CPU time spent for this stage in other processes (fresh noise's patch builders) in :meth:`cpu_seconds`."""
+        self._cpu_before += float(seconds)
+
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         # Later stages read which of the net's modules this checkpoint has trained.
         checkpoint["hypermd_stage"] = self.stage

@@ -77,11 +77,20 @@ class NoiseProtocol:
         levels = [list(x) for x in self._levels]
         return {"levels": levels, "copies": self.copies, "direction": self.direction, "seed": self.seed}
 
-    def apply(self, name: str, vertices: np.ndarray, faces: np.ndarray) -> list[tuple[str, np.ndarray]]:
-        """Noisy copies ``(label, (V, 3) float64)`` of a (scale-normalized) mesh."""
+    def apply(
+        self, name: str, vertices: np.ndarray, faces: np.ndarray, copies: Sequence[int] | None = None
+    ) -> list[tuple[str, np.ndarray]]:
+        """Noisy copies ``(label, (V, 3) float64)`` of a (scale-normalized) mesh, level by level.
+
+        ``copies`` picks the copy numbers of every level (default ``range(self.copies)``); a number past
+        ``self.copies`` is a copy no cache of this protocol holds (fresh noise, :mod:`hypermd.data.fresh`).
+        """
+        numbers = range(self.copies) if copies is None else [int(c) for c in copies]
+        if any(c < 0 for c in numbers):
+            raise ValueError(f"copy numbers must be non-negative, got {list(numbers)}")
         out = []
         for kind, level in self._levels:
-            for copy in range(self.copies):
+            for copy in numbers:
                 seed = noise_seed(self.seed, name, kind, level, copy)
                 out.append((f"{kind}{level:g}#{copy}", noisy_copy(vertices, faces, kind, level, seed, self.direction)))
         return out
