@@ -36,7 +36,7 @@ from .cache_format import CACHE_FORMAT, FIELDS, CacheSettings, PatchArrays, byte
 from .facets import FacetContext, PatchSettings, alpha_tensor
 from .sampling import stratified_subset
 
-__all__ = ["CACHE_FORMAT", "FIELDS", "CacheSettings", "PatchArrays", "build_cache", "build_mesh_patches", "bytes_per_patch", "cache_key", "copy_patches"]
+__all__ = ["CACHE_FORMAT", "FIELDS", "CacheSettings", "PatchArrays", "build_cache", "build_mesh_patches", "bytes_per_patch", "cache_key", "copy_patches", "save_copy_parts"]
 
 def _seed_for(seed: int, name: str, copy: int) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(name.encode()), copy])
@@ -65,6 +65,16 @@ def copy_patches(context: FacetContext, noisy_vertices: np.ndarray, truth: np.nd
     return {name: np.concatenate(chunks).astype(FIELDS[name][0]) for name, chunks in parts.items()}, histogram
 
 
+def save_copy_parts(part_dir: Path, index: int, slot: int, copy: int, parts: dict[str, np.ndarray]) -> int:
+    """Write one noisy copy's fields (:func:`copy_patches`), with its mesh and copy numbers, as the parts
+    ``<index>-<slot>.<field>.npy`` that :func:`_join_parts` joins in name order; returns the patch count."""
+    n = len(parts["category"])
+    fields = {**parts, "mesh": np.full(n, index, dtype=np.uint16), "copy": np.full(n, copy, dtype=np.uint16)}
+    for name, values in fields.items():
+        np.save(part_dir / f"{index:05d}-{slot:04d}.{name}.npy", values)
+    return n
+
+
 def build_mesh_patches(source: object, index: int, settings: CacheSettings, part_dir: Path) -> dict:
     """Patches of all noisy copies of one mesh, written to ``part_dir`` as ``.npy`` parts.
 
@@ -91,12 +101,7 @@ def build_mesh_patches(source: object, index: int, settings: CacheSettings, part
     for copy, (_, noisy_vertices) in enumerate(noisy):
         parts, counts = copy_patches(context, noisy_vertices, truth, settings.faces_per_mesh, _seed_for(settings.seed, sample.name, copy))
         histogram += counts
-        n = len(parts["category"])
-        parts["mesh"] = np.full(n, index, dtype=np.uint16)
-        parts["copy"] = np.full(n, copy, dtype=np.uint16)
-        for name, values in parts.items():
-            np.save(part_dir / f"{index:05d}-{copy:04d}.{name}.npy", values)
-        count += n
+        count += save_copy_parts(part_dir, index, copy, copy, parts)
     return {
         "index": index,
         "name": sample.name,

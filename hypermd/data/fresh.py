@@ -61,7 +61,7 @@ import lightning as L
 import numpy as np
 
 from ..geometry import face_normals, normalize_scale
-from .cache import _join_parts, _worker_init, copy_patches, remove_dead_folders
+from .cache import _join_parts, _worker_init, copy_patches, remove_dead_folders, save_copy_parts
 from .cache_format import CacheSettings, PatchArrays
 from .facets import FacetContext, PatchSettings
 from .sampling import PatchBatchSampler
@@ -149,12 +149,7 @@ def fresh_mesh_patches(
         # a subset rule of its own (the trailing 1), never one of the cache's (seed, mesh, copy) draws
         rng = np.random.default_rng([settings.seed, zlib.crc32(name.encode()), copy, k, 1])
         parts, _ = copy_patches(context, noisy_vertices, truth, cap, rng)
-        n = len(parts["category"])
-        parts["mesh"] = np.full(n, index, dtype=np.uint16)
-        parts["copy"] = np.full(n, copy, dtype=np.uint16)
-        for field, values in parts.items():
-            np.save(part_dir / f"{index:05d}-{k:04d}.{field}.npy", values)
-        count += n
+        count += save_copy_parts(part_dir, index, k, copy, parts)
     return {"index": index, "patches": count, "cpu_seconds": time.process_time() - cpu}
 
 
