@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The next point of the data curve (docs/learning_curve.md) after three cached copies: the default line's N_D
+# (runs/curve/mid_cont4_copies3) continued on new noise every epoch (data.fresh, hypermd/data/fresh.py). That is 15
+# epochs of 200k class-balanced samples (as many samples as 30 epochs of 100k). Each epoch is a new noisy copy of every training mesh at
+# every level (copy numbers 3-17, none of them in any cache), 1024 patches per noisy mesh, built one epoch ahead on
+# the second core (about 140 CPU-s per epoch, counted in the run's CPU record). Warm restart at 3e-4 as before.
+# Validation stays on the copies=3 cache's subset, so it reads against mid_cont4_copies3's 7.35.
+# Run from the repository root (logs in runs/zoo_wide_mid_fresh/); the copies=3 patch cache must exist
+# (python -m hypermd.prepare data=mixed noise=wide data.noise.copies=3, about 9 minutes on two workers):
+#   bash zoo/train_zoo_wide_mid_fresh.sh stage1     the N_D (runs/curve/mid_cont5_fresh), about 75 training and 35
+#                                                   builder CPU-minutes, on one thread beside the builder
+#   bash zoo/train_zoo_wide_mid_fresh.sh nd_alone   that N_D alone as a zoo row, hyper_md_no_hypernet.wide_mid_fresh
+#                                                   (from the stage-1 store), measured with hyper_md.wide_mid_copies3's
+#                                                   schedule against hyper_md_no_hypernet.wide_mid_copies3 (5.795)
+# A fit resumes its run folder when run again (the chunk of the epoch it resumes in is rebuilt the same).
+set -euo pipefail
+export OMP_NUM_THREADS=1
+L=runs/zoo_wide_mid_fresh
+T=${HYPERMD_MESHES:-../shared/meshes}/test
+CONT="data.noise.copies=3 init_from=runs/curve/mid_cont4_copies3/stage1/final.ckpt stages.stage1.epochs=15 stages.stage1.lr=3e-4 data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024"
+mkdir -p $L
+case "${1:-}" in
+  stage1)
+    python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid $CONT threads=1 \
+      hydra.run.dir=runs/curve/mid_cont5_fresh >> $L/stage1.log 2>&1 ;;
+  nd_alone)
+    python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md_no_hypernet $CONT threads=1 \
+      hydra.run.dir=$L/hyper_md_no_hypernet >> $L/hyper_md_no_hypernet.log 2>&1
+    python -m hypermd.publish $L/hyper_md_no_hypernet --tag wide_mid_fresh --no-tune >> $L/publish_hyper_md_no_hypernet.log 2>&1
+    python -m hypermd.publish --retune hyper_md_no_hypernet.wide_mid_fresh --schedule-from hyper_md.wide_mid_copies3 \
+      --test "$T" >> $L/publish_hyper_md_no_hypernet.log 2>&1 ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone" >&2; exit 2 ;;
+esac
