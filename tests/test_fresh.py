@@ -86,6 +86,7 @@ def test_chunks_are_new_noise_every_epoch_and_reproducible(meshes, tmp_path):
     assert data.first_copy == NOISE.copies  # the first copy number the cache lacks
     try:
         first, second = data.chunk(0), data.chunk(1)
+        assert data.chunk(1) is second and len(data.record["epochs"]) == 2  # asked again: not built again
         n = len(dm.train_sources) * 2 * 40  # meshes x levels x patches_per_mesh
         assert len(first) == len(second) == n
         assert set(np.asarray(first.fields["copy"])) == {2} and set(np.asarray(second.fields["copy"])) == {3}

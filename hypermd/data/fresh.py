@@ -188,6 +188,7 @@ class FreshNoiseData(L.LightningDataModule):
         self._pool: ProcessPoolExecutor | None = None
         self._pending: dict[int, list[Future]] = {}
         self._cpu_counted: set[int] = set()
+        self._built: tuple[int, PatchArrays] | None = None  # the last chunk: asked again, it is not built twice
 
     # -- building ----------------------------------------------------------------------------------------------
     def _submit(self, epoch: int) -> None:
@@ -214,6 +215,8 @@ class FreshNoiseData(L.LightningDataModule):
 
     def chunk(self, epoch: int) -> PatchArrays:
         """The training patches of ``epoch`` (built now, or waited for when building ahead)."""
+        if self._built is not None and self._built[0] == epoch:
+            return self._built[1]
         self._submit(epoch)
         started = time.perf_counter()
         results = [future.result() for future in self._pending.pop(epoch)]
@@ -225,7 +228,8 @@ class FreshNoiseData(L.LightningDataModule):
         cpu = sum(r["cpu_seconds"] for r in results)
         log.info("fresh noise: epoch %d trains on copy %d, %d patches (%.0f CPU-s to build; waited %.0f s)", epoch, meta["copy"], total, cpu, waited)
         self.record["epochs"][str(epoch)] = {"copy": self.first_copy + epoch, "patches": total, "build_cpu_seconds": cpu, "waited_seconds": waited}
-        return PatchArrays.open(folder)
+        self._built = (epoch, PatchArrays.open(folder))
+        return self._built[1]
 
     # -- LightningDataModule -----------------------------------------------------------------------------------
     def train_dataloader(self):
