@@ -46,24 +46,22 @@ def meshes(root: Path, sizes: tuple[str, ...] = SIZES):
     """The three sizes (``sizes`` picks some); where ``root`` lacks twelve or lucy (a GPU machine has no
     ``../shared``), a generated shape of the same size class takes its place, and its label says so."""
     twelve = root / "test" / "noisy" / "twelve.obj"
-    if "small" not in sizes:
-        pass
-    elif twelve.exists():
-        v, f = load_mesh(twelve)
-        yield "twelve (published impulsive)", v, f, load_mesh(root / "test" / "clean" / "twelve.obj")[0]
-    else:
-        yield "synthetic CAD (for twelve), Gaussian 0.3", *synthetic(2, 8000, 11000)
+    lucy = root / "test" / "clean" / "lucy.obj"
+    if "small" in sizes:
+        if twelve.exists():
+            v, f = load_mesh(twelve)
+            yield "twelve (published impulsive)", v, f, load_mesh(root / "test" / "clean" / "twelve.obj")[0]
+        else:
+            yield "synthetic CAD (for twelve), Gaussian 0.3", *synthetic(2, 8000, 11000)
     if "cad" in sizes:
         yield "synthetic CAD star, Gaussian 0.3", *synthetic(4, 26000, 34000)
-    lucy = root / "test" / "clean" / "lucy.obj"
-    if "large" not in sizes:
-        pass
-    elif lucy.exists():
-        clean, f = load_mesh(lucy)
-        clean, _ = normalize_scale(clean)
-        yield "lucy, Gaussian 0.3", add_gaussian_noise(clean, f, 0.3, seed=1), f, clean
-    else:
-        yield "synthetic organic (for lucy), Gaussian 0.3", *synthetic(5, 90000, 115000)
+    if "large" in sizes:
+        if lucy.exists():
+            clean, f = load_mesh(lucy)
+            clean, _ = normalize_scale(clean)
+            yield "lucy, Gaussian 0.3", add_gaussian_noise(clean, f, 0.3, seed=1), f, clean
+        else:
+            yield "synthetic organic (for lucy), Gaussian 0.3", *synthetic(5, 90000, 115000)
 
 
 def main() -> None:

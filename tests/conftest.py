@@ -190,3 +190,20 @@ def compose_fit(cache: Path, store: Path, run: Path, *overrides: str):
                 *overrides,
             ],
         )
+
+
+@pytest.fixture(scope="module")
+def meshes(tmp_path_factory) -> Path:
+    """A folder of four small clean meshes (sphere, box, cylinder, cone; 300-800 faces) for data-module tests."""
+    from hypermd.geometry import save_mesh
+
+    folder = tmp_path_factory.mktemp("meshes")
+    shapes = {
+        "sphere": trimesh.creation.icosphere(2),
+        "box": trimesh.creation.box().subdivide().subdivide(),
+        "cylinder": trimesh.creation.cylinder(1.0, 2.0, sections=24).subdivide(),
+        "cone": trimesh.creation.cone(1.0, 2.0, sections=24).subdivide(),
+    }
+    for name, m in shapes.items():
+        save_mesh(folder / f"{name}.obj", m.vertices, m.faces)
+    return folder

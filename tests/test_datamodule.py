@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-import trimesh
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
@@ -15,24 +14,9 @@ from hypermd.data.datamodule import PatchDataModule, split_meshes
 from hypermd.data.patches import NODE_FEATURES, PATCH_NODES
 from hypermd.data.sampling import PatchBatchSampler, stratified_subset
 from hypermd.data.sources import FolderSource, NoiseProtocol, SyntheticSource
-from hypermd.geometry import save_mesh
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 NOISE = NoiseProtocol(gaussian_levels=(0.3,), impulsive_fractions=(0.2,), seed=1)
-
-
-@pytest.fixture(scope="module")
-def meshes(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("meshes")
-    shapes = {
-        "sphere": trimesh.creation.icosphere(2),
-        "box": trimesh.creation.box().subdivide().subdivide(),
-        "cylinder": trimesh.creation.cylinder(1.0, 2.0, sections=24).subdivide(),
-        "cone": trimesh.creation.cone(1.0, 2.0, sections=24).subdivide(),
-    }
-    for name, m in shapes.items():
-        save_mesh(folder / f"{name}.obj", m.vertices, m.faces)
-    return folder
 
 
 @pytest.fixture(scope="module")

@@ -15,23 +15,8 @@ from hypermd.data.datamodule import PatchDataModule
 from hypermd.data.fresh import FreshNoise, FreshNoiseData, fresh_mesh_patches
 from hypermd.data.sources import FolderSource, NoiseProtocol
 from hypermd.fit import preflight, stage1_key, train
-from hypermd.geometry import save_mesh
 
 NOISE = NoiseProtocol(gaussian_levels=(0.3,), impulsive_fractions=(0.2,), copies=2, seed=1)
-
-
-@pytest.fixture(scope="module")
-def meshes(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("meshes")
-    shapes = {
-        "sphere": trimesh.creation.icosphere(2),
-        "box": trimesh.creation.box().subdivide().subdivide(),
-        "cylinder": trimesh.creation.cylinder(1.0, 2.0, sections=24).subdivide(),
-        "cone": trimesh.creation.cone(1.0, 2.0, sections=24).subdivide(),
-    }
-    for name, m in shapes.items():
-        save_mesh(folder / f"{name}.obj", m.vertices, m.faces)
-    return folder
 
 
 def datamodule(meshes: Path, cache: Path, noise: NoiseProtocol = NOISE, **fresh) -> PatchDataModule:

@@ -240,9 +240,7 @@ class FreshNoiseData(L.LightningDataModule):
         arrays = self.chunk(epoch)
         if trainer is not None and epoch not in self._cpu_counted:
             self._cpu_counted.add(epoch)
-            add = getattr(trainer.lightning_module, "add_cpu_seconds", None)
-            if add is not None:
-                add(self.record["epochs"][str(epoch)]["build_cpu_seconds"])
+            trainer.lightning_module.add_cpu_seconds(self.record["epochs"][str(epoch)]["build_cpu_seconds"])
         last = (int(trainer.max_epochs) - 1) if trainer is not None and trainer.max_epochs is not None else epoch
         if epoch + 1 <= last:
             self._submit(epoch + 1)  # built while this epoch trains
