@@ -408,7 +408,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             "train_patches": len(data.train_set) if stage > 1 else len(datamodule.train_dataset),
             "cpu_minutes": module.cpu_seconds() / 60.0,  # every session of a resumed stage, feature extraction included
         }
-        if isinstance(data, FreshNoiseData):  # this session's chunks (a resumed stage's earlier ones are in its log)
+        if isinstance(data, FreshNoiseData):  # every chunk of the stage: a resumed one restores the earlier from its checkpoint
             summary["stages"]["stage1"]["fresh"] = data.record
             summary["stages"]["stage1"]["train_patches"] = sum(e["patches"] for e in data.record["epochs"].values())
         if start_record:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 import trimesh
 
 from conftest import compose_fit
@@ -156,3 +157,20 @@ def test_fresh_with_the_cascade_is_refused_before_anything_runs(meshes, tmp_path
     with pytest.raises(ValueError, match="data.fresh.patches_per_mesh must be null .off. or >= 1, got -1"):
         preflight(fresh_cfg(tmp_path, meshes, "data.fresh.patches_per_mesh=-1"))
     assert not (tmp_path / "run").exists()
+
+
+def test_a_resumed_stage_records_the_chunks_of_every_session(meshes, tmp_path):
+    """The chunk record travels in the stage's checkpoints: a stage resumed later lists the epochs before it too."""
+    cfg = fresh_cfg(tmp_path, meshes, "data.fresh.patches_per_mesh=48", "stages.stage1.epochs=2", "trainer.max_epochs=2", "reuse_stage1=false")
+    first = train(cfg)["stages"]["stage1"]
+    stage = tmp_path / "run" / "stage1"
+    (stage / "final.ckpt").unlink()  # as if the session had stopped after its last epoch's checkpoint
+    ckpt = torch.load(stage / "last.ckpt", weights_only=False)
+    assert ckpt["FreshNoiseData"]["record"]["epochs"] == json.loads(json.dumps(first["fresh"]["epochs"]))
+    resumed = train(fresh_cfg(tmp_path, meshes, "data.fresh.patches_per_mesh=48", "stages.stage1.epochs=2", "trainer.max_epochs=2", "reuse_stage1=false"))
+    record = resumed["stages"]["stage1"]["fresh"]
+    assert [e["copy"] for e in record["epochs"].values()] == [1, 2]
+    # epoch 0 is the first session's entry: a resume builds only the checkpoint's epoch (here the last) again
+    assert record["epochs"]["0"] == first["fresh"]["epochs"]["0"]
+    assert record["epochs"]["1"]["patches"] == first["fresh"]["epochs"]["1"]["patches"]
+    assert resumed["stages"]["stage1"]["train_patches"] == first["train_patches"] > 0

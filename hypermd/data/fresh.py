@@ -169,6 +169,10 @@ class FreshNoiseData(L.LightningDataModule):
     ----------
     record : dict
         ``first_copy``, and per built epoch its copy number, patches and builder CPU seconds (the run summary).
+        It is saved in the stage's checkpoints (:meth:`state_dict`), so a stage resumed in a later session
+        records every epoch it trained, not only its own; the epoch it resumes in is rebuilt (the same copy,
+        the same patches; a checkpoint's epoch is the last its record holds, so no earlier chunk is built
+        again) and its entry is the rebuild's.
     """
 
     def __init__(self, base: object, fresh: FreshNoise | None = None) -> None:
@@ -189,6 +193,7 @@ class FreshNoiseData(L.LightningDataModule):
         self._pending: dict[int, list[Future]] = {}
         self._cpu_counted: set[int] = set()
         self._built: tuple[int, PatchArrays] | None = None  # the last chunk: asked again, it is not built twice
+        self._resumed_in: int | None = None  # the last epoch of a loaded record (load_state_dict)
 
     # -- building ----------------------------------------------------------------------------------------------
     def _submit(self, epoch: int) -> None:
@@ -237,6 +242,14 @@ class FreshNoiseData(L.LightningDataModule):
 
         trainer = self.trainer
         epoch = int(trainer.current_epoch) if trainer is not None else 0
+        if self._resumed_in is not None:
+            # A resumed stage's first request comes before Lightning restores its loops (the optimizer's step
+            # count asks for a loader), when current_epoch still reads 0: the chunk wanted is the checkpoint's.
+            epoch, self._resumed_in = max(epoch, self._resumed_in), None
+        if trainer is not None and trainer.max_epochs is not None and epoch >= int(trainer.max_epochs):
+            # a stage resumed after its last epoch: Lightning asks for a loader only to count its steps, so the
+            # cache's (as many samples per epoch) serves without building a chunk no epoch would train on
+            return self.base.train_dataloader()
         arrays = self.chunk(epoch)
         if trainer is not None and epoch not in self._cpu_counted:
             self._cpu_counted.add(epoch)
@@ -255,6 +268,21 @@ class FreshNoiseData(L.LightningDataModule):
 
     def val_dataloader(self):
         return self.base.val_dataloader()
+
+    def state_dict(self) -> dict[str, Any]:
+        """What Lightning saves with each checkpoint: the chunks built so far (:attr:`record`)."""
+        return {"record": json.loads(json.dumps(self.record))}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        """The record of the session that saved the checkpoint this one resumes from.
+
+        Each epoch entry names its own copy number, so the record stays true even where the resumed run was
+        given another ``first_copy``.
+        """
+        earlier = state_dict.get("record") or {}
+        self.record["epochs"] = {**earlier.get("epochs", {}), **self.record["epochs"]}
+        if self.record["epochs"]:
+            self._resumed_in = max(int(epoch) for epoch in self.record["epochs"])
 
     def teardown(self, stage: str | None = None) -> None:
         if self._pool is not None:
