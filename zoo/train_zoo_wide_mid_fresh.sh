@@ -12,6 +12,9 @@
 #   bash zoo/train_zoo_wide_mid_fresh.sh nd_alone   that N_D alone as a zoo row, hyper_md_no_hypernet.wide_mid_fresh
 #                                                   (from the stage-1 store), measured with hyper_md.wide_mid_copies3's
 #                                                   schedule against hyper_md_no_hypernet.wide_mid_copies3 (5.795)
+#   bash zoo/train_zoo_wide_mid_fresh.sh stage1_more  the next point: runs/curve/mid_cont5_fresh's N_D 12 epochs more of
+#                                                   200k on copies 18-29 (none seen before), the same warm restart at
+#                                                   3e-4 (runs/curve/mid_cont6_fresh)
 # A fit resumes its run folder when run again (the chunk of the epoch it resumes in is rebuilt the same).
 set -euo pipefail
 export OMP_NUM_THREADS=1
@@ -29,5 +32,10 @@ case "${1:-}" in
     python -m hypermd.publish $L/hyper_md_no_hypernet --tag wide_mid_fresh --no-tune >> $L/publish_hyper_md_no_hypernet.log 2>&1
     python -m hypermd.publish --retune hyper_md_no_hypernet.wide_mid_fresh --schedule-from hyper_md.wide_mid_copies3 \
       --test "$T" >> $L/publish_hyper_md_no_hypernet.log 2>&1 ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone" >&2; exit 2 ;;
+  stage1_more)
+    python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid data.noise.copies=3 \
+      init_from=runs/curve/mid_cont5_fresh/stage1/final.ckpt stages.stage1.epochs=12 stages.stage1.lr=3e-4 \
+      data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=18 threads=1 \
+      hydra.run.dir=runs/curve/mid_cont6_fresh >> $L/stage1_more.log 2>&1 ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more" >&2; exit 2 ;;
 esac
