@@ -251,10 +251,7 @@ def publish(
         file=target.name,
         sha256=zoo.sha256_of(target),
         data=f"{source.get('_target_', '?').rsplit('.', 1)[-1]} {source.get('path', '')}".strip(),
-        noise=(
-            f"Gaussian {noise.get('gaussian_levels')} x mean edge length, impulsive on {noise.get('impulsive_fractions')} of vertices, "
-            f"{noise.get('copies')} cop(y/ies) per level, along {noise.get('direction')}, on scale-normalized meshes"
-        ),
+        noise=_noise_description(noise, data.get("fresh")),
         command=command,
         config=config,
         denoise=dict(net.denoise_defaults),
@@ -365,6 +362,21 @@ def _schedule_text(d: dict[str, Any]) -> str:
     return text + (", cascade" if d.get("cascade") else "") + (f", {views} views" if views > 1 else "")
 
 
+#: What an entry's noise description adds when its stage 1 trained on new noise every epoch (``data.fresh``).
+FRESH_TEXT = "stage 1 on a new noisy copy every epoch"
+
+
+def _noise_description(noise: dict[str, Any], fresh: dict[str, Any] | None) -> str:
+    """An entry's ``noise`` field from its run's ``data.noise`` and ``data.fresh``."""
+    text = (
+        f"Gaussian {noise.get('gaussian_levels')} x mean edge length, impulsive on {noise.get('impulsive_fractions')} of vertices, "
+        f"{noise.get('copies')} cop(y/ies) per level, along {noise.get('direction')}, on scale-normalized meshes"
+    )
+    if fresh and fresh.get("patches_per_mesh") is not None:
+        text += f"; {FRESH_TEXT} ({fresh['patches_per_mesh']} patches per noisy mesh, data.fresh)"
+    return text
+
+
 def _noise_text(noise: str) -> str:
     """``Gaussian 0.1-0.7, impulsive 10-60 %`` from an entry's noise description."""
     levels = [[float(x) for x in group.split(",")] for group in re.findall(r"\[([^\]]*)\]", noise)]
@@ -373,6 +385,8 @@ def _noise_text(noise: str) -> str:
     (g, i) = levels[:2]
     copies = re.search(r"(\d+) cop\(y/ies\) per level", noise)
     more = f", {copies.group(1)} copies per level" if copies and int(copies.group(1)) > 1 else ""
+    if FRESH_TEXT in noise:
+        more += ", then new noise every epoch"
     return f"Gaussian {min(g):g}-{max(g):g}, impulsive {min(i) * 100:g}-{max(i) * 100:g} %{more}"
 
 

@@ -249,3 +249,15 @@ def test_zoo_table_noise_names_more_than_one_copy_per_level():
     assert _noise_text(one) == "Gaussian 0.1-0.7, impulsive 10-60 %"
     assert _noise_text(one.replace("1 cop(y/ies)", "2 cop(y/ies)")) == "Gaussian 0.1-0.7, impulsive 10-60 %, 2 copies per level"
     assert _noise_text("paired noisy meshes") == "paired noisy meshes"
+
+
+def test_zoo_noise_of_a_fresh_noise_stage_1_says_so():
+    from hypermd.publish import _noise_description, _noise_text
+
+    noise = {"gaussian_levels": [0.1, 0.7], "impulsive_fractions": [0.1, 0.6], "copies": 3, "direction": "normal"}
+    off = _noise_description(noise, {"patches_per_mesh": None, "first_copy": None, "workers": 1})
+    assert off == _noise_description(noise, None) and "new noisy copy" not in off
+    on = _noise_description(noise, {"patches_per_mesh": 1024, "first_copy": None, "workers": 1})
+    assert on.startswith(off) and on.endswith("; stage 1 on a new noisy copy every epoch (1024 patches per noisy mesh, data.fresh)")
+    assert _noise_text(on) == "Gaussian 0.1-0.7, impulsive 10-60 %, 3 copies per level, then new noise every epoch"
+    assert _noise_text(off) == "Gaussian 0.1-0.7, impulsive 10-60 %, 3 copies per level"

@@ -15,6 +15,8 @@
 #   bash zoo/train_zoo_wide_mid_fresh.sh stage1_more  the next point: runs/curve/mid_cont5_fresh's N_D 12 epochs more of
 #                                                   200k on copies 18-29 (none seen before), the same warm restart at
 #                                                   3e-4 (runs/curve/mid_cont6_fresh)
+# (2026-12-21: the N_D ended at validation 7.27 against 7.35; alone it scores 5.729 held out against the three-copy
+# N_D's 5.795, pairs 4.336 against 4.368; 424.7 CPU-minutes with the chain.)
 # A fit resumes its run folder when run again (the chunk of the epoch it resumes in is rebuilt the same).
 set -euo pipefail
 export OMP_NUM_THREADS=1
@@ -31,7 +33,8 @@ case "${1:-}" in
       hydra.run.dir=$L/hyper_md_no_hypernet >> $L/hyper_md_no_hypernet.log 2>&1
     python -m hypermd.publish $L/hyper_md_no_hypernet --tag wide_mid_fresh --no-tune >> $L/publish_hyper_md_no_hypernet.log 2>&1
     python -m hypermd.publish --retune hyper_md_no_hypernet.wide_mid_fresh --schedule-from hyper_md.wide_mid_copies3 \
-      --test "$T" >> $L/publish_hyper_md_no_hypernet.log 2>&1 ;;
+      --test "$T" >> $L/publish_hyper_md_no_hypernet.log 2>&1
+    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;  # the start's chain before mid_cont2 (104.1 CPU-min)
   stage1_more)
     python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid data.noise.copies=3 \
       init_from=runs/curve/mid_cont5_fresh/stage1/final.ckpt stages.stage1.epochs=12 stages.stage1.lr=3e-4 \
