@@ -15,6 +15,12 @@
 #   bash zoo/train_zoo_wide_mid_fresh.sh stage1_more  the next point: runs/curve/mid_cont5_fresh's N_D 12 epochs more of
 #                                                   200k on copies 18-29 (none seen before), the same warm restart at
 #                                                   3e-4 (runs/curve/mid_cont6_fresh)
+#   bash zoo/train_zoo_wide_mid_fresh.sh hyper_md   hyper_md's stages 2 + 3 on runs/curve/mid_cont6_fresh's N_D over
+#                                                   every cached patch of the three copies (3.83M features, about 190
+#                                                   CPU-minutes on two threads), its schedule search beside its cascade,
+#                                                   as zoo/train_zoo_wide_mid_copies3.sh hyper_md (zoo/head_and_cascade.sh):
+#                                                   hyper_md.wide_mid_fresh and hyper_md.wide_mid_fresh_cascade
+#   bash zoo/train_zoo_wide_mid_fresh.sh cascade    the same from the search on (the entry hyper_md.wide_mid_fresh exists)
 # (2026-12-21: the N_D ended at validation 7.27 against 7.35; alone it scores 5.729 held out against the three-copy
 # N_D's 5.795, pairs 4.336 against 4.368; 424.7 CPU-minutes with the chain.)
 # A fit resumes its run folder when run again (the chunk of the epoch it resumes in is rebuilt the same).
@@ -40,5 +46,9 @@ case "${1:-}" in
       init_from=runs/curve/mid_cont5_fresh/stage1/final.ckpt stages.stage1.epochs=12 stages.stage1.lr=3e-4 \
       data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=18 threads=1 \
       hydra.run.dir=runs/curve/mid_cont6_fresh >> $L/stage1_more.log 2>&1 ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more" >&2; exit 2 ;;
+  hyper_md|cascade)
+    # shellcheck source=zoo/head_and_cascade.sh
+    . zoo/head_and_cascade.sh
+    head_and_cascade wide_mid_fresh runs/curve/mid_cont6_fresh/stage1/final.ckpt 3 $L 2 "$1" ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more|hyper_md|cascade" >&2; exit 2 ;;
 esac

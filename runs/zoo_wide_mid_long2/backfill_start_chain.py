@@ -13,7 +13,9 @@ mid_cont3_copies2; its checkpoint's start record counts mid_cont3_copies2 and mi
 mid_cont2's own chain (mid_cont and mid, 104.1): added the same way.
 The `*.wide_mid_fresh*` entries' stage 1 (runs/curve/mid_cont5_fresh, zoo/train_zoo_wide_mid_fresh.sh) continued
 mid_cont4_copies3; its checkpoint's start record counts mid_cont4_copies3, mid_cont3_copies2 and mid_cont2 (254.1
-CPU-minutes), but not mid_cont2's own chain (104.1): added the same way.
+CPU-minutes), but not mid_cont2's own chain (104.1): added the same way; so for heads on its continuation
+runs/curve/mid_cont6_fresh (zoo/train_zoo_wide_mid_fresh.sh hyper_md), whose start record counts mid_cont5_fresh and
+that record.
 Run from the repository root: ``python runs/zoo_wide_mid_long2/backfill_start_chain.py``.
 """
 
@@ -28,6 +30,7 @@ STAGE1 = "runs/curve/mid_cont2/stage1/final.ckpt"
 STAGE1_COPIES2 = "runs/curve/mid_cont3_copies2/stage1/final.ckpt"
 STAGE1_COPIES3 = "runs/curve/mid_cont4_copies3/stage1/final.ckpt"
 STAGE1_FRESH = "runs/curve/mid_cont5_fresh/stage1/final.ckpt"
+STAGE1_FRESH2 = "runs/curve/mid_cont6_fresh/stage1/final.ckpt"
 chain = zoo.entries()["hyper_md.wide_mid_long2"].metrics["training"]["stage1"]  # mended already
 
 
@@ -48,13 +51,13 @@ def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
         # and its chain is the one of hyper_md.wide_mid_long2's stage 1 (the same file)
         stage1.update(start=chain["start"], start_cpu_minutes=chain["start_cpu_minutes"], start_chain=chain["start_chain"])
         return _add(entry, training, stage1, chain["start_cpu_minutes"])
-    if stage1.get("from") == STAGE1_FRESH or stage1.get("start") == STAGE1_COPIES3:
-        # stage 1 is mid_cont5_fresh: the start record counts mid_cont4_copies3, mid_cont3_copies2 and mid_cont2
+    if stage1.get("from") in (STAGE1_FRESH, STAGE1_FRESH2) or stage1.get("start") in (STAGE1_COPIES3, STAGE1_FRESH):
+        # stage 1 is mid_cont5_fresh (or its continuation): the start record counts every run back to mid_cont2
         start = stage1.get("start_cpu_minutes", 0.0)
-        stage1["start_chain"] = (
-            f"runs/curve/mid_cont4_copies3, runs/curve/mid_cont3_copies2 and runs/curve/mid_cont2 ({start:.1f} CPU-min) "
-            f"after {chain['start_chain']}"
-        )
+        runs = "runs/curve/mid_cont4_copies3, runs/curve/mid_cont3_copies2 and runs/curve/mid_cont2"
+        if stage1.get("from") == STAGE1_FRESH2 or stage1.get("start") == STAGE1_FRESH:
+            runs = "runs/curve/mid_cont5_fresh, " + runs
+        stage1["start_chain"] = f"{runs} ({start:.1f} CPU-min) after {chain['start_chain']}"
         stage1["start_cpu_minutes"] = start + chain["start_cpu_minutes"]
         return _add(entry, training, stage1, chain["start_cpu_minutes"])
     if stage1.get("from") == STAGE1_COPIES3 or stage1.get("start") == STAGE1_COPIES2:
