@@ -174,3 +174,15 @@ def test_a_resumed_stage_records_the_chunks_of_every_session(meshes, tmp_path):
     assert record["epochs"]["0"] == first["fresh"]["epochs"]["0"]
     assert record["epochs"]["1"]["patches"] == first["fresh"]["epochs"]["1"]["patches"]
     assert resumed["stages"]["stage1"]["train_patches"] == first["train_patches"] > 0
+
+
+def test_a_loader_asked_for_after_the_last_epoch_builds_no_chunk(meshes, tmp_path):
+    """Lightning counts a finished stage's steps with a loader; the cache's serves, and nothing is built."""
+    from types import SimpleNamespace
+
+    fresh = FreshNoiseData(datamodule(meshes, tmp_path / "cache"))
+    fresh.trainer = SimpleNamespace(current_epoch=3, max_epochs=3)
+    loader = fresh.train_dataloader()
+    assert len(loader) == len(fresh.base.train_dataloader()) and next(iter(loader))["target"].shape[0] == 32
+    assert fresh.record["epochs"] == {} and not fresh.root.exists()
+    fresh.teardown()
