@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 import trimesh
 
 from conftest import compose_fit
+from hypermd.atomic import load_torch
 from hypermd.data.cache import FIELDS
 from hypermd.data.datamodule import PatchDataModule
 from hypermd.data.fresh import FreshNoise, FreshNoiseData, fresh_mesh_patches
@@ -161,13 +161,13 @@ def test_fresh_with_the_cascade_is_refused_before_anything_runs(meshes, tmp_path
 
 def test_a_resumed_stage_records_the_chunks_of_every_session(meshes, tmp_path):
     """The chunk record travels in the stage's checkpoints: a stage resumed later lists the epochs before it too."""
-    cfg = fresh_cfg(tmp_path, meshes, "data.fresh.patches_per_mesh=48", "stages.stage1.epochs=2", "trainer.max_epochs=2", "reuse_stage1=false")
-    first = train(cfg)["stages"]["stage1"]
+    overrides = ("data.fresh.patches_per_mesh=48", "stages.stage1.epochs=2", "trainer.max_epochs=2", "reuse_stage1=false")
+    first = train(fresh_cfg(tmp_path, meshes, *overrides))["stages"]["stage1"]
     stage = tmp_path / "run" / "stage1"
     (stage / "final.ckpt").unlink()  # as if the session had stopped after its last epoch's checkpoint
-    ckpt = torch.load(stage / "last.ckpt", weights_only=False)
+    ckpt = load_torch(stage / "last.ckpt")  # sealed by fit's checkpoint IO; weights_only
     assert ckpt["FreshNoiseData"]["record"]["epochs"] == json.loads(json.dumps(first["fresh"]["epochs"]))
-    resumed = train(fresh_cfg(tmp_path, meshes, "data.fresh.patches_per_mesh=48", "stages.stage1.epochs=2", "trainer.max_epochs=2", "reuse_stage1=false"))
+    resumed = train(fresh_cfg(tmp_path, meshes, *overrides))
     record = resumed["stages"]["stage1"]["fresh"]
     assert [e["copy"] for e in record["epochs"].values()] == [1, 2]
     # epoch 0 is the first session's entry: a resume builds only the checkpoint's epoch (here the last) again
