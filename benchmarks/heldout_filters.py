@@ -1,0 +1,178 @@
+"""The learned model against the oracle-tuned classical filters on the held-out *training* cases.
+
+Run: ``python benchmarks/heldout_filters.py [--model hyper_md.wide_mid_copies3_cascade] [--filters bnf gnf taubin
+laplacian] [--meshes NAME ...] [--out runs/heldout_filters/NAME.json]``; ``--analyse FILE [--model NAME]`` prints
+the table of a saved run again (for another model of the same split: the cases are the same).
+
+Issue #12 asks the default model to beat the best oracle-tuned filter on each published test pair. The test set only
+measures, so nothing may be chosen by it; this benchmark asks the same question where choices *are* made: on the 24
+held-out cases of the model's schedule search (its data split's held-out training meshes x
+:data:`hypermd.tune.TUNING_NOISE`, the same seeded noisy copies). The model's E_a of each case is read from its
+search record (``zoo/searches/NAME.json``, the chosen schedule's row): the model is not run again. Every filter runs
+its whole evaluation grid on every case and keeps its best setting by the E_a against the clean mesh (``tune=grid``,
+:func:`hypermd.evaluation.methods.run_method`): an oracle no user has, as the test tables mark with a dagger.
+
+The record is written after every case and a run resumes it (cases already there are skipped), so a long run may
+be stopped and started again. Meshes are called simple (CAD-like, crisp creases) or complex by
+:func:`hypermd.evaluation.testsets.sharp_crease_kind` on the clean mesh, the rule the test tables fall back on.
+
+Output, per case: the noisy input's E_a, the model's, the best filter's (name and E_a) and the margin (best filter
+minus model: positive when the model is ahead); then per mesh, per kind and overall the means, and on how many
+cases the model is ahead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from hypermd import zoo  # noqa: E402
+from hypermd.atomic import atomic_write  # noqa: E402
+from hypermd.evaluation.methods import resolve_methods, run_method  # noqa: E402
+from hypermd.evaluation.testsets import sharp_crease_kind  # noqa: E402
+from hypermd.inference import Schedule  # noqa: E402
+from hypermd.metrics import angular_error  # noqa: E402
+from hypermd.tune import noisy_cases  # noqa: E402
+
+FILTERS = ("bnf", "gnf", "taubin", "laplacian")
+Case = tuple[str, str, float]
+
+
+def _key(mesh: str, kind: str, level: float) -> Case:
+    return (str(mesh), str(kind), round(float(level), 6))
+
+
+def model_cases(entry: zoo.ZooEntry, zoo_dir: Path | None = None) -> dict[Case, float]:
+    """The model's E_a per held-out case under its chosen schedule, from its schedule-search record."""
+    validation = entry.metrics.get("schedule_validation") or {}
+    if "search_file" not in validation or "chosen" not in validation:
+        raise SystemExit(f"{entry.name}: no schedule search recorded (python -m hypermd.publish --retune {entry.name})")
+    path = (zoo_dir or zoo.ZOO_DIR) / validation["search_file"]
+    search = json.loads(path.read_text())
+    chosen = Schedule.from_mapping(validation["chosen"])
+    rows = [row for row in search["settings"] if Schedule.from_mapping(row["schedule"]) == chosen]
+    if not rows:
+        raise SystemExit(f"{path}: no row has {entry.name}'s chosen schedule {validation['chosen']}")
+    cases = [_key(mesh, kind, level) for mesh in search["meshes"] for kind, level in search["noise"]]
+    per_case = rows[0]["per_case"]
+    if len(per_case) != len(cases):
+        raise SystemExit(f"{path}: {len(per_case)} per-case results for {len(cases)} cases")
+    return dict(zip(cases, (float(e) for e in per_case)))
+
+
+def run_filters(
+    meshes: Sequence[tuple[str, np.ndarray, np.ndarray]],
+    noise: Sequence[tuple[str, float]],
+    filters: Sequence[str],
+    out: Path,
+    seed: int = 1234,
+) -> dict[str, Any]:
+    """Every filter's oracle-tuned E_a on every case (resuming ``out`` if it exists), written after every case."""
+    record: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {"seed": seed, "cases": []}
+    if record["seed"] != seed:
+        raise SystemExit(f"{out}: recorded with noise seed {record['seed']}, not {seed}")
+    done = {(_key(c["mesh"], c["kind"], c["level"]), f) for c in record["cases"] for f in c["filters"]}
+    methods = resolve_methods(list(filters), "grid", None, None, None)
+    for name, vertices, faces in meshes:
+        kind = None
+        for case in noisy_cases([(name, vertices, faces)], noise, seed):
+            key = _key(case["mesh"], case["kind"], case["level"])
+            todo = [m for m in methods if (key, m.spec) not in done]
+            if not todo:
+                continue
+            kind = kind or sharp_crease_kind(case["clean"], case["faces"])
+            row = next((c for c in record["cases"] if _key(c["mesh"], c["kind"], c["level"]) == key), None)
+            if row is None:
+                row = {"mesh": name, "kind": case["kind"], "level": case["level"], "shape": kind, "faces": len(case["faces"]),
+                       "noisy": round(angular_error(case["noisy"], case["faces"], case["clean"]), 4), "filters": {}}
+                record["cases"].append(row)
+            for method in todo:
+                start = time.perf_counter()
+                outcome = run_method(method, case["noisy"], case["faces"], case["clean"])
+                e_a = angular_error(outcome.vertices, case["faces"], case["clean"])
+                row["filters"][method.spec] = {"E_a": round(e_a, 4), "params": outcome.params,
+                                               "seconds": round(time.perf_counter() - start, 1)}
+                print(f"{name} {case['kind']} {case['level']}: {method.spec}+grid {e_a:.3f}", flush=True)
+            out.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write(out, json.dumps(record, indent=1) + "\n")
+    return record
+
+
+def compare(model: Mapping[Case, float], record: Mapping[str, Any]) -> dict[str, Any]:
+    """Per case the model against the best filter; means and counts per mesh, per shape kind and overall.
+
+    Only cases the record has and the model has are compared (a run restricted by ``--meshes`` compares those).
+    """
+    rows = []
+    for c in record["cases"]:
+        key = _key(c["mesh"], c["kind"], c["level"])
+        if key not in model or not c["filters"]:
+            continue
+        best = min(c["filters"], key=lambda f: c["filters"][f]["E_a"])
+        rows.append({"mesh": c["mesh"], "shape": c["shape"], "noise": f"{c['kind']} {c['level']:g}", "noisy": c["noisy"],
+                     "model": model[key], "best": best, "best_E_a": c["filters"][best]["E_a"],
+                     "margin": round(c["filters"][best]["E_a"] - model[key], 4),
+                     "filters": {f: v["E_a"] for f, v in c["filters"].items()}})
+
+    def group(selected: list[dict[str, Any]]) -> dict[str, Any]:
+        return {"cases": len(selected), "model": float(np.mean([r["model"] for r in selected])),
+                "best_filter": float(np.mean([r["best_E_a"] for r in selected])),
+                "ahead": sum(r["margin"] > 0 for r in selected)}
+
+    groups: dict[str, dict[str, Any]] = {}
+    for label, field in (("mesh", "mesh"), ("shape", "shape"), ("noise", "noise")):
+        for value in dict.fromkeys(r[field] for r in rows):
+            groups[f"{label} {value}"] = group([r for r in rows if r[field] == value])
+    if rows:
+        groups["all"] = group(rows)
+    return {"rows": rows, "groups": groups}
+
+
+def table(result: Mapping[str, Any], model: str) -> str:
+    lines = [f"{model} against the oracle-tuned filters (dagger) on the held-out training cases, E_a in degrees",
+             "", f"{'mesh':<24} {'shape':<8} {'noise':<15} {'noisy':>6} {'model':>6} {'best filter':>14} {'margin':>7}"]
+    for r in result["rows"]:
+        lines.append(f"{r['mesh']:<24} {r['shape']:<8} {r['noise']:<15} {r['noisy']:>6.2f} {r['model']:>6.2f} "
+                     f"{r['best'] + chr(0x2020):>8} {r['best_E_a']:>5.2f} {r['margin']:>+7.2f}")
+    lines += ["", f"{'group':<34} {'cases':>5} {'model':>6} {'best filter':>11} {'model ahead':>11}"]
+    for name, g in result["groups"].items():
+        lines.append(f"{name:<34} {g['cases']:>5} {g['model']:>6.3f} {g['best_filter']:>11.3f} {g['ahead']:>6} of {g['cases']}")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--model", default=None, help="zoo entry (default: the zoo's default model)")
+    parser.add_argument("--filters", nargs="+", default=list(FILTERS))
+    parser.add_argument("--meshes", nargs="+", default=None, help="only these held-out meshes")
+    parser.add_argument("--out", type=Path, default=None, help="record (default runs/heldout_filters/MODEL.json)")
+    parser.add_argument("--analyse", type=Path, default=None, help="print the table of a saved record; runs nothing")
+    args = parser.parse_args(argv)
+    name = args.model or zoo.default_name()
+    entry = zoo.entries()[name]
+    model = model_cases(entry)
+    if args.analyse is None:
+        from hypermd.publish import validation_meshes
+
+        search = json.loads((zoo.ZOO_DIR / entry.metrics["schedule_validation"]["search_file"]).read_text())
+        meshes = [m for m in validation_meshes(entry.config) if args.meshes is None or m[0] in args.meshes]
+        if [m[0] for m in validation_meshes(entry.config)] != list(search["meshes"]):
+            raise SystemExit(f"{name}: its split's held-out meshes differ from its search record's {search['meshes']}")
+        out = args.out or Path("runs/heldout_filters") / f"{name}.json"
+        record = run_filters(meshes, [tuple(n) for n in search["noise"]], args.filters, out)
+    else:
+        record = json.loads(args.analyse.read_text())
+    print(table(compare(model, record), name))
+
+
+if __name__ == "__main__":
+    main()
