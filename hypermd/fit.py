@@ -180,7 +180,8 @@ def _stage1_from(init_from: Path) -> dict[str, Any] | None:
     ``init_from`` is not a stage-1 checkpoint.
 
     ``cpu_minutes`` is the checkpoint's own training time and ``start_cpu_minutes`` that of the start it continued
-    (both saved with it), so the zoo's training total counts the stage 1 the head was trained on.
+    (both saved with it), so the zoo's training total counts the stage 1 the head was trained on; ``start_runs``
+    itemises that start (:func:`_runs_behind`).
     """
     checkpoint = load_torch(init_from, allow_unsealed=True)
     if int(checkpoint.get("hypermd_stage", 3)) != 1:
@@ -188,7 +189,7 @@ def _stage1_from(init_from: Path) -> dict[str, Any] | None:
     own, start = _checkpoint_cpu(checkpoint)
     record: dict[str, Any] = {"from": str(init_from), "cpu_minutes": None if own is None else own / 60.0}
     if start:  # 0.0 in a stage 1 trained from scratch
-        record.update(start="(recorded in the checkpoint)", start_cpu_minutes=start / 60.0)
+        record.update(start="(recorded in the checkpoint)", start_cpu_minutes=start / 60.0, start_runs=_runs_behind(checkpoint))
     return record
 
 
@@ -198,18 +199,38 @@ def _checkpoint_cpu(checkpoint: dict[str, Any]) -> tuple[float | None, float]:
     return (None if own is None else float(own)), float(checkpoint.get("hypermd_start_cpu_seconds", 0.0) or 0.0)
 
 
+#: ``start_runs``' stand-in for the runs behind a checkpoint older than that record (it carries only their sum).
+UNITEMISED = "(earlier runs, not itemised: the checkpoint predates the record of them)"
+
+
+def _runs_behind(checkpoint: dict[str, Any]) -> list[dict[str, Any]]:
+    """The runs a stage-1 checkpoint continued, oldest first (``{"run", "cpu_minutes"}``), as saved with it.
+
+    A checkpoint older than that record but with a start of known cost gets one :data:`UNITEMISED` item of that
+    cost, so the items always sum to its ``hypermd_start_cpu_seconds``.
+    """
+    runs = checkpoint.get("hypermd_start_runs")
+    if runs is not None:
+        return [dict(run) for run in runs]
+    _, start = _checkpoint_cpu(checkpoint)
+    return [{"run": UNITEMISED, "cpu_minutes": start / 60.0}] if start else []
+
+
 def _start_cpu(init_from: Path) -> dict[str, Any]:
     """A continued stage 1's record of the CPU time that trained its start (``init_from``), where that file has one.
 
     The start's own seconds plus those of the start it continued (saved with its checkpoints), so a chain of
     continuations counts whole; ``cpu_minutes`` stays this run's own and the zoo's training total adds
-    ``start_cpu_minutes``. (Checkpoints older than the start record carry only their own seconds:
+    ``start_cpu_minutes``. ``start_runs`` itemises it: the runs behind the start, then the start itself.
+    (Checkpoints older than the start record carry only their own seconds:
     ``runs/zoo_wide_mid_long2/backfill_start_chain.py`` mended the zoo entries that met one.)
     """
-    own, start = _checkpoint_cpu(load_torch(init_from, allow_unsealed=True))
+    checkpoint = load_torch(init_from, allow_unsealed=True)
+    own, start = _checkpoint_cpu(checkpoint)
     if own is None:  # older than the CPU record
         return {"start": str(init_from)}
-    return {"start": str(init_from), "start_cpu_minutes": (own + start) / 60.0}
+    runs = [*_runs_behind(checkpoint), {"run": str(init_from), "cpu_minutes": own / 60.0}]
+    return {"start": str(init_from), "start_cpu_minutes": (own + start) / 60.0, "start_runs": runs}
 
 
 def _module(cfg: DictConfig, stage: int) -> StageModule:
@@ -370,6 +391,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         start_record = _start_cpu(Path(cfg.init_from)) if stage == 1 and cfg.init_from is not None else None
         if start_record:  # saved with the stage's checkpoints: a continuation of it counts this too
             module.start_cpu_seconds = 60.0 * start_record.get("start_cpu_minutes", 0.0)
+            module.start_runs = list(start_record.get("start_runs", []))
         if stage == 2 or (stage == 3 and 2 not in needs):
             module.net.init_candidates_from_base()
         start = time.perf_counter()

@@ -17,7 +17,7 @@ from hypermd import zoo
 from hypermd.atomic import load_torch
 from hypermd.data.facets import PatchSettings
 from hypermd.export import load_model
-from hypermd.fit import stage1_key, train
+from hypermd.fit import UNITEMISED, _runs_behind, _stage1_from, stage1_key, train
 from hypermd.geometry import add_gaussian_noise, save_mesh
 from hypermd.models import list_models
 
@@ -256,6 +256,22 @@ def test_a_continued_stage_1_counts_the_cpu_time_of_its_start(tmp_path, mesh_fol
     assert saved["hypermd_start_cpu_seconds"] / 60.0 == pytest.approx(before) and saved["hypermd_cpu_seconds"] > 0
     third = train(fit_cfg(tmp_path / "d", mesh_folder, "model=gcn_denoiser", f"init_from={again}", "reuse_stage1=false"))["stages"]
     assert third["stage1"]["start_cpu_minutes"] == pytest.approx(before + saved["hypermd_cpu_seconds"] / 60.0, rel=1e-9)
+    # ... and itemises it, oldest first: each run with its own time, summing to the start's
+    for stages in (trained, reused):
+        assert stages["stage1"]["start_runs"] == [{"run": str(start), "cpu_minutes": pytest.approx(before)}]
+    runs = third["stage1"]["start_runs"]
+    assert [r["run"] for r in runs] == [str(start), str(again)]
+    assert runs[1]["cpu_minutes"] == pytest.approx(saved["hypermd_cpu_seconds"] / 60.0)
+    assert sum(r["cpu_minutes"] for r in runs) == pytest.approx(third["stage1"]["start_cpu_minutes"], rel=1e-9)
+    # a head trained on a continued stage-1 file records the runs behind that file
+    assert _stage1_from(again)["start_runs"] == [{"run": str(start), "cpu_minutes": pytest.approx(before)}]
+
+
+def test_runs_behind_a_checkpoint_older_than_their_record_are_one_item_of_their_sum():
+    assert _runs_behind({"hypermd_cpu_seconds": 60.0, "hypermd_start_cpu_seconds": 300.0}) == [{"run": UNITEMISED, "cpu_minutes": 5.0}]
+    assert _runs_behind({"hypermd_cpu_seconds": 60.0, "hypermd_start_cpu_seconds": 0.0}) == []  # trained from scratch
+    runs = [{"run": "a.ckpt", "cpu_minutes": 2.0}, {"run": "b.ckpt", "cpu_minutes": 3.0}]
+    assert _runs_behind({"hypermd_start_cpu_seconds": 300.0, "hypermd_start_runs": runs}) == runs
 
 
 def test_stage1_key_of_a_continued_stage_1_hashes_its_start(tmp_path, mesh_folder):

@@ -83,6 +83,9 @@ class StageModule(L.LightningModule):
         #: CPU seconds of the training this stage continued (a continued stage 1's start, with its own start's), saved
         #: with every checkpoint so that a chain of continuations keeps its whole cost (set by fit).
         self.start_cpu_seconds = 0.0
+        #: The runs behind that start, oldest first, each ``{"run": checkpoint path, "cpu_minutes": its own}``: saved
+        #: with every checkpoint, so a zoo entry itemises the whole chain of continuations (set by fit).
+        self.start_runs: list[dict[str, Any]] = []
 
     #: The training stage (paper section 3.3) this module runs; set by subclasses.
     stage: int = 0
@@ -116,11 +119,13 @@ class StageModule(L.LightningModule):
         checkpoint["hypermd_stage"] = self.stage
         checkpoint["hypermd_cpu_seconds"] = self.cpu_seconds()
         checkpoint["hypermd_start_cpu_seconds"] = self.start_cpu_seconds
+        checkpoint["hypermd_start_runs"] = [dict(run) for run in self.start_runs]
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         self._cpu_before = float(checkpoint.get("hypermd_cpu_seconds", 0.0))
         self._cpu_start = time.process_time()
         self.start_cpu_seconds = float(checkpoint.get("hypermd_start_cpu_seconds", self.start_cpu_seconds))
+        self.start_runs = [dict(run) for run in checkpoint.get("hypermd_start_runs", self.start_runs)]
 
     def on_train_epoch_start(self) -> None:
         self._epoch_start = time.perf_counter()
