@@ -12,7 +12,7 @@ search record (``zoo/searches/NAME.json``, the chosen schedule's row): the model
 its whole evaluation grid on every case and keeps its best setting by the E_a against the clean mesh (``tune=grid``,
 :func:`hypermd.evaluation.methods.run_method`): an oracle no user has, as the test tables mark with a dagger.
 
-The record is written after every case and a run resumes it (cases already there are skipped), so a long run may
+The record is written after every filter of every case and a run resumes it (what it holds is skipped), so a long run may
 be stopped and started again. Meshes are called simple (CAD-like, crisp creases) or complex by
 :func:`hypermd.evaluation.testsets.sharp_crease_kind` on the clean mesh, the rule the test tables fall back on.
 
@@ -102,8 +102,8 @@ def run_filters(
                 row["filters"][method.spec] = {"E_a": round(e_a, 4), "params": outcome.params,
                                                "seconds": round(time.perf_counter() - start, 1)}
                 print(f"{name} {case['kind']} {case['level']}: {method.spec}+grid {e_a:.3f}", flush=True)
-            out.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write(out, json.dumps(record, indent=1) + "\n")
+                out.parent.mkdir(parents=True, exist_ok=True)
+                atomic_write(out, json.dumps(record, indent=1) + "\n")
     return record
 
 
