@@ -16,6 +16,9 @@ mid_cont4_copies3; its checkpoint's start record counts mid_cont4_copies3, mid_c
 CPU-minutes), but not mid_cont2's own chain (104.1): added the same way; so for heads on its continuation
 runs/curve/mid_cont6_fresh (zoo/train_zoo_wide_mid_fresh.sh hyper_md), whose start record counts mid_cont5_fresh and
 that record.
+Since stop 31 fit itemises a continued stage 1's chain itself (``start_runs``, saved with every checkpoint): a stage 1
+continued from a checkpoint trained after that carries its runs, and only the chains through these older files need
+this script.
 Run from the repository root: ``python runs/zoo_wide_mid_long2/backfill_start_chain.py``.
 """
 
