@@ -61,6 +61,8 @@ GROUPS: list[tuple[str, str, str, str | None, str | None]] = [
      "gcn_denoiser_head_retrained.wide_mid_copies2", "hyper_md_no_hypernet.wide_mid_copies2"),
     ("mid, continued on 3 copies (wide_mid_copies3)", "3.83M (all, 3 copies)", "hyper_md.wide_mid_copies3",
      None, "hyper_md_no_hypernet.wide_mid_copies3"),
+    ("mid, then new noise every epoch (wide_mid_fresh)", "3.83M (all, 3 copies)", "hyper_md.wide_mid_fresh",
+     None, "hyper_md_no_hypernet.wide_mid_fresh_cont6"),
 ]
 
 #: More rows of a group, by its hyper_md: (role, zoo name).

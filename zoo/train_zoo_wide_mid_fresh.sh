@@ -21,8 +21,13 @@
 #                                                   as zoo/train_zoo_wide_mid_copies3.sh hyper_md (zoo/head_and_cascade.sh):
 #                                                   hyper_md.wide_mid_fresh and hyper_md.wide_mid_fresh_cascade
 #   bash zoo/train_zoo_wide_mid_fresh.sh cascade    the same from the search on (the entry hyper_md.wide_mid_fresh exists)
+#   bash zoo/train_zoo_wide_mid_fresh.sh nd_alone_more  N_D alone on that same stage 1 (runs/curve/mid_cont6_fresh, from
+#                                                   the stage-1 store), hyper_md_no_hypernet.wide_mid_fresh_cont6, with
+#                                                   hyper_md.wide_mid_fresh's schedule (the hypernetwork table's group)
 # (2026-12-21: the N_D ended at validation 7.27 against 7.35; alone it scores 5.729 held out against the three-copy
-# N_D's 5.795, pairs 4.336 against 4.368; 424.7 CPU-minutes with the chain.)
+# N_D's 5.795, pairs 4.336 against 4.368; 424.7 CPU-minutes with the chain. Stop 31, on mid_cont6_fresh: hyper_md
+# validation 7.118 / 7.034 after stages 2 / 3 (copies3: 7.215 / 7.125), held out 5.593; its cascade 5.488 against the
+# default's 5.526; N_D alone 5.717.)
 # A fit resumes its run folder when run again (the chunk of the epoch it resumes in is rebuilt the same).
 set -euo pipefail
 export OMP_NUM_THREADS=1
@@ -50,5 +55,14 @@ case "${1:-}" in
     # shellcheck source=zoo/head_and_cascade.sh
     . zoo/head_and_cascade.sh
     head_and_cascade wide_mid_fresh runs/curve/mid_cont6_fresh/stage1/final.ckpt 3 $L 2 "$1" ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more|hyper_md|cascade" >&2; exit 2 ;;
+  nd_alone_more)
+    python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md_no_hypernet data.noise.copies=3 \
+      init_from=runs/curve/mid_cont5_fresh/stage1/final.ckpt stages.stage1.epochs=12 stages.stage1.lr=3e-4 \
+      data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=18 threads=1 \
+      hydra.run.dir=$L/hyper_md_no_hypernet_cont6 >> $L/hyper_md_no_hypernet_cont6.log 2>&1
+    python -m hypermd.publish $L/hyper_md_no_hypernet_cont6 --tag wide_mid_fresh_cont6 --no-tune >> $L/publish_hyper_md_no_hypernet_cont6.log 2>&1
+    python -m hypermd.publish --retune hyper_md_no_hypernet.wide_mid_fresh_cont6 --schedule-from hyper_md.wide_mid_fresh \
+      --test "$T" >> $L/publish_hyper_md_no_hypernet_cont6.log 2>&1
+    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more|hyper_md|cascade|nd_alone_more" >&2; exit 2 ;;
 esac

@@ -1,0 +1,10 @@
+- experiment=zoo_wide_mid
+- model=hyper_md_no_hypernet
+- data.noise.copies=3
+- init_from=runs/curve/mid_cont5_fresh/stage1/final.ckpt
+- stages.stage1.epochs=12
+- stages.stage1.lr=3e-4
+- data.samples_per_epoch=200000
+- data.fresh.patches_per_mesh=1024
+- data.fresh.first_copy=18
+- threads=1
