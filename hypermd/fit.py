@@ -181,7 +181,8 @@ def _stage1_from(init_from: Path) -> dict[str, Any] | None:
 
     ``cpu_minutes`` is the checkpoint's own training time and ``start_cpu_minutes`` that of the start it continued
     (both saved with it), so the zoo's training total counts the stage 1 the head was trained on; ``start_runs``
-    itemises that start (:func:`_runs_behind`).
+    itemises that start (:func:`_runs_behind`), and ``fresh`` is its fresh-noise chunk record when it trained on
+    ``data.fresh`` (so the entry's noise field says so, :func:`hypermd.publish.stage1_fresh`).
     """
     checkpoint = load_torch(init_from, allow_unsealed=True)
     if int(checkpoint.get("hypermd_stage", 3)) != 1:
@@ -190,6 +191,9 @@ def _stage1_from(init_from: Path) -> dict[str, Any] | None:
     record: dict[str, Any] = {"from": str(init_from), "cpu_minutes": None if own is None else own / 60.0}
     if start:  # 0.0 in a stage 1 trained from scratch
         record.update(start="(recorded in the checkpoint)", start_cpu_minutes=start / 60.0, start_runs=_runs_behind(checkpoint))
+    fresh = (checkpoint.get("FreshNoiseData") or {}).get("record")  # Lightning saves the data module's state by its name
+    if fresh:  # that stage 1 trained on new noise every epoch (data.fresh): its chunk record, as a trained one keeps it
+        record["fresh"] = fresh
     return record
 
 

@@ -251,7 +251,7 @@ def publish(
         file=target.name,
         sha256=zoo.sha256_of(target),
         data=f"{source.get('_target_', '?').rsplit('.', 1)[-1]} {source.get('path', '')}".strip(),
-        noise=_noise_description(noise, data.get("fresh")),
+        noise=_noise_description(noise, stage1_fresh(data.get("fresh"), summary["stages"])),
         command=command,
         config=config,
         denoise=dict(net.denoise_defaults),
@@ -364,6 +364,14 @@ def _schedule_text(d: dict[str, Any]) -> str:
 
 #: What an entry's noise description adds when its stage 1 trained on new noise every epoch (``data.fresh``).
 FRESH_TEXT = "stage 1 on a new noisy copy every epoch"
+
+
+def stage1_fresh(fresh: dict[str, Any] | None, stages: dict[str, Any]) -> dict[str, Any] | None:
+    """The fresh-noise settings stage 1 trained with: the run's own ``data.fresh`` when enabled, else those its
+    stage-1 record took from the checkpoint it started from (a head trained by ``stage=[2,3] init_from=STAGE1``)."""
+    if fresh and fresh.get("patches_per_mesh") is not None:
+        return fresh
+    return (stages.get("stage1") or {}).get("fresh") or fresh
 
 
 def _noise_description(noise: dict[str, Any], fresh: dict[str, Any] | None) -> str:

@@ -261,3 +261,24 @@ def test_zoo_noise_of_a_fresh_noise_stage_1_says_so():
     assert on.startswith(off) and on.endswith("; stage 1 on a new noisy copy every epoch (1024 patches per noisy mesh, data.fresh)")
     assert _noise_text(on) == "Gaussian 0.1-0.7, impulsive 10-60 %, 3 copies per level, then new noise every epoch"
     assert _noise_text(off) == "Gaussian 0.1-0.7, impulsive 10-60 %, 3 copies per level"
+
+
+def test_a_head_on_a_fresh_noise_stage_1_file_says_so(tmp_path):
+    # a head trained by stage=[2,3] init_from=STAGE1 has data.fresh off in its own config; its stage 1 record, taken
+    # from the checkpoint Lightning saved with the fresh data module's state, tells that stage 1 saw new noise
+    import torch
+
+    from hypermd.fit import _stage1_from
+    from hypermd.publish import stage1_fresh
+
+    fresh_record = {"first_copy": 18, "patches_per_mesh": 1024, "epochs": {"0": {"copy": 18, "patches": 10}}}
+    on, off = tmp_path / "fresh.ckpt", tmp_path / "cached.ckpt"
+    torch.save({"hypermd_stage": 1, "hypermd_cpu_seconds": 60.0, "FreshNoiseData": {"record": fresh_record}}, on)
+    torch.save({"hypermd_stage": 1, "hypermd_cpu_seconds": 60.0}, off)
+    assert _stage1_from(on)["fresh"] == fresh_record and "fresh" not in _stage1_from(off)
+    disabled = {"patches_per_mesh": None, "first_copy": None, "workers": 1}
+    assert stage1_fresh(disabled, {"stage1": _stage1_from(on)}) == fresh_record
+    assert stage1_fresh(disabled, {"stage1": _stage1_from(off)}) == disabled
+    enabled = {**disabled, "patches_per_mesh": 512}
+    assert stage1_fresh(enabled, {"stage1": _stage1_from(on)}) == enabled  # a run's own data.fresh comes first
+    assert stage1_fresh(None, {}) is None
