@@ -51,18 +51,24 @@ def _key(mesh: str, kind: str, level: float) -> Case:
     return (str(mesh), str(kind), round(float(level), 6))
 
 
-def model_cases(entry: zoo.ZooEntry, zoo_dir: Path | None = None) -> dict[Case, float]:
-    """The model's E_a per held-out case under its chosen schedule, from its schedule-search record."""
+def search_record(entry: zoo.ZooEntry, zoo_dir: Path | None = None) -> tuple[Path, dict[str, Any]]:
+    """The entry's schedule-search record (``zoo/searches/NAME.json``) and its path, read once."""
     validation = entry.metrics.get("schedule_validation") or {}
     if "search_file" not in validation or "chosen" not in validation:
         raise SystemExit(f"{entry.name}: no schedule search recorded (python -m hypermd.publish --retune {entry.name})")
     path = (zoo_dir or zoo.ZOO_DIR) / validation["search_file"]
-    search = json.loads(path.read_text())
-    chosen = Schedule.from_mapping(validation["chosen"])
-    rows = [row for row in search["settings"] if Schedule.from_mapping(row["schedule"]) == chosen]
+    return path, json.loads(path.read_text())
+
+
+def model_cases(entry: zoo.ZooEntry, zoo_dir: Path | None = None, search: tuple[Path, dict[str, Any]] | None = None) -> dict[Case, float]:
+    """The model's E_a per held-out case under its chosen schedule, from its schedule-search record (``search``:
+    :func:`search_record`'s answer, when the caller has read it already)."""
+    path, record = search or search_record(entry, zoo_dir)
+    chosen = Schedule.from_mapping(entry.metrics["schedule_validation"]["chosen"])
+    rows = [row for row in record["settings"] if Schedule.from_mapping(row["schedule"]) == chosen]
     if not rows:
-        raise SystemExit(f"{path}: no row has {entry.name}'s chosen schedule {validation['chosen']}")
-    cases = [_key(mesh, kind, level) for mesh in search["meshes"] for kind, level in search["noise"]]
+        raise SystemExit(f"{path}: no row has {entry.name}'s chosen schedule {entry.metrics['schedule_validation']['chosen']}")
+    cases = [_key(mesh, kind, level) for mesh in record["meshes"] for kind, level in record["noise"]]
     per_case = rows[0]["per_case"]
     if len(per_case) != len(cases):
         raise SystemExit(f"{path}: {len(per_case)} per-case results for {len(cases)} cases")
@@ -159,14 +165,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     name = args.model or zoo.default_name()
     entry = zoo.entries()[name]
-    model = model_cases(entry)
+    found = search_record(entry)
+    model = model_cases(entry, search=found)
     if args.analyse is None:
         from hypermd.publish import validation_meshes
 
-        search = json.loads((zoo.ZOO_DIR / entry.metrics["schedule_validation"]["search_file"]).read_text())
-        meshes = [m for m in validation_meshes(entry.config) if args.meshes is None or m[0] in args.meshes]
-        if [m[0] for m in validation_meshes(entry.config)] != list(search["meshes"]):
+        search = found[1]
+        held_out = validation_meshes(entry.config)  # reads every held-out mesh: once
+        if [m[0] for m in held_out] != list(search["meshes"]):
             raise SystemExit(f"{name}: its split's held-out meshes differ from its search record's {search['meshes']}")
+        meshes = [m for m in held_out if args.meshes is None or m[0] in args.meshes]
         out = args.out or Path("runs/heldout_filters") / f"{name}.json"
         record = run_filters(meshes, [tuple(n) for n in search["noise"]], args.filters, out)
     else:
