@@ -20,6 +20,11 @@ the test set is never read) and reports, for both criteria:
   mean over the left-out meshes' cases.
 
 The full search (every setting's per-case E_a) goes to ``--out``, so other rules can be tried without rerunning it.
+
+Other grids and meshes: ``--grid FIELD=V1,V2 ...`` searches that grid instead (as ``publish --retune --grid``; e.g.
+``network_light_ratio=0,1,1.5,2`` for the network's early stop), ``--meshes`` keeps some held-out meshes (e.g.
+nefertiti alone in a second process), ``--fresh N`` adds N procedural shapes of a generator seed no zoo run trained
+on, and ``--merge A B ...`` analyses searches of the same grid over different meshes together.
 """
 
 from __future__ import annotations
@@ -34,9 +39,10 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from hypermd import zoo  # noqa: E402
-from hypermd.publish import validation_meshes  # noqa: E402
+from hypermd.publish import parse_grid, validation_meshes  # noqa: E402
 from hypermd.tune import choose_schedule, schedule_search  # noqa: E402
 
 
@@ -72,10 +78,39 @@ def leave_one_mesh_out(search: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 
 def _short(schedule: dict[str, Any]) -> str:
-    return (
+    text = (
         f"{schedule['iterations']} it, {schedule['refine_iterations']} steps, sigma_r {schedule['refine_sigma_r']:g}, "
         f"flat {schedule['refine_flat_angle']:g}, light {schedule['refine_light_ratio']:g}"
     )
+    return text + (f", network light {schedule['network_light_ratio']:g}" if schedule.get("network_light_ratio") else "")
+
+
+def merge(searches: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Searches of one grid and noise list over different meshes, as one search (per-case lists joined in order).
+
+    Raises
+    ------
+    ValueError
+        Different noise lists, a mesh in two searches, or a setting missing from one of them.
+    """
+    first = searches[0]
+    meshes: list[str] = []
+    for search in searches:
+        if search["noise"] != first["noise"]:
+            raise ValueError(f"cannot merge searches of different noise cases: {first['noise']} and {search['noise']}")
+        twice = sorted(set(meshes) & set(search["meshes"]))
+        if twice:
+            raise ValueError(f"cannot merge: {twice} in more than one search")
+        meshes += search["meshes"]
+    keyed = [{json.dumps(r["schedule"], sort_keys=True): r for r in s["settings"]} for s in searches]
+    common = set(keyed[0]).intersection(*keyed[1:])
+    if any(len(k) != len(common) for k in keyed):
+        raise ValueError("cannot merge searches of different grids: some settings are missing from one of them")
+    rows = []
+    for key in common:
+        per_case = [e for k in keyed for e in k[key]["per_case"]]
+        rows.append({"schedule": keyed[0][key]["schedule"], "mean_E_a": round(statistics.fmean(per_case), 4), "per_case": per_case})
+    return {**{k: v for k, v in first.items() if k != "seconds"}, "meshes": meshes, "settings": sorted(rows, key=lambda r: r["mean_E_a"])}
 
 
 def report(search: dict[str, Any]) -> str:
@@ -106,23 +141,48 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("model", nargs="?", help="zoo name of a learned model (its refinement grid is searched)")
     parser.add_argument("--search", type=Path, help="analyse this saved search (zoo/searches/NAME.json, or an --out file) instead")
+    parser.add_argument("--merge", type=Path, nargs="+", metavar="FILE", help="analyse these saved searches (one grid, other meshes) together")
     parser.add_argument("--iterations", type=int, default=2, help="network iterations (the refinement grid is searched at this count)")
+    parser.add_argument("--grid", nargs="+", metavar="FIELD=V1,V2", help="search this grid instead of the default one")
+    parser.add_argument("--meshes", nargs="+", help="only these held-out meshes")
+    parser.add_argument("--fresh", type=int, default=0, metavar="N", help="also N procedural shapes of generator seed --fresh-seed")
+    parser.add_argument("--fresh-seed", type=int, default=1, help="a generator seed the model's data did not use")
+    parser.add_argument("--fresh-max-faces", type=int, default=15000)
     parser.add_argument("--out", type=Path, help="write the whole search (every setting's per-case E_a) as JSON")
     args = parser.parse_args(argv)
-    if (args.model is None) == (args.search is None):
-        parser.error("give a zoo MODEL to search, or --search FILE to analyse")
-    if args.search is not None and args.iterations != parser.get_default("iterations"):
-        parser.error("--iterations sets the count searched; a saved --search has its own")
-    if args.search is not None:
-        search = json.loads(args.search.read_text())
+    if sum(x is not None for x in (args.model, args.search, args.merge)) != 1:
+        parser.error("give a zoo MODEL to search, or --search FILE or --merge FILES to analyse")
+    searching = {"--iterations": args.iterations != parser.get_default("iterations"), "--grid": args.grid, "--meshes": args.meshes, "--fresh": args.fresh}
+    given = [k for k, v in searching.items() if v]
+    if args.model is None and given:
+        parser.error(f"{', '.join(given)} set what is searched; a saved search has its own")
+    if args.search is not None or args.merge is not None:
+        try:
+            search = merge([json.loads(p.read_text()) for p in args.merge]) if args.merge else json.loads(args.search.read_text())
+        except ValueError as exc:
+            parser.error(str(exc))
         if len(search["meshes"]) < 2:
-            parser.error(f"--search {args.search}: leaving one mesh out needs at least 2 held-out meshes, it has {search['meshes']}")
+            parser.error(f"leaving one mesh out needs at least 2 held-out meshes, the search has {search['meshes']}")
     else:
         entry = zoo.entries()[args.model]
+        meshes = [m for m in validation_meshes(entry.config) if args.meshes is None or m[0] in args.meshes]
+        if args.fresh:
+            from refine_adaptive import fresh_synthetic
+
+            meshes += fresh_synthetic(args.fresh_seed, args.fresh, args.fresh_max_faces)
+        if not meshes:
+            parser.error(f"--meshes {args.meshes}: none of them is held out for {args.model}")
+        grid = {"grid": parse_grid(args.grid)} if args.grid else {}
         start = time.perf_counter()
-        search = schedule_search(zoo.load(args.model), validation_meshes(entry.config), iterations=[args.iterations], progress=True)
+        search = schedule_search(zoo.load(args.model), meshes, iterations=[args.iterations], progress=True, **grid)
         search["seconds"] = round(time.perf_counter() - start, 1)
         search["model"] = args.model
+        if len(meshes) < 2:  # a part of a search, merged later
+            print(f"{meshes[0][0]}: mean E_a of the best setting {search['settings'][0]['mean_E_a']:.4f} ({_short(search['settings'][0]['schedule'])})")
+            if args.out is not None:
+                args.out.parent.mkdir(parents=True, exist_ok=True)
+                args.out.write_text(json.dumps(search, indent=1))
+            return 0
     text = report(search)
     print(text)
     if args.out is not None:

@@ -79,7 +79,8 @@ def denoise(
         Other :class:`~hypermd.inference.Schedule` fields of a learned model:
         ``views`` (patch views averaged per facet), ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
         ``refine_vertex_iterations``, ``refine_flat_angle``,
-        ``refine_light_ratio``, ``refine_light_iterations``, ``cascade`` (the
+        ``refine_light_ratio``, ``refine_light_iterations``,
+        ``network_light_ratio``, ``network_light_iterations``, ``cascade`` (the
         second network of a model trained with ``fit stage=cascade``).
 
     Returns
@@ -142,6 +143,12 @@ def _main(argv: list[str]) -> int:
     )
     parser.add_argument("--refine-light-iterations", type=int, help="refinement steps below --refine-light-ratio (default: the model's)")
     parser.add_argument(
+        "--network-light-ratio", type=float,
+        help="in [0, 100]: stop the network after --network-light-iterations on an input whose noise ratio, measured there, "
+        "is below this (0: off; default: the model's)",
+    )
+    parser.add_argument("--network-light-iterations", type=int, help="network iterations below --network-light-ratio, >= 1 (default: the model's)")
+    parser.add_argument(
         "--cascade", action=argparse.BooleanOptionalAction, default=None,
         help="run the model's second network from iteration 2 on (a model trained with fit stage=cascade; default: the model's)",
     )
@@ -168,6 +175,7 @@ def _main(argv: list[str]) -> int:
         fail("--clean-dir needs --output-dir (folder mode); for one mesh use python -m hypermd.score")
     for option in ("iterations", "vertex_iterations", "refine_iterations", "refine_vertex_iterations", "refine_light_iterations"):
         number_in_range("--" + option.replace("_", "-"), getattr(args, option), 0, MAX_CLI_ITERATIONS)
+    number_in_range("--network-light-iterations", args.network_light_iterations, 1, MAX_CLI_ITERATIONS)
     if args.cascade and args.iterations is not None and args.iterations < 2:
         fail(f"--cascade needs --iterations >= 2 (iteration 1 runs the first network, the later ones the second), got {args.iterations}")
     overrides = {name: getattr(args, name) for name in Schedule.fields()}

@@ -349,7 +349,8 @@ TABLE_BEGIN, TABLE_END = "<!-- zoo table: python -m hypermd.publish --table READ
 
 
 def _schedule_text(d: dict[str, Any]) -> str:
-    """``network iterations + refinement steps (σ_r, flat angle)``, ``cascade`` when the second network runs, ``k views``."""
+    """``network iterations + refinement steps (σ_r, flat angle)``, the network's early stop (``network n below noise
+    ratio r``), ``cascade`` when the second network runs, ``k views``."""
     refine = int(d.get("refine_iterations", 0))
     details = [f"σ_r {d.get('refine_sigma_r')}"] if refine else []
     if refine and float(d.get("refine_flat_angle", 0.0)) > 0:
@@ -358,6 +359,9 @@ def _schedule_text(d: dict[str, Any]) -> str:
         light = Schedule.from_mapping(d).refine_steps(0.0)  # the steps a gated input runs
         details.append(f"{light} below noise ratio {float(d['refine_light_ratio']):g}")
     text = f"{d['iterations']} + {refine}" + (f" ({', '.join(details)})" if details else "")
+    schedule = Schedule.from_mapping(d)
+    if schedule.network_gated:
+        text += f", network {schedule.network_light_iterations} below noise ratio {schedule.network_light_ratio:g}"
     views = int(d.get("views", 1))
     return text + (", cascade" if d.get("cascade") else "") + (f", {views} views" if views > 1 else "")
 

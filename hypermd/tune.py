@@ -58,9 +58,11 @@ REFINE_GRID = {
     "refine_light_ratio": (0.0, 2.75),
 }
 
-#: The schedule fields :func:`schedule_search` varies: the refinement settings, on one network run per case, and the
-#: patch views, on one network run per case and views count. Every other field is the model's own.
-SEARCHED_FIELDS = tuple(f for f in Schedule.fields() if f.startswith("refine_")) + ("views",)
+#: The schedule fields :func:`schedule_search` varies: the refinement settings and the network's early stop
+#: (``network_light_ratio``: a gated case takes the result of the model's ``network_light_iterations``), on one
+#: network run per case, and the patch views, on one network run per case and views count. Every other field is the
+#: model's own.
+SEARCHED_FIELDS = tuple(f for f in Schedule.fields() if f.startswith("refine_")) + ("views", "network_light_ratio")
 
 
 def noisy_cases(
@@ -153,14 +155,18 @@ def schedule_search(
         raise ValueError(f"iterations must be counts >= 1, got {list(iterations)}")
     # Refinement step counts are nested: one run of the largest gives every smaller one on the way.
     steps_wanted = sorted({int(k) for k in grid.pop("refine_iterations", (runner.schedule.refine_iterations,))})
+    # The network's early stop picks, per case, the light count's result or the full count's: no run of its own.
+    gates = sorted({float(g) for g in grid.pop("network_light_ratio", (runner.schedule.network_light_ratio,))})
+    light = runner.schedule.network_light_iterations
     keys = list(grid)
     settings = [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
     base = dataclasses.replace(runner.schedule, iterations=counts[-1])
+    needs_light = any(g > 0 for g in gates) and light < counts[-1]
     scores: dict[tuple, list[float]] = {}
 
-    def record(schedule: Schedule, vertices: np.ndarray, clean: np.ndarray, faces: np.ndarray) -> None:
+    def record(schedule: Schedule, error: float) -> None:
         key = tuple(sorted(schedule.asdict().items()))
-        scores.setdefault(key, []).append(angular_error(vertices, faces, clean))
+        scores.setdefault(key, []).append(error)
 
     cases = noisy_cases(meshes, noise, seed)
     for n_case, case in enumerate(cases):
@@ -170,8 +176,11 @@ def schedule_search(
         for views in views_wanted:
             steps = runner.network_steps(case["noisy"], faces, dataclasses.replace(base, views=views), context=context)
             context = steps.context
+            at_light: dict[int, dict[int, float]] = {}  # per setting: E_a per refinement target at the light count
+            light_ratio: dict[float, float] = {}  # per radius: the noise ratio at the light count (the early stop's gate)
             for count, (vertices, guidance, _) in enumerate(steps, start=1):
-                if count not in counts:
+                is_light = needs_light and count == light
+                if count not in counts and not is_light:
                     continue
                 refiners: dict[float, GuidedFiltering] = {}  # one neighbourhood per radius, on the mesh the refinement starts from
 
@@ -181,12 +190,14 @@ def schedule_search(
                     return refiners[radius]
 
                 ratio = None  # the case's noise ratio at this count, measured once when a setting gates on it
-                for setting in settings:
+                for n_setting, setting in enumerate(settings):
                     schedule = Schedule.from_mapping(
                         base.asdict(), **{**setting, "iterations": count, "views": views, "refine_iterations": 0}
                     )
-                    if schedule.refine_light_ratio and ratio is None:
+                    if (schedule.refine_light_ratio or is_light) and ratio is None:
                         ratio = noise_ratio(input_normals, guidance, refiner_of(schedule.refine_radius).patches)
+                    if is_light:
+                        light_ratio.setdefault(schedule.refine_radius, ratio)
                     # The steps each wanted count runs on this case (fewer below a light ratio), each run once, nested.
                     taken = {t: dataclasses.replace(schedule, refine_iterations=t).refine_steps(ratio) for t in steps_wanted}
                     results, work, done = {0: vertices}, vertices, 0
@@ -194,8 +205,19 @@ def schedule_search(
                         refiner = refiner_of(schedule.refine_radius)
                         work = refine(work, faces, guidance, dataclasses.replace(schedule, refine_iterations=target - done), refiner)
                         results[target], done = work, target
-                    for target in steps_wanted:
-                        record(dataclasses.replace(schedule, refine_iterations=target), results[taken[target]], clean, faces)
+                    errors = {t: angular_error(results[taken[t]], faces, clean) for t in steps_wanted}
+                    if is_light:
+                        at_light[n_setting] = errors
+                    if count not in counts:
+                        continue
+                    for gate in gates:
+                        gated = dataclasses.replace(schedule, network_light_ratio=gate)
+                        stops = gated.network_gated and gated.network_stops(light_ratio[schedule.refine_radius])
+                        for target in steps_wanted:
+                            record(
+                                dataclasses.replace(gated, refine_iterations=target),
+                                at_light[n_setting][target] if stops else errors[target],
+                            )
         if progress:
             print(f"tuning case {n_case + 1}/{len(cases)}: {case['mesh']} {case['kind']} {case['level']:g}", flush=True)
     rows = [

@@ -306,6 +306,56 @@ def test_light_refinement_below_the_ratio_runs_the_light_steps(sphere, one_threa
     assert report.schedule["refine_iterations"] == 4
 
 
+def test_schedule_network_light_ratio_gates_and_range():
+    on = Schedule(iterations=3, network_light_ratio=1.5)
+    assert on.network_gated and on.network_stops(1.0) and not on.network_stops(1.5) and not on.network_stops(float("inf"))
+    assert not Schedule(iterations=3).network_stops(0.0)  # 0: off
+    assert not Schedule(iterations=1, network_light_ratio=1.5).network_gated  # nothing left to skip
+    assert not Schedule(iterations=2, network_light_ratio=9.0, network_light_iterations=2).network_stops(0.1)
+    with pytest.raises(ValueError, match=r"network_light_ratio must lie in \[0, 100\] \(0: off\), got 101"):
+        Schedule(network_light_ratio=101)
+    with pytest.raises(ValueError, match="network_light_iterations must be an integer >= 1, got 0"):
+        Schedule(network_light_iterations=0)
+
+
+def test_network_stops_early_below_its_light_ratio(sphere, one_thread):
+    from hypermd.inference import noise_ratio
+
+    v, f = sphere
+    noisy = add_gaussian_noise(v, f, 0.3, seed=5)
+    net = untrained("hyper_md")
+    steps: list[int] = []
+    (full, _), full_report = denoise((noisy, f), net, iterations=3, refine_iterations=2, return_report=True)
+    # Gated on every input: one network iteration, then the refinement from there, exactly as iterations=1 runs it.
+    (light, _), report = denoise(
+        (noisy, f), net, iterations=3, refine_iterations=2, network_light_ratio=100.0, return_report=True,
+        callback=lambda i, _: steps.append(i),
+    )
+    (one, _) = denoise((noisy, f), net, iterations=1, refine_iterations=2)
+    np.testing.assert_array_equal(light, one)
+    assert report.iterations == report.schedule["iterations"] == 1 and full_report.iterations == 3
+    assert steps == [1, 2, 3] and not np.allclose(light, full)  # 1 network iteration, then 2 refinement steps
+    # The ratio reported is the gate's: the input against the first prediction (rebuilt by hand here).
+    runner = zoo.resolve(net)
+    work, _ = normalize_scale(noisy)
+    first, guidance, _ = next(iter(runner.network_steps(work, f, Schedule.from_mapping(runner.defaults, iterations=1))))
+    expected = noise_ratio(face_normals(work, f), guidance, GuidedFiltering(f, len(v)).patches)
+    np.testing.assert_allclose(report.noise_ratio, expected, rtol=1e-9)
+    # At or above the ratio every iteration runs, exactly as without the gate.
+    (kept, _), report = denoise((noisy, f), net, iterations=3, refine_iterations=2, network_light_ratio=expected, return_report=True)
+    np.testing.assert_array_equal(kept, full)
+    assert report.iterations == 3 and report.noise_ratio == pytest.approx(expected, rel=1e-9)
+
+
+def test_cli_refuses_a_network_light_count_of_zero(tmp_path, sphere, capsys):
+    v, f = sphere
+    save_mesh(tmp_path / "in.obj", v, f)
+    with pytest.raises(SystemExit):
+        denoise_main([str(tmp_path / "in.obj"), "-o", str(tmp_path / "out.ply"), "--network-light-iterations", "0"])
+    assert "--network-light-iterations" in capsys.readouterr().err
+    assert not (tmp_path / "out.ply").exists()
+
+
 def test_cli_light_ratio_reaches_the_schedule_and_prints_the_ratio(tmp_path, sphere, capsys):
     v, f = sphere
     save_mesh(tmp_path / "in.obj", add_gaussian_noise(v, f, 0.2, seed=1), f)

@@ -60,9 +60,10 @@ def test_main_analyses_a_saved_search_and_refuses_bad_arguments(sel, tmp_path, c
     assert "chosen by mean    : 2 it, 16 steps" in out and "chosen by geomean : 2 it, 0 steps" in out
     assert "mean without big: 2 it, 0 steps" in out
     for argv, message in [
-        ([], "give a zoo MODEL to search, or --search FILE to analyse"),
-        (["some.model", "--search", str(path)], "give a zoo MODEL to search, or --search FILE to analyse"),
-        (["--search", str(path), "--iterations", "3"], "--iterations sets the count searched; a saved --search has its own"),
+        ([], "give a zoo MODEL to search, or --search FILE or --merge FILES to analyse"),
+        (["some.model", "--search", str(path)], "give a zoo MODEL to search, or --search FILE or --merge FILES to analyse"),
+        (["--search", str(path), "--iterations", "3"], "--iterations set what is searched; a saved search has its own"),
+        (["--search", str(path), "--grid", "refine_iterations=0,4"], "--grid set what is searched; a saved search has its own"),
     ]:
         with pytest.raises(SystemExit):
             sel.main(argv)
@@ -79,3 +80,33 @@ def test_geometric_mean_takes_a_perfect_case(sel):
     assert sel.geometric([2.0, 8.0]) == pytest.approx(4.0)
     # statistics.geometric_mean alone raises on an exact 0; the criterion counts it as 1e-9
     assert sel.geometric([0.0, 4.0]) == pytest.approx(math.sqrt(1e-9 * 4.0))
+
+
+def test_merge_joins_searches_over_other_meshes(sel, tmp_path, capsys):
+    whole = _search()
+    parts = []
+    for meshes, cut in ((["a", "b"], slice(0, 4)), (["big"], slice(4, 6))):
+        rows = [{**r, "per_case": r["per_case"][cut]} for r in whole["settings"]]
+        parts.append({**whole, "meshes": meshes, "settings": rows[::-1] if meshes == ["big"] else rows})
+    merged = sel.merge(parts)
+    assert merged["meshes"] == ["a", "b", "big"]
+    assert {r["schedule"]["refine_iterations"]: r["per_case"] for r in merged["settings"]} == {
+        r["schedule"]["refine_iterations"]: r["per_case"] for r in whole["settings"]
+    }
+    assert sel.leave_one_mesh_out(merged) == sel.leave_one_mesh_out(whole)
+    with pytest.raises(ValueError, match=r"cannot merge: \['big'\] in more than one search"):
+        sel.merge([whole, parts[1]])
+    with pytest.raises(ValueError, match="different noise cases"):
+        sel.merge([parts[0], {**parts[1], "noise": [["gaussian", 0.5]]}])
+    with pytest.raises(ValueError, match="different grids"):
+        sel.merge([parts[0], {**parts[1], "settings": parts[1]["settings"][:1]}])
+    paths = [tmp_path / "ab.json", tmp_path / "big.json"]
+    for p, part in zip(paths, parts):
+        p.write_text(json.dumps(part))
+    assert sel.main(["--merge", *map(str, paths)]) == 0
+    assert "mean without big: 2 it, 0 steps" in capsys.readouterr().out
+
+
+def test_short_names_the_network_early_stop(sel):
+    assert sel._short(_schedule(16)) == "2 it, 16 steps, sigma_r 0.1, flat 5, light 0"
+    assert sel._short({**_schedule(16), "network_light_ratio": 1.5}).endswith(", network light 1.5")

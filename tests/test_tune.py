@@ -104,6 +104,35 @@ def test_schedule_search_gates_the_light_ratio_as_denoise_runs_it(sphere):
     assert rows[(3, 100.0)]["mean_E_a"] != rows[(3, 0.0)]["mean_E_a"]
 
 
+def test_schedule_search_stops_the_network_as_denoise_runs_it(sphere):
+    # A 100 threshold stops every case after the first network iteration, 0 none; both rows match denoise's own runs.
+    v, f = sphere
+    torch.manual_seed(0)
+    net = create_model("hyper_md").eval()
+    net.denoise_defaults = {"iterations": 2, "vertex_iterations": 5}
+    grid = {"refine_iterations": (0, 2), "refine_sigma_r": (0.2,), "refine_light_ratio": (0.0, 100.0), "network_light_ratio": (0.0, 100.0)}
+    search = schedule_search(net, [("sphere", v, f)], iterations=(2,), grid=grid, noise=[("gaussian", 0.3)])
+    rows = {
+        (r["schedule"]["refine_iterations"], r["schedule"]["refine_light_ratio"], r["schedule"]["network_light_ratio"]): r
+        for r in search["settings"]
+    }
+    assert len(rows) == 8
+    (case,) = noisy_cases([("sphere", v, f)], [("gaussian", 0.3)])
+    runner = zoo.resolve(net)
+    for (steps, light, gate), row in rows.items():
+        out, report = runner.run(
+            case["noisy"], f, iterations=2, refine_iterations=steps, refine_sigma_r=0.2, refine_light_ratio=light, network_light_ratio=gate
+        )
+        assert report.iterations == (1 if gate else 2)
+        assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
+    assert rows[(0, 0.0, 100.0)]["mean_E_a"] != rows[(0, 0.0, 0.0)]["mean_E_a"]
+    # The gated rows are the one-iteration runs of a search that tries 1 iteration.
+    ones = schedule_search(net, [("sphere", v, f)], iterations=(1,), grid={"refine_iterations": (0, 2), "refine_sigma_r": (0.2,)},
+                           noise=[("gaussian", 0.3)])
+    for r in ones["settings"]:
+        assert rows[(r["schedule"]["refine_iterations"], 0.0, 100.0)]["per_case"] == r["per_case"]
+
+
 def test_choose_schedule_takes_the_cheapest_near_the_best():
     def row(iterations, refine, e_a):
         return {"schedule": {"iterations": iterations, "refine_iterations": refine}, "mean_E_a": e_a}

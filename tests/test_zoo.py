@@ -238,6 +238,9 @@ def test_zoo_table_schedule_names_the_flat_angle_the_cascade_and_the_views():
     gated = {**stored, "refine_light_ratio": 2.75}
     assert _schedule_text(gated) == "2 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), cascade"
     assert _schedule_text({**gated, "refine_light_iterations": 4, "refine_iterations": 3}) == "2 + 3 (σ_r 0.1, flat 5°, 3 below noise ratio 2.75), cascade"
+    stops = {**gated, "network_light_ratio": 1.5}
+    assert _schedule_text(stops) == "2 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), network 1 below noise ratio 1.5, cascade"
+    assert _schedule_text({**stops, "iterations": 1}) == "1 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), cascade"
     assert _schedule_text({**stored, "views": 2}) == "2 + 16 (σ_r 0.1, flat 5°), cascade, 2 views"
     assert _schedule_text({"iterations": 4, "views": 1}) == "4 + 0"
 

@@ -126,27 +126,40 @@ class LearnedDenoiser:
         faces = np.asarray(faces, dtype=np.int64)
         start = time.perf_counter()
         work, normalization = normalize_scale(vertices)
-        input_normals = face_normals(work, faces) if schedule.refine_light_ratio and schedule.refine_iterations else None
+        gated = schedule.network_gated
+        wants_ratio = gated or (schedule.refine_light_ratio and schedule.refine_iterations)
+        input_normals = face_normals(work, faces) if wants_ratio else None
         steps = self.network_steps(work, faces, schedule, device, batch_size)
-        report, guidance = steps.report, None
-        for i, (work, guidance, _) in enumerate(steps, start=1):
+        report, guidance, refiner, ran = steps.report, None, None, 0
+        for ran, (work, guidance, _) in enumerate(steps, start=1):
             if callback is not None:
-                callback(i, normalization.invert(work))
+                callback(ran, normalization.invert(work))
+            if gated and ran == schedule.network_light_iterations:
+                t0 = time.perf_counter()
+                # The gate's neighbourhood, on the mesh a refinement would start from if the network stopped here.
+                refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
+                report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
+                report.add("gate", time.perf_counter() - t0)
+                if schedule.network_stops(report.noise_ratio):
+                    break
+                refiner = None  # the refinement starts from a later mesh: its neighbourhood is built there
+        report.iterations = report.schedule["iterations"] = ran  # what ran (the light count below network_light_ratio)
         if schedule.refine_iterations:
             t0 = time.perf_counter()
             if guidance is None:  # refinement alone still needs the network's guidance
                 guidance = steps.network(work, report)
                 t0 = time.perf_counter()
-            refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
-            if input_normals is not None:
-                report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
-            taken = schedule.refine_steps(report.noise_ratio)
+            if refiner is None:
+                refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
+                if schedule.refine_light_ratio:
+                    report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
+            taken = schedule.refine_steps(report.noise_ratio if schedule.refine_light_ratio else None)
             report.schedule["refine_iterations"] = taken  # what ran (the light count below refine_light_ratio)
             one_step = dataclasses.replace(schedule, refine_iterations=1)
             for j in range(taken):
                 work = refine(work, faces, guidance, one_step, refiner)
                 if callback is not None:
-                    callback(schedule.iterations + j + 1, normalization.invert(work))
+                    callback(ran + j + 1, normalization.invert(work))
             report.add("refinement", time.perf_counter() - t0)
         report.seconds = time.perf_counter() - start
         return normalization.invert(work), report

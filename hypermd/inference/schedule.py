@@ -23,8 +23,10 @@ class DenoiseReport:
     """What a denoiser did: sizes, iterations and seconds (total and per phase).
 
     ``schedule`` is the schedule that ran (its ``refine_iterations`` the steps
-    taken); ``noise_ratio`` the input's :func:`~hypermd.inference.denoisers.noise_ratio`
-    when ``refine_light_ratio`` asked for it, else None.
+    taken, its ``iterations`` the network iterations that ran); ``noise_ratio``
+    the input's :func:`~hypermd.inference.denoisers.noise_ratio` when
+    ``refine_light_ratio`` or ``network_light_ratio`` asked for it (the
+    refinement's when both did and the network did not stop), else None.
     """
 
     faces: int
@@ -112,6 +114,18 @@ class Schedule:
     refine_light_iterations
         Refinement steps below ``refine_light_ratio`` (>= 0; at most
         ``refine_iterations`` are run).
+    network_light_ratio
+        0 (the default) turns it off. Above 0, the network stops after
+        ``network_light_iterations`` iterations (when ``iterations`` asks for
+        more) on an input whose noise ratio, measured on that iteration's
+        prediction, lies below this value; the refinement (and its own
+        ``refine_light_ratio`` gate) then starts from there. The same measure
+        as the refinement's gate, one level up: on a detailed surface with
+        little noise each further network pass smooths detail away (held-out
+        dragon, Gaussian 0.1: 12.67 degrees after the first pass against
+        13.77 after the second, the noisy input 13.09).
+    network_light_iterations
+        Network iterations below ``network_light_ratio`` (>= 1).
     cascade
         Run the model's second network (GCN-Denoiser's cascade, trained on
         the first network's output by ``fit stage=cascade``) from the second
@@ -133,6 +147,8 @@ class Schedule:
     refine_flat_angle: float = 0.0
     refine_light_ratio: float = 0.0
     refine_light_iterations: int = 2
+    network_light_ratio: float = 0.0
+    network_light_iterations: int = 1
     cascade: bool = False
 
     def __post_init__(self) -> None:
@@ -151,6 +167,11 @@ class Schedule:
             raise ValueError(f"refine_flat_angle must lie in [0, {REFINE_SHARP_ANGLE:g}) degrees, got {self.refine_flat_angle!r}")
         if not 0.0 <= float(self.refine_light_ratio) <= 100.0:
             raise ValueError(f"refine_light_ratio must lie in [0, 100] (0: off), got {self.refine_light_ratio!r}")
+        if not 0.0 <= float(self.network_light_ratio) <= 100.0:
+            raise ValueError(f"network_light_ratio must lie in [0, 100] (0: off), got {self.network_light_ratio!r}")
+        light = self.network_light_iterations
+        if isinstance(light, bool) or not isinstance(light, (int, np.integer)) or light < 1:
+            raise ValueError(f"network_light_iterations must be an integer >= 1, got {light!r}")
         if not isinstance(self.cascade, (bool, np.bool_)):
             raise ValueError(f"cascade must be True or False, got {self.cascade!r}")
         object.__setattr__(self, "cascade", bool(self.cascade))  # a numpy bool stored as a plain one
@@ -202,6 +223,15 @@ class Schedule:
     def steps(self) -> int:
         """Outer steps a progress bar counts: network iterations plus refinement steps (at most; see :meth:`refine_steps`)."""
         return self.iterations + self.refine_iterations
+
+    @property
+    def network_gated(self) -> bool:
+        """Whether the network may stop early (``network_light_ratio`` on, with fewer light iterations than ``iterations``)."""
+        return self.network_light_ratio > 0.0 and self.network_light_iterations < self.iterations
+
+    def network_stops(self, ratio: float) -> bool:
+        """Whether the network stops after ``network_light_iterations`` on an input of noise ratio ``ratio``."""
+        return self.network_gated and ratio < self.network_light_ratio
 
     def refine_steps(self, ratio: float | None) -> int:
         """Refinement steps to run on an input of noise ratio ``ratio`` (None: not measured, the full count)."""
