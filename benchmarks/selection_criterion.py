@@ -176,7 +176,9 @@ def main(argv: list[str] | None = None) -> int:
         start = time.perf_counter()
         search = schedule_search(zoo.load(args.model), meshes, iterations=[args.iterations], progress=True, **grid)
         search["seconds"] = round(time.perf_counter() - start, 1)
-        search["model"] = args.model
+        search["model"], search["sha256"] = args.model, entry.sha256  # publish --retune --from-search checks the file
+        if args.grid:
+            search["grid"] = {k: list(v) for k, v in grid["grid"].items()}
         if len(meshes) < 2:  # a part of a search, merged later
             print(f"{meshes[0][0]}: mean E_a of the best setting {search['settings'][0]['mean_E_a']:.4f} ({_short(search['settings'][0]['schedule'])})")
             if args.out is not None:

@@ -40,6 +40,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 import yaml
 
@@ -111,6 +112,30 @@ def validation_meshes(config: Any) -> list[tuple[str, Any, Any]]:
 SEARCHES = "searches"
 
 
+def restrict_search(search: dict[str, Any], meshes: Sequence[str], sha256: str, source: Any = "search") -> dict[str, Any]:
+    """A saved search of a model narrowed to ``meshes`` (every row's per-case E_a and mean over their cases alone).
+
+    Raises
+    ------
+    ValueError
+        The search is of another model file (``sha256``), or lacks one of ``meshes``.
+    """
+    if "sha256" not in search:
+        raise ValueError(f"{source}: the search does not say which model file it measured (no sha256)")
+    if search["sha256"] != sha256:
+        raise ValueError(f"{source}: a search of another model file (sha256 {search['sha256'][:12]}..., the entry's {sha256[:12]}...)")
+    missing = [m for m in meshes if m not in search["meshes"]]
+    if missing:
+        raise ValueError(f"{source}: no cases of the held-out meshes {missing} (it has {search['meshes']})")
+    per = len(search["noise"])
+    keep = [search["meshes"].index(m) * per + k for m in meshes for k in range(per)]
+    rows = []
+    for row in search["settings"]:
+        cases = [row["per_case"][i] for i in keep]
+        rows.append({**row, "mean_E_a": round(float(np.mean(cases)), 4), "per_case": cases})
+    return {**search, "meshes": list(meshes), "settings": sorted(rows, key=lambda r: r["mean_E_a"])}
+
+
 def retune(
     name: str,
     zoo_dir: Path | None = None,
@@ -118,6 +143,7 @@ def retune(
     progress: bool = True,
     iterations: Sequence[int] | None = None,
     grid: dict[str, Sequence[Any]] | None = None,
+    saved: Path | None = None,
 ) -> zoo.ZooEntry:
     """Choose the zoo model ``name``'s schedule (network iterations + guided refinement) on its held-out training meshes.
 
@@ -136,6 +162,13 @@ def retune(
     setting's E_a per case, is written to ``zoo/searches/NAME.json`` (the
     record's ``search_file``, relative to the zoo directory; replaced by the
     next retune, as the record is).
+
+    ``saved``: choose from this saved search of the model instead of running
+    one (``benchmarks/selection_criterion.py --out``, or several merged; a
+    search costs a network run per held-out case): it must be of this model
+    file (its ``sha256``) and hold every held-out mesh of the entry, and the
+    choice reads those meshes' cases alone (:func:`restrict_search`), as a
+    search run here would.
     """
     root = zoo_dir or zoo.ZOO_DIR
     net = zoo.load(name, root)
@@ -151,6 +184,12 @@ def retune(
         steps = tuple(sorted({0, int(chosen["refine_iterations"])}))
         search = schedule_search(net, meshes, iterations=[int(chosen["iterations"])], grid={"refine_iterations": steps}, progress=progress)
         how = f"taken from {schedule_from}; measured on this model's held-out training meshes"
+    elif saved is not None:
+        search = restrict_search(json.loads(Path(saved).read_text()), [m[0] for m in meshes], entry.sha256, saved)
+        chosen = choose_schedule(search)
+        how = f"hypermd.tune.schedule_search on the held-out training meshes, read from {Path(saved).as_posix()}"
+        if search.get("grid"):
+            how += f", grid {search['grid']}"
     else:
         search = schedule_search(net, meshes, progress=progress, **({"grid": grid} if grid else {}), **({"iterations": iterations} if iterations else {}))
         chosen = choose_schedule(search)
@@ -180,8 +219,12 @@ def retune(
         "chosen_mean_E_a": row_of(chosen)["mean_E_a"],  # the chosen schedule is always one of the rows
         "best": [{k: v for k, v in row.items() if k != "per_case"} for row in search["settings"][:8]],
         # the network alone, per iteration count: what the refinement adds, and how models compare before it
+        # (at the chosen early stop of the network: a row with another network_light_ratio ran other iterations)
         "without_refinement": {
-            str(row["schedule"]["iterations"]): row["mean_E_a"] for row in search["settings"] if row["schedule"]["refine_iterations"] == 0
+            str(row["schedule"]["iterations"]): row["mean_E_a"]
+            for row in search["settings"]
+            if row["schedule"]["refine_iterations"] == 0
+            and row["schedule"].get("network_light_ratio", 0.0) == chosen.get("network_light_ratio", 0.0)
         },
         # per case (mesh x noise), for studies by mesh type: the chosen schedule, and its network alone
         "chosen_per_case": per_case(chosen),
@@ -465,6 +508,10 @@ def main(argv: list[str] | None = None) -> int:
         "--grid", nargs="+", metavar="FIELD=V1,V2",
         help="with --retune: search these refinement settings (and views) instead of the default grid (e.g. refine_iterations=0,16 refine_sigma_r=0.1 views=1,2)",
     )
+    parser.add_argument(
+        "--from-search", metavar="FILE",
+        help="with --retune NAME: choose from this saved search of the model (benchmarks/selection_criterion.py --out) instead of running one",
+    )
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")
@@ -501,12 +548,19 @@ def main(argv: list[str] | None = None) -> int:
             fail(f"--iterations must be >= 1, got {args.iterations}")
         if args.grid and args.schedule_from:
             fail("--grid searches settings; --schedule-from takes another model's: give one of them")
+        if args.from_search and (args.grid or args.schedule_from or args.iterations or len(args.retune) > 1):
+            fail("--from-search reads one model's saved search: give one --retune NAME, without --grid, --iterations or --schedule-from")
         grid = parse_grid(args.grid) if args.grid else None
+        if args.from_search and not Path(args.from_search).is_file():
+            fail(f"--from-search {args.from_search}: no such file")
         for name in args.retune:
             try:
-                entry = retune(name, schedule_from=args.schedule_from, iterations=[args.iterations] if args.iterations else None, grid=grid)
+                entry = retune(
+                    name, schedule_from=args.schedule_from, iterations=[args.iterations] if args.iterations else None, grid=grid,
+                    saved=Path(args.from_search) if args.from_search else None,
+                )
             except ValueError as exc:  # a grid field that is not a refinement setting, or a value out of range
-                fail(f"--grid: {exc}")
+                fail(str(exc) if args.from_search else f"--grid: {exc}")
             print(f"{entry.name}: schedule {entry.metrics['schedule_validation']['chosen']}")
             if test_dir is not None:
                 entry = remeasure(name, test_dir)

@@ -148,7 +148,8 @@ def schedule_search(
     network_fields = sorted(set(grid) - set(SEARCHED_FIELDS))
     if network_fields:  # the network runs once per case (and views count) with the model's schedule; the refinement varies
         raise ValueError(
-            f"schedule_search varies refinement settings and views only; {network_fields} are the model's (set its denoise defaults)"
+            f"schedule_search varies refinement settings, views and network_light_ratio only; {network_fields} are the model's "
+            "(set its denoise defaults)"
         )
     counts = sorted({int(i) for i in iterations})
     if not counts or counts[0] < 1:

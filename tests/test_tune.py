@@ -240,11 +240,53 @@ def test_publish_retune_grid_searches_the_given_settings(tmp_path, monkeypatch, 
         (["refine_sigma_r"], "--grid: 'refine_sigma_r' is not FIELD=V1,V2"),
         (["sigma=0.1"], "--grid: 'sigma' is not a schedule setting"),
         (["refine_iterations=1.5"], "--grid: 'refine_iterations=1.5': values must be integers"),
-        (["vertex_iterations=2,5"], "--grid: schedule_search varies refinement settings and views only"),
+        (["vertex_iterations=2,5"], "--grid: schedule_search varies refinement settings, views and network_light_ratio only"),
         (["refine_sigma_r=3"], "--grid: refine_sigma_r must lie in (0, 2], got 3.0"),
     ]:
         with pytest.raises(SystemExit):
             publish.main([*argv, *bad])
+        assert message in capsys.readouterr().err
+
+
+def test_publish_retune_from_a_saved_search_chooses_on_the_held_out_meshes_alone(tmp_path, monkeypatch, box, sphere, capsys):
+    # `publish --retune NAME --from-search FILE`: no search runs; the saved one (here over the held-out box and a
+    # sphere the entry does not hold out) is read for the box's cases alone, and must be of the entry's model file.
+    import hypermd.publish as publish
+
+    v, f = box
+    root = tiny_zoo(tmp_path, monkeypatch, box, {"gcn_denoiser.t": ("gcn_denoiser", {"iterations": 1, "vertex_iterations": 5})})
+    entry = zoo.entries(root)["gcn_denoiser.t"]
+    grid = {"refine_iterations": (0, 2), "refine_sigma_r": (0.2,), "refine_flat_angle": (0.0,)}
+    search = schedule_search(zoo.load("gcn_denoiser.t", root), [("sphere", *sphere), ("box", v, f)], iterations=(1,), grid=grid,
+                             noise=[("gaussian", 0.3)])
+    path = tmp_path / "search.json"
+    path.write_text(json.dumps({**search, "model": "gcn_denoiser.t", "sha256": entry.sha256}))
+    monkeypatch.setattr(publish, "schedule_search", lambda *a, **k: pytest.fail("--from-search must not run a search"))
+    assert publish.main(["--retune", "gcn_denoiser.t", "--from-search", str(path)]) == 0
+    record = zoo.entries(root)["gcn_denoiser.t"].metrics["schedule_validation"]
+    box_only = {r["schedule"]["refine_iterations"]: r["per_case"][1] for r in search["settings"]}
+    assert record["meshes"] == ["box"] and f"read from {path.as_posix()}" in record["how"]
+    assert {r["schedule"]["refine_iterations"]: r["mean_E_a"] for r in record["best"]} == pytest.approx(box_only, abs=1e-4)
+    assert record["chosen"]["refine_iterations"] == min(box_only, key=box_only.get)
+    assert zoo.entries(root)["gcn_denoiser.t"].denoise.get("refine_iterations", 0) == record["chosen"]["refine_iterations"]
+    saved = json.loads((root / record["search_file"]).read_text())
+    assert saved["meshes"] == ["box"] and all(len(r["per_case"]) == 1 for r in saved["settings"])
+    other = tmp_path / "other.json"
+    for body, message in [
+        ({**search, "sha256": "0" * 64}, "a search of another model file"),
+        ({k: x for k, x in search.items()}, "does not say which model file it measured"),
+        ({**search, "sha256": entry.sha256, "meshes": ["sphere", "torus"]}, "no cases of the held-out meshes ['box']"),
+    ]:
+        other.write_text(json.dumps(body))
+        with pytest.raises(SystemExit):
+            publish.main(["--retune", "gcn_denoiser.t", "--from-search", str(other)])
+        assert message in capsys.readouterr().err
+    for argv, message in [
+        (["--from-search", str(tmp_path / "missing.json")], "no such file"),
+        (["--from-search", str(path), "--grid", "refine_iterations=0"], "--from-search reads one model's saved search"),
+    ]:
+        with pytest.raises(SystemExit):
+            publish.main(["--retune", "gcn_denoiser.t", *argv])
         assert message in capsys.readouterr().err
 
 
