@@ -24,7 +24,9 @@ The full search (every setting's per-case E_a) goes to ``--out``, so other rules
 Other grids and meshes: ``--grid FIELD=V1,V2 ...`` searches that grid instead (as ``publish --retune --grid``; e.g.
 ``network_light_ratio=0,1,1.5,2`` for the network's early stop), ``--meshes`` keeps some held-out meshes (e.g.
 nefertiti alone in a second process), ``--fresh N`` adds N procedural shapes of a generator seed no zoo run trained
-on, and ``--merge A B ...`` analyses searches of the same grid over different meshes together.
+on, ``--merge A B ...`` analyses searches of the same grid over different meshes together, and ``--where
+FIELD=VALUE`` analyses only the settings with that value (``network_light_ratio=0``: the same search without the
+early stop, for the comparison).
 """
 
 from __future__ import annotations
@@ -83,6 +85,22 @@ def _short(schedule: dict[str, Any]) -> str:
         f"flat {schedule['refine_flat_angle']:g}, light {schedule['refine_light_ratio']:g}"
     )
     return text + (f", network light {schedule['network_light_ratio']:g}" if schedule.get("network_light_ratio") else "")
+
+
+def where(search: dict[str, Any], items: Sequence[str]) -> dict[str, Any]:
+    """The search's settings whose schedule has every ``FIELD=VALUE`` of ``items`` (numbers compared as numbers;
+    a field a row's schedule lacks reads as the schedule default)."""
+    from hypermd.inference import Schedule
+
+    wanted = {}
+    for item in items:
+        field, _, value = item.partition("=")
+        if field not in Schedule.fields():
+            raise SystemExit(f"--where: {field!r} is not a schedule setting")
+        wanted[field] = float(value)
+    default = Schedule().asdict()
+    rows = [r for r in search["settings"] if all(float(r["schedule"].get(k, default[k])) == v for k, v in wanted.items())]
+    return {**search, "settings": rows}
 
 
 def merge(searches: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -148,6 +166,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fresh", type=int, default=0, metavar="N", help="also N procedural shapes of generator seed --fresh-seed")
     parser.add_argument("--fresh-seed", type=int, default=1, help="a generator seed the model's data did not use")
     parser.add_argument("--fresh-max-faces", type=int, default=15000)
+    parser.add_argument(
+        "--where", nargs="+", metavar="FIELD=VALUE", default=[],
+        help="analyse only the settings with these values (e.g. network_light_ratio=0: the search without the early stop)",
+    )
     parser.add_argument("--out", type=Path, help="write the whole search (every setting's per-case E_a) as JSON")
     args = parser.parse_args(argv)
     if sum(x is not None for x in (args.model, args.search, args.merge)) != 1:
@@ -185,6 +207,10 @@ def main(argv: list[str] | None = None) -> int:
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 args.out.write_text(json.dumps(search, indent=1))
             return 0
+    if args.where:
+        search = where(search, args.where)
+        if not search["settings"]:
+            parser.error(f"--where {' '.join(args.where)}: no setting of the search has these values")
     text = report(search)
     print(text)
     if args.out is not None:

@@ -110,3 +110,20 @@ def test_merge_joins_searches_over_other_meshes(sel, tmp_path, capsys):
 def test_short_names_the_network_early_stop(sel):
     assert sel._short(_schedule(16)) == "2 it, 16 steps, sigma_r 0.1, flat 5, light 0"
     assert sel._short({**_schedule(16), "network_light_ratio": 1.5}).endswith(", network light 1.5")
+
+
+def test_where_keeps_the_settings_with_the_given_values(sel, tmp_path, capsys):
+    search = _search()
+    gated = [{**r, "schedule": {**r["schedule"], "network_light_ratio": 1.5}} for r in search["settings"]]
+    both = {**search, "settings": search["settings"] + gated}
+    assert sel.where(both, ["network_light_ratio=0"])["settings"] == search["settings"]  # absent reads as 0, the default
+    assert sel.where(both, ["network_light_ratio=1.5", "refine_iterations=16"])["settings"] == gated[1:]
+    with pytest.raises(SystemExit, match="'sigma' is not a schedule setting"):
+        sel.where(both, ["sigma=1"])
+    path = tmp_path / "both.json"
+    path.write_text(json.dumps(both))
+    assert sel.main(["--search", str(path), "--where", "network_light_ratio=1.5"]) == 0
+    assert "network light 1.5" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        sel.main(["--search", str(path), "--where", "network_light_ratio=2"])
+    assert "no setting of the search has these values" in capsys.readouterr().err
