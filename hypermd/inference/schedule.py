@@ -124,6 +124,21 @@ class Schedule:
         little noise each further network pass smooths detail away (held-out
         dragon, Gaussian 0.1: 12.67 degrees after the first pass against
         13.77 after the second, the noisy input 13.09).
+
+        Measured, and off in every zoo entry: ``runs/network_gate/`` (run
+        ``run_2026-12-22.sh``) searched it with the refinement for
+        ``hyper_md.wide_mid_fresh_cascade`` on its six held-out training
+        meshes and 8 procedural shapes of a generator seed no zoo run trained
+        on (14 meshes x 4 noise settings). On the six alone a ratio of 1-1.5
+        lowers the mean from 5.488 to 5.400, all of it two dragon cases
+        (Gaussian 0.1 13.77 -> 12.67, impulsive 0.3 14.48 -> 13.46). But the
+        ratio does not tell dragon's cases from a procedural knot's, whose
+        ratio is lower still (below 0.5) and which the second pass helps
+        (Gaussian 0.1 2.36 -> 3.26 when stopped): leave one mesh out over the
+        14 meshes, the search with the early stop scores 3.332 against 3.305
+        without it, and dragon's own fold never picks it. A stop rule needs a
+        measure that separates fine detail from smooth high curvature; the
+        noise ratio does not.
     network_light_iterations
         Network iterations below ``network_light_ratio`` (>= 1).
     cascade
