@@ -41,7 +41,7 @@ def test_schedule_search_scores_what_denoise_would_produce(box):
         assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
     with pytest.raises(ValueError, match="needs a learned model"):
         schedule_search("bnf", [("box", v, f)])
-    with pytest.raises(ValueError, match=r"refinement settings and views only; \['vertex_iterations'\]"):
+    with pytest.raises(ValueError, match=r"refinement settings, views and network_light_ratio only; \[.vertex_iterations.\]"):
         schedule_search(net, [("box", v, f)], grid={"vertex_iterations": (2, 5)})  # the network phase runs once, with the model's
 
 
