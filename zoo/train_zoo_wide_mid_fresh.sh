@@ -24,6 +24,14 @@
 #   bash zoo/train_zoo_wide_mid_fresh.sh nd_alone_more  N_D alone on that same stage 1 (runs/curve/mid_cont6_fresh, from
 #                                                   the stage-1 store), hyper_md_no_hypernet.wide_mid_fresh_cont6, with
 #                                                   hyper_md.wide_mid_fresh's schedule (the hypernetwork table's group)
+#   bash zoo/train_zoo_wide_mid_fresh.sh stage1_long  the next point after that: runs/curve/mid_cont6_fresh's N_D 24
+#                                                   epochs more of 200k on copies 30-53 (none seen before), one longer
+#                                                   schedule with a lower warm restart (2e-4: each 3e-4 restart gave back
+#                                                   its first 4-9 epochs), runs/curve/mid_cont7_fresh; about 70 training
+#                                                   and 40 builder CPU-minutes
+#   bash zoo/train_zoo_wide_mid_fresh.sh hyper_md_long  hyper_md's stages 2 + 3 and the cascade on that N_D, as the
+#                                                   hyper_md step: hyper_md.wide_mid_fresh7 and hyper_md.wide_mid_fresh7_cascade
+#   bash zoo/train_zoo_wide_mid_fresh.sh cascade_long   the same from the search on
 # (2026-12-21: the N_D ended at validation 7.27 against 7.35; alone it scores 5.729 held out against the three-copy
 # N_D's 5.795, pairs 4.336 against 4.368; 424.7 CPU-minutes with the chain. Stop 31, on mid_cont6_fresh: hyper_md
 # validation 7.118 / 7.034 after stages 2 / 3 (copies3: 7.215 / 7.125), held out 5.593; its cascade 5.488 against the
@@ -51,10 +59,19 @@ case "${1:-}" in
       init_from=runs/curve/mid_cont5_fresh/stage1/final.ckpt stages.stage1.epochs=12 stages.stage1.lr=3e-4 \
       data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=18 threads=1 \
       hydra.run.dir=runs/curve/mid_cont6_fresh >> $L/stage1_more.log 2>&1 ;;
+  stage1_long)
+    python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid data.noise.copies=3 \
+      init_from=runs/curve/mid_cont6_fresh/stage1/final.ckpt stages.stage1.epochs=24 stages.stage1.lr=2e-4 \
+      data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=30 threads=1 \
+      hydra.run.dir=runs/curve/mid_cont7_fresh >> $L/stage1_long.log 2>&1 ;;
   hyper_md|cascade)
     # shellcheck source=zoo/head_and_cascade.sh
     . zoo/head_and_cascade.sh
     head_and_cascade wide_mid_fresh runs/curve/mid_cont6_fresh/stage1/final.ckpt 3 $L 2 "$1" ;;
+  hyper_md_long|cascade_long)
+    # shellcheck source=zoo/head_and_cascade.sh
+    . zoo/head_and_cascade.sh
+    head_and_cascade wide_mid_fresh7 runs/curve/mid_cont7_fresh/stage1/final.ckpt 3 runs/zoo_wide_mid_fresh7 2 "${1%_long}" ;;
   nd_alone_more)
     python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md_no_hypernet data.noise.copies=3 \
       init_from=runs/curve/mid_cont5_fresh/stage1/final.ckpt stages.stage1.epochs=12 stages.stage1.lr=3e-4 \
@@ -64,5 +81,5 @@ case "${1:-}" in
     python -m hypermd.publish --retune hyper_md_no_hypernet.wide_mid_fresh_cont6 --schedule-from hyper_md.wide_mid_fresh \
       --test "$T" >> $L/publish_hyper_md_no_hypernet_cont6.log 2>&1
     python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more|hyper_md|cascade|nd_alone_more" >&2; exit 2 ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more|stage1_long|hyper_md|cascade|hyper_md_long|cascade_long|nd_alone_more" >&2; exit 2 ;;
 esac
