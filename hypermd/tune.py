@@ -190,7 +190,9 @@ def schedule_search(
                         refiners[radius] = GuidedFiltering(faces, len(vertices), radius=radius, updater=steps.context.updater)
                     return refiners[radius]
 
-                ratio = None  # the case's noise ratio at this count, measured once when a setting gates on it
+                # The case's noise ratio at this count, measured once when a setting gates on it: it reads the refiner's
+                # patches (the facets sharing a vertex), which are the same for every refine_radius.
+                ratio = None
                 for n_setting, setting in enumerate(settings):
                     schedule = Schedule.from_mapping(
                         base.asdict(), **{**setting, "iterations": count, "views": views, "refine_iterations": 0}
