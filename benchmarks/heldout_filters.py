@@ -19,6 +19,13 @@ be stopped and started again. Meshes are called simple (CAD-like, crisp creases)
 Output, per case: the noisy input's E_a, the model's, the best filter's (name and E_a) and the margin (best filter
 minus model: positive when the model is ahead); then per mesh, per kind and overall the means, and on how many
 cases the model is ahead.
+
+The committed record, ``runs/heldout_filters/hyper_md.wide_mid_copies3_cascade.json`` (all 24 cases, run in parts:
+``run_2026-12-21.sh``, then ``--meshes nefertiti``), serves every model of that split. For the default
+``hyper_md.wide_mid_fresh_cascade`` (``--analyse FILE --model hyper_md.wide_mid_fresh_cascade``): ahead on 16 of 24
+cases, mean 5.488 against the best filter's 6.029; simple meshes 2.560 against 3.818 (9 of 12), complex 8.416
+against 8.239 (7 of 12: every nefertiti and 3 organic_blob cases, no dragon case: 16.48 against Taubin†'s 15.19);
+at Gaussian 0.1 behind (4.405 against 3.838, 2 of 6), at 0.3 and 0.5 ahead on 5 of 6.
 """
 
 from __future__ import annotations
