@@ -1,0 +1,10 @@
+- experiment=learning_curve
+- model.kwargs.preset=mid
+- data.noise.copies=3
+- init_from=runs/curve/mid_cont6_fresh/stage1/final.ckpt
+- stages.stage1.epochs=24
+- stages.stage1.lr=2e-4
+- data.samples_per_epoch=200000
+- data.fresh.patches_per_mesh=1024
+- data.fresh.first_copy=30
+- threads=1
