@@ -45,7 +45,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from hypermd import zoo  # noqa: E402
 from hypermd.publish import parse_grid, validation_meshes  # noqa: E402
-from hypermd.tune import choose_schedule, schedule_search  # noqa: E402
+from hypermd.inference import Schedule  # noqa: E402
+from hypermd.tune import choose_schedule, schedule_search, search_of_meshes  # noqa: E402
 
 
 def geometric(values: Sequence[float]) -> float:
@@ -64,15 +65,14 @@ def choose(rows: Sequence[dict[str, Any]], score: Callable[[dict[str, Any]], flo
 
 def leave_one_mesh_out(search: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """For each criterion: per held-out mesh, the setting chosen on the other meshes and the left-out mesh's E_a."""
-    meshes, noise = search["meshes"], search["noise"]
-    per = len(noise)
+    meshes = search["meshes"]
     out: dict[str, dict[str, Any]] = {}
     for name, aggregate in CRITERIA.items():
         picks, left_out = {}, []
-        for m, mesh in enumerate(meshes):
-            keep = [i for i in range(len(meshes) * per) if i // per != m]
-            row = choose(search["settings"], lambda r, keep=keep: aggregate([r["per_case"][i] for i in keep]))
-            own = row["per_case"][m * per : (m + 1) * per]
+        for mesh in meshes:
+            others = search_of_meshes(search, [m for m in meshes if m != mesh])
+            row = choose(others["settings"], lambda r: aggregate(r["per_case"]))
+            own = next(r for r in search_of_meshes(search, [mesh])["settings"] if r["schedule"] == row["schedule"])["per_case"]
             picks[mesh] = {"schedule": row["schedule"], "E_a": own}
             left_out += own
         out[name] = {"per_mesh": picks, "mean": statistics.fmean(left_out), "geomean": geometric(left_out)}
@@ -90,8 +90,6 @@ def _short(schedule: dict[str, Any]) -> str:
 def where(search: dict[str, Any], items: Sequence[str]) -> dict[str, Any]:
     """The search's settings whose schedule has every ``FIELD=VALUE`` of ``items`` (numbers compared as numbers;
     a field a row's schedule lacks reads as the schedule default)."""
-    from hypermd.inference import Schedule
-
     wanted = {}
     for item in items:
         field, _, value = item.partition("=")
@@ -201,22 +199,22 @@ def main(argv: list[str] | None = None) -> int:
         search["model"], search["sha256"] = args.model, entry.sha256  # publish --retune --from-search checks the file
         if args.grid:
             search["grid"] = {k: list(v) for k, v in grid["grid"].items()}
-        if len(meshes) < 2:  # a part of a search, merged later
-            print(f"{meshes[0][0]}: mean E_a of the best setting {search['settings'][0]['mean_E_a']:.4f} ({_short(search['settings'][0]['schedule'])})")
-            if args.out is not None:
-                args.out.parent.mkdir(parents=True, exist_ok=True)
-                args.out.write_text(json.dumps(search, indent=1))
-            return 0
-    if args.where:
-        search = where(search, args.where)
-        if not search["settings"]:
-            parser.error(f"--where {' '.join(args.where)}: no setting of the search has these values")
-    text = report(search)
-    print(text)
+    text = None
+    if len(search["meshes"]) < 2:  # a part of a search, merged later (--merge): nothing to leave out
+        best = search["settings"][0]
+        print(f"{search['meshes'][0]}: mean E_a of the best setting {best['mean_E_a']:.4f} ({_short(best['schedule'])})")
+    else:
+        if args.where:
+            search = where(search, args.where)
+            if not search["settings"]:
+                parser.error(f"--where {' '.join(args.where)}: no setting of the search has these values")
+        text = report(search)
+        print(text)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(search, indent=1))
-        args.out.with_suffix(".txt").write_text(text + "\n")
+        if text is not None:
+            args.out.with_suffix(".txt").write_text(text + "\n")
     return 0
 
 

@@ -40,7 +40,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 import yaml
 
@@ -52,7 +51,7 @@ from .evaluation.testsets import load_cases, testset_entries
 from .export import read_model_file, write_model_file
 from .inference import Schedule, default_batch_size, pick_device
 from .metrics import mesh_errors
-from .tune import SEARCHED_FIELDS, choose_iterations, choose_schedule, iteration_curve, schedule_search
+from .tune import SEARCHED_FIELDS, choose_iterations, choose_schedule, iteration_curve, schedule_search, search_of_meshes
 
 
 def measure(net: Any, test_dir: Path) -> dict[str, Any]:
@@ -113,27 +112,21 @@ SEARCHES = "searches"
 
 
 def restrict_search(search: dict[str, Any], meshes: Sequence[str], sha256: str, source: Any = "search") -> dict[str, Any]:
-    """A saved search of a model narrowed to ``meshes`` (every row's per-case E_a and mean over their cases alone).
+    """A saved search of the model file ``sha256``, narrowed to ``meshes`` (:func:`~hypermd.tune.search_of_meshes`).
 
     Raises
     ------
     ValueError
-        The search is of another model file (``sha256``), or lacks one of ``meshes``.
+        The search does not name its model file, names another one, or lacks one of ``meshes``.
     """
     if "sha256" not in search:
         raise ValueError(f"{source}: the search does not say which model file it measured (no sha256)")
     if search["sha256"] != sha256:
         raise ValueError(f"{source}: a search of another model file (sha256 {search['sha256'][:12]}..., the entry's {sha256[:12]}...)")
-    missing = [m for m in meshes if m not in search["meshes"]]
-    if missing:
-        raise ValueError(f"{source}: no cases of the held-out meshes {missing} (it has {search['meshes']})")
-    per = len(search["noise"])
-    keep = [search["meshes"].index(m) * per + k for m in meshes for k in range(per)]
-    rows = []
-    for row in search["settings"]:
-        cases = [row["per_case"][i] for i in keep]
-        rows.append({**row, "mean_E_a": round(float(np.mean(cases)), 4), "per_case": cases})
-    return {**search, "meshes": list(meshes), "settings": sorted(rows, key=lambda r: r["mean_E_a"])}
+    try:
+        return search_of_meshes(search, meshes)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
 
 
 def retune(
@@ -394,15 +387,15 @@ TABLE_BEGIN, TABLE_END = "<!-- zoo table: python -m hypermd.publish --table READ
 def _schedule_text(d: dict[str, Any]) -> str:
     """``network iterations + refinement steps (σ_r, flat angle)``, the network's early stop (``network n below noise
     ratio r``), ``cascade`` when the second network runs, ``k views``."""
-    refine = int(d.get("refine_iterations", 0))
+    schedule = Schedule.from_mapping(d)
+    refine = schedule.refine_iterations
     details = [f"σ_r {d.get('refine_sigma_r')}"] if refine else []
     if refine and float(d.get("refine_flat_angle", 0.0)) > 0:
         details.append(f"flat {float(d['refine_flat_angle']):g}°")
     if refine and float(d.get("refine_light_ratio", 0.0)) > 0:
-        light = Schedule.from_mapping(d).refine_steps(0.0)  # the steps a gated input runs
+        light = schedule.refine_steps(0.0)  # the steps a gated input runs
         details.append(f"{light} below noise ratio {float(d['refine_light_ratio']):g}")
     text = f"{d['iterations']} + {refine}" + (f" ({', '.join(details)})" if details else "")
-    schedule = Schedule.from_mapping(d)
     if schedule.network_gated:
         text += f", network {schedule.network_light_iterations} below noise ratio {schedule.network_light_ratio:g}"
     views = int(d.get("views", 1))

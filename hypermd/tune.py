@@ -234,6 +234,27 @@ def schedule_search(
     }
 
 
+def search_of_meshes(search: Mapping[str, Any], meshes: Sequence[str]) -> dict[str, Any]:
+    """A :func:`schedule_search` result narrowed to ``meshes`` (in that order): every row's per-case E_a of those
+    meshes' cases alone, its mean over them, the rows sorted again.
+
+    Raises
+    ------
+    ValueError
+        A mesh the search has no cases of.
+    """
+    missing = [m for m in meshes if m not in search["meshes"]]
+    if missing:
+        raise ValueError(f"no cases of the meshes {missing} (the search has {search['meshes']})")
+    per = len(search["noise"])
+    keep = [search["meshes"].index(m) * per + k for m in meshes for k in range(per)]
+    rows = []
+    for row in search["settings"]:
+        cases = [row["per_case"][i] for i in keep]
+        rows.append({**row, "mean_E_a": round(float(np.mean(cases)), 4), "per_case": cases})
+    return {**search, "meshes": list(meshes), "settings": sorted(rows, key=lambda r: r["mean_E_a"])}
+
+
 def choose_schedule(
     search: Mapping[str, Any], tolerance: float = 0.005, score: Callable[[Mapping[str, Any]], float] | None = None
 ) -> dict[str, Any]:

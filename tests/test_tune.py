@@ -275,7 +275,7 @@ def test_publish_retune_from_a_saved_search_chooses_on_the_held_out_meshes_alone
     for body, message in [
         ({**search, "sha256": "0" * 64}, "a search of another model file"),
         ({k: x for k, x in search.items()}, "does not say which model file it measured"),
-        ({**search, "sha256": entry.sha256, "meshes": ["sphere", "torus"]}, "no cases of the held-out meshes ['box']"),
+        ({**search, "sha256": entry.sha256, "meshes": ["sphere", "torus"]}, "no cases of the meshes ['box']"),
     ]:
         other.write_text(json.dumps(body))
         with pytest.raises(SystemExit):

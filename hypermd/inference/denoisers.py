@@ -130,19 +130,20 @@ class LearnedDenoiser:
         wants_ratio = gated or (schedule.refine_light_ratio and schedule.refine_iterations)
         input_normals = face_normals(work, faces) if wants_ratio else None
         steps = self.network_steps(work, faces, schedule, device, batch_size)
-        report, guidance, refiner, ran = steps.report, None, None, 0
+        report, guidance, refiner, ran, stopped = steps.report, None, None, 0, False
         for ran, (work, guidance, _) in enumerate(steps, start=1):
             if callback is not None:
                 callback(ran, normalization.invert(work))
             if gated and ran == schedule.network_light_iterations:
                 t0 = time.perf_counter()
-                # The gate's neighbourhood, on the mesh a refinement would start from if the network stopped here.
+                # The refiner's patches (facets sharing a vertex) are connectivity alone, and its neighbourhood is
+                # built at its first step, from the mesh it starts on: built here, it serves the refinement either way.
                 refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
                 report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
                 report.add("gate", time.perf_counter() - t0)
-                if schedule.network_stops(report.noise_ratio):
+                stopped = schedule.network_stops(report.noise_ratio)
+                if stopped:
                     break
-                refiner = None  # the refinement starts from a later mesh: its neighbourhood is built there
         report.iterations = report.schedule["iterations"] = ran  # what ran (the light count below network_light_ratio)
         if schedule.refine_iterations:
             t0 = time.perf_counter()
@@ -151,9 +152,9 @@ class LearnedDenoiser:
                 t0 = time.perf_counter()
             if refiner is None:
                 refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
-                if schedule.refine_light_ratio:
-                    report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
-            taken = schedule.refine_steps(report.noise_ratio if schedule.refine_light_ratio else None)
+            if schedule.refine_light_ratio and not stopped:  # the ratio of the prediction the refinement follows
+                report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
+            taken = schedule.refine_steps(report.noise_ratio)
             report.schedule["refine_iterations"] = taken  # what ran (the light count below refine_light_ratio)
             one_step = dataclasses.replace(schedule, refine_iterations=1)
             for j in range(taken):
