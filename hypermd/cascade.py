@@ -226,7 +226,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
     from .export import save_model
     from .inference import Schedule
     from .lit import CascadeStage
-    from .run_folder import EXIT_INTERRUPTED, resume_hint, usable
+    from .run_folder import EXIT_INTERRUPTED, fit_stage, resume_hint, usable
 
     run_dir = Path(cfg.run_dir)
     model = first_model(cfg)
@@ -265,7 +265,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
         trainer = make_trainer(cfg, run_dir, CASCADE_STAGE, int(settings.epochs))
         resume = usable(last, f"cascade last checkpoint {last}", "restarting the cascade stage from its beginning")
         try:
-            trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if resume else None)
+            fit_stage(trainer, module, datamodule, last, resume)
         except SIGTERMException:
             print(f"error: fit stopped by SIGTERM in the cascade stage; model.pt unchanged\nresume with: {resume_hint(run_dir)}", file=sys.stderr)
             raise SystemExit(EXIT_INTERRUPTED) from None

@@ -24,7 +24,14 @@ Run directory (``run_dir``)::
 
 Resuming: a stage with ``final.ckpt`` is done and skipped; a stage with only
 ``last.ckpt`` continues from it (Lightning restores weights, optimizer and
-loop state).
+loop state). A ``last.ckpt`` saved inside an epoch (every 200 steps) also
+holds the epoch, how many of its batches were trained and the torch RNG: the
+resumed stage draws that epoch's batches again and starts at the first one not
+trained on, with the dropout draws the run would have made, so it ends with the
+weights of the uninterrupted run (``tests/test_resume.py``: equal tensors, for
+stage 1 on the cache and on fresh noise, and for stage 2). Lightning alone would
+iterate the epoch from its start, training again on its first batches and never
+on as many of its last. Checkpoints from before this record resume as before.
 
 Integrity: every checkpoint (``last.ckpt``, ``best-*.ckpt``, ``final.ckpt``)
 is written sealed and atomically by :class:`hypermd.atomic.SealedCheckpointIO`
@@ -75,7 +82,7 @@ from .export import load_net_weights, save_model
 from .inference import default_batch_size
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
 from .models import create_model
-from .run_folder import EXIT_INTERRUPTED, SigtermWatch, copy_verified, describe_tags, read_torch_stage, remove_if_empty, resume_hint, usable
+from .run_folder import EXIT_INTERRUPTED, SigtermWatch, copy_verified, describe_tags, fit_stage, read_torch_stage, remove_if_empty, resume_hint, usable
 from .zoo import entries as zoo_entries
 
 log = logging.getLogger("hypermd.fit")
@@ -422,7 +429,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         if watch.received:  # during the feature extraction
             _interrupted(cfg, run_dir, stage, stages, previous, summary)
         try:
-            trainer.fit(module, datamodule=data, ckpt_path=str(last) if resume else None)
+            fit_stage(trainer, module, data, last, resume)
         except SIGTERMException:
             _interrupted(cfg, run_dir, stage, stages, previous, summary)
         trainer.save_checkpoint(final, weights_only=False)

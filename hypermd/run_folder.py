@@ -7,6 +7,8 @@
 * :class:`SigtermWatch`, :data:`EXIT_INTERRUPTED`, :func:`resume_hint`: a run
   stopped by SIGTERM exits 143 and prints the command that resumes it.
 * :func:`remove_if_empty`: a run that failed before training leaves no folder.
+* :func:`fit_stage`: a stage's ``trainer.fit``, resumed from its ``last.ckpt`` at the very batch it
+  stopped after (the epoch's batches before it are not drawn again, the torch RNG is restored).
 * Hydra's run-folder resolvers (``hypermd_run_dir``, ``hypermd_hydra_subdir``:
   ``run_dir=`` resumes into that folder and keeps its original ``.hydra``), and
   :data:`TAG_DESCRIPTIONS`, the TensorBoard tags' meaning (the run's ``about/tags`` text).
@@ -17,6 +19,7 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +78,17 @@ def usable(path: Path, what: str, consequence: str = "training it again") -> boo
     os.replace(path, aside)
     log.warning("%s: %s; moved aside to %s, %s", what, problem, aside.name, consequence)
     return False
+
+
+def fit_stage(trainer: L.Trainer, module: L.LightningModule, data: L.LightningDataModule, last: Path, resume: bool) -> None:
+    """``trainer.fit`` of one stage, from ``last`` when ``resume``.
+
+    A stage module (:class:`hypermd.lit.StageModule`) resumed inside an epoch positions the data module's
+    training loader at the checkpoint's batch and drops Lightning's warning that it cannot; the warning
+    filters are restored when the fit returns, so the drop stays inside this call.
+    """
+    with warnings.catch_warnings():
+        trainer.fit(module, datamodule=data, ckpt_path=str(last) if resume else None)
 
 
 def copy_verified(source: Path, target: Path) -> None:

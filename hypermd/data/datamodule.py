@@ -211,6 +211,8 @@ class PatchDataModule(L.LightningDataModule):
         self.arrays: PatchArrays | None = None
         self.train_dataset: PatchDataset | None = None
         self.val_dataset: PatchDataset | None = None
+        self._resume: tuple[int, int] | None = None  # (epoch, batch) a resumed stage starts at (resume_at)
+        self._train_sampler: PatchBatchSampler | None = None
 
     def prepare_data(self) -> tuple[Path, bool]:
         """Build the cache if it is missing; returns its path and whether it was reused."""
@@ -247,7 +249,18 @@ class PatchDataModule(L.LightningDataModule):
         sampler = PatchBatchSampler(
             self.train_dataset.categories, self.batch_size, self.balance, self.samples_per_epoch, self.seed
         )
+        if self._resume is not None:
+            sampler.start_at(*self._resume)
+        self._train_sampler = sampler
         return self._loader(self.train_dataset, sampler)
+
+    def resume_at(self, epoch: int, batch: int) -> None:
+        """A stage resumed from a checkpoint saved after ``batch`` batches of ``epoch``: the training loader
+        continues there (:meth:`PatchBatchSampler.start_at`), also when it was made before the checkpoint
+        was read. The stage's module calls this as its checkpoint loads (``BaseStage.on_load_checkpoint``)."""
+        self._resume = (int(epoch), int(batch))
+        if self._train_sampler is not None:
+            self._train_sampler.start_at(*self._resume)
 
     def held_out_meshes(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
         """The validation split's clean meshes (:func:`held_out_meshes`)."""

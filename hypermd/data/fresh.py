@@ -194,6 +194,7 @@ class FreshNoiseData(L.LightningDataModule):
         self._cpu_counted: set[int] = set()
         self._built: tuple[int, PatchArrays] | None = None  # the last chunk: asked again, it is not built twice
         self._resumed_in: int | None = None  # the last epoch of a loaded record (load_state_dict)
+        self._resume: tuple[int, int] | None = None  # (epoch, batch) of a stage resumed inside an epoch
 
     # -- building ----------------------------------------------------------------------------------------------
     def _submit(self, epoch: int) -> None:
@@ -264,7 +265,15 @@ class FreshNoiseData(L.LightningDataModule):
         base = self.base
         sampler = PatchBatchSampler(dataset.categories, base.batch_size, base.balance, base.samples_per_epoch, base.seed)
         sampler.set_epoch(epoch)
+        if self._resume is not None and self._resume[0] == epoch:
+            # every loader of the resumed epoch (the one made to count steps and the one trained on) starts there
+            sampler.start_at(*self._resume)
         return base._loader(dataset, sampler)
+
+    def resume_at(self, epoch: int, batch: int) -> None:
+        """The epoch and batch a resumed stage continues at (:meth:`PatchDataModule.resume_at`); this module
+        makes a loader per epoch, so the position applies to the loaders of that epoch."""
+        self._resume = (int(epoch), int(batch))
 
     def val_dataloader(self):
         return self.base.val_dataloader()

@@ -84,6 +84,13 @@ class PatchBatchSampler:
     seed
         The epoch's draw depends on ``(seed, epoch)`` only (Lightning calls
         :meth:`set_epoch`), so runs are reproducible and workers agree.
+
+    Notes
+    -----
+    A run resumed inside an epoch (:meth:`start_at`) draws that epoch's order again and yields it from the
+    first batch not yet trained on, so the resumed run sees exactly the batches the uninterrupted one would.
+    Lightning alone cannot: it restores its loops' counters but iterates a plain sampler from the start,
+    training again on the batches before the checkpoint and never on as many after it.
     """
 
     def __init__(
@@ -99,11 +106,28 @@ class PatchBatchSampler:
         self.samples = len(self.categories) if samples is None else int(samples)
         self.seed = int(seed)
         self.epoch = 0
+        self._start: tuple[int, int] | None = None  # (epoch, batch) of a resumed epoch's first iteration
         present = np.unique(self.categories)
         self._members = [np.flatnonzero(self.categories == c) for c in present]
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
+
+    def start_at(self, epoch: int, batch: int) -> None:
+        """Resume inside ``epoch``: its next iteration starts at ``batch`` (those before it were trained on).
+
+        Also sets the epoch, so a loader whose workers draw indices before Lightning's ``set_epoch`` (the
+        iterator is made when the trainer counts its steps) draws this epoch's order, not epoch 0's. Only
+        the first iteration of that epoch is shortened; ``len()`` stays the whole epoch's, as Lightning's
+        restored batch counter expects.
+        """
+        epoch, batch = int(epoch), int(batch)
+        if epoch < 0 or not 0 <= batch <= len(self):
+            raise ValueError(f"cannot start epoch {epoch} at batch {batch}: an epoch here has {len(self)} batches")
+        if batch == len(self):  # saved at the epoch's last batch: the next epoch starts whole
+            epoch, batch = epoch + 1, 0
+        self.epoch = epoch
+        self._start = (epoch, batch) if batch else None
 
     def draw(self) -> np.ndarray:
         """The epoch's ``samples`` dataset positions, (samples,) int64."""
@@ -124,6 +148,10 @@ class PatchBatchSampler:
 
     def __iter__(self) -> Iterator[np.ndarray]:
         order = self.draw()
-        for k in range(len(self)):
+        first = 0
+        if self._start is not None and self._start[0] == self.epoch:
+            first = self._start[1]
+        self._start = None
+        for k in range(first, len(self)):
             # Sorted positions read the memory-mapped arrays front to back.
             yield np.sort(order[k * self.batch_size : (k + 1) * self.batch_size])

@@ -16,7 +16,10 @@ stage so far, all sessions of a resumed run: the x axis of the learning curves,
 
 from __future__ import annotations
 
+import logging
+import re
 import time
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -28,6 +31,10 @@ from torch import Tensor, nn
 from ..metrics import NormalAngleError
 from ..models import create_model, decode_normal
 from ..models.compile import compile_training
+
+log = logging.getLogger(__name__)
+#: The start of what Lightning says when it resumes inside an epoch with a loader it cannot position.
+_LIGHTNING_RESTART_WARNING = "You're resuming from a checkpoint that ended before the epoch ended"
 
 
 class StageModule(L.LightningModule):
@@ -77,6 +84,8 @@ class StageModule(L.LightningModule):
         self.val_angle = NormalAngleError()
         self._epoch_start = 0.0
         self._epoch_samples = 0
+        self._epoch_batches = 0  # training batches of the current epoch done (Lightning's batch_idx + 1)
+        self._resumed_rng: Tensor | None = None  # the torch RNG state of a loaded checkpoint, set at on_train_start
         # CPU seconds of earlier sessions of this run (restored from the checkpoint) and where this one started.
         self._cpu_before = 0.0
         self._cpu_start = time.process_time()
@@ -120,16 +129,46 @@ class StageModule(L.LightningModule):
         checkpoint["hypermd_cpu_seconds"] = self.cpu_seconds()
         checkpoint["hypermd_start_cpu_seconds"] = self.start_cpu_seconds
         checkpoint["hypermd_start_runs"] = [dict(run) for run in self.start_runs]
+        if self._trainer is not None:
+            # Where the training stands (the epoch and how many of its batches are done) and the torch RNG
+            # (dropout) for the next batch: a resumed stage continues with the very batches and draws the
+            # uninterrupted run would use (on_load_checkpoint, on_train_start).
+            checkpoint["hypermd_position"] = {
+                "epoch": int(self.current_epoch),
+                "batches": int(self._epoch_batches),
+                "torch_rng": torch.get_rng_state(),
+            }
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         self._cpu_before = float(checkpoint.get("hypermd_cpu_seconds", 0.0))
         self._cpu_start = time.process_time()
         self.start_cpu_seconds = float(checkpoint.get("hypermd_start_cpu_seconds", self.start_cpu_seconds))
         self.start_runs = [dict(run) for run in checkpoint.get("hypermd_start_runs", self.start_runs)]
+        position = checkpoint.get("hypermd_position")  # absent in checkpoints of hypermd before it
+        if position is None or self._trainer is None:
+            return
+        self._epoch_batches = int(position["batches"])
+        self._resumed_rng = position["torch_rng"]
+        data = self.trainer.datamodule
+        if self._epoch_batches and hasattr(data, "resume_at"):
+            # Lightning restores the module before it makes (or, for a module asked to count the steps, uses)
+            # the training loader, so the loader starts at the first batch not trained on
+            data.resume_at(int(position["epoch"]), self._epoch_batches)
+            # Lightning warns that a loader it cannot position starts the epoch again; this one does not. fit
+            # and the cascade call trainer.fit inside warnings.catch_warnings(), which scopes this to the call.
+            warnings.filterwarnings("ignore", message=re.escape(_LIGHTNING_RESTART_WARNING))
+            log.info("resuming epoch %d at its batch %d: the batches before it are not drawn again",
+                     int(position["epoch"]) + 1, self._epoch_batches + 1)
+
+    def on_train_start(self) -> None:
+        if self._resumed_rng is not None:
+            torch.set_rng_state(self._resumed_rng)
+            self._resumed_rng = None
 
     def on_train_epoch_start(self) -> None:
         self._epoch_start = time.perf_counter()
         self._epoch_samples = 0
+        self._epoch_batches = 0
 
     def _step(self, batch: Mapping[str, Tensor], stage: str) -> Tensor:
         out = self.predict(batch)
@@ -141,6 +180,7 @@ class StageModule(L.LightningModule):
 
     def training_step(self, batch: Mapping[str, Tensor], batch_idx: int) -> Tensor:
         self._epoch_samples += len(batch["target"])
+        self._epoch_batches = batch_idx + 1  # Lightning numbers a resumed epoch's batches on from the checkpoint's
         return self._step(batch, "train")
 
     def validation_step(self, batch: Mapping[str, Tensor], batch_idx: int) -> None:

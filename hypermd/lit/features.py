@@ -20,6 +20,8 @@ from torch import Tensor
 from torch.utils.data import DataLoader, Dataset
 from tqdm.auto import tqdm
 
+from ..data.sampling import PatchBatchSampler
+
 FEATURE_KEYS = ("h", "target", "alpha", "category")
 
 
@@ -130,24 +132,35 @@ def extract_features(net: torch.nn.Module, loader: Iterable[Mapping[str, Tensor]
 
 
 class FeatureDataModule(L.LightningDataModule):
-    """Train/val loaders over cached features (shuffled training batches)."""
+    """Train/val loaders over cached features.
+
+    Each training epoch is a permutation drawn from ``(seed, epoch)`` alone
+    (:class:`~hypermd.data.sampling.PatchBatchSampler` without balancing; the last incomplete batch is
+    dropped unless it is the only one), not from a generator carried from epoch to epoch, so a stage resumed
+    in a later session, inside an epoch or at its end, trains on the batches the uninterrupted run would
+    (:meth:`resume_at`).
+    """
 
     def __init__(self, train: FeatureDataset, val: FeatureDataset, batch_size: int = 1024, seed: int = 0) -> None:
         super().__init__()
         self.train_set, self.val_set = train, val
         self.batch_size = batch_size
         self.seed = seed
+        self._resume: tuple[int, int] | None = None
+        self._train_sampler: PatchBatchSampler | None = None
 
     def train_dataloader(self) -> DataLoader:
-        generator = torch.Generator().manual_seed(self.seed)
-        return DataLoader(
-            self.train_set,
-            batch_size=self.batch_size,
-            shuffle=True,
-            drop_last=len(self.train_set) > self.batch_size,
-            generator=generator,
-            collate_fn=_as_batch,
-        )
+        sampler = PatchBatchSampler(self.train_set.tensors["category"].numpy(), self.batch_size, "none", seed=self.seed)
+        if self._resume is not None:
+            sampler.start_at(*self._resume)
+        self._train_sampler = sampler
+        return DataLoader(self.train_set, batch_size=None, sampler=sampler, collate_fn=_as_batch)
+
+    def resume_at(self, epoch: int, batch: int) -> None:
+        """Continue the training loader at ``batch`` of ``epoch`` (as ``PatchDataModule.resume_at``)."""
+        self._resume = (int(epoch), int(batch))
+        if self._train_sampler is not None:
+            self._train_sampler.start_at(*self._resume)
 
     def val_dataloader(self) -> DataLoader:
         return DataLoader(self.val_set, batch_size=4 * self.batch_size, shuffle=False, collate_fn=_as_batch)

@@ -1,0 +1,174 @@
+"""A stage resumed inside an epoch trains on exactly the batches, and with the draws, of the uninterrupted run."""
+
+from __future__ import annotations
+
+import os
+import signal
+import warnings
+
+import numpy as np
+import pytest
+import torch
+from lightning.pytorch.callbacks import Callback
+from test_fit import fit_cfg, mesh_folder  # noqa: F401  (mesh_folder is a fixture)
+
+from hypermd.data.sampling import PatchBatchSampler
+from hypermd.lit.base import _LIGHTNING_RESTART_WARNING
+from hypermd.lit.features import FeatureDataModule, FeatureDataset
+
+
+def _batches(sampler: PatchBatchSampler) -> list[np.ndarray]:
+    return [b.copy() for b in sampler]
+
+
+@pytest.mark.parametrize("balance", ["none", "category"])
+def test_start_at_yields_the_rest_of_that_epoch_then_whole_epochs(balance):
+    categories = np.random.default_rng(0).integers(1, 13, size=1000)
+    whole = PatchBatchSampler(categories, 64, balance, seed=3)
+    whole.set_epoch(4)
+    epoch4 = _batches(whole)
+    whole.set_epoch(5)
+    epoch5 = _batches(whole)
+    resumed = PatchBatchSampler(categories, 64, balance, seed=3)
+    resumed.start_at(4, 6)
+    assert resumed.epoch == 4 and len(resumed) == len(epoch4) == 15  # len stays the whole epoch's
+    tail = _batches(resumed)
+    assert len(tail) == 9 and all(np.array_equal(a, b) for a, b in zip(tail, epoch4[6:]))
+    again = _batches(resumed)  # the start applies once: the same epoch iterated again is whole
+    assert len(again) == 15 and all(np.array_equal(a, b) for a, b in zip(again, epoch4))
+    resumed.set_epoch(5)
+    assert all(np.array_equal(a, b) for a, b in zip(_batches(resumed), epoch5))
+
+
+def test_start_at_an_epochs_end_starts_the_next_whole_and_bad_positions_are_refused():
+    sampler = PatchBatchSampler(np.ones(100, dtype=int), 10, seed=0)
+    sampler.start_at(2, 10)  # saved after the epoch's last batch
+    assert sampler.epoch == 3 and len(_batches(sampler)) == 10
+    sampler.start_at(2, 4)
+    sampler.set_epoch(3)  # iterated for another epoch than the start's: whole
+    assert len(_batches(sampler)) == 10
+    for epoch, batch in ((0, 11), (0, -1), (-1, 0)):
+        with pytest.raises(ValueError, match=f"cannot start epoch {epoch} at batch {batch}: an epoch here has 10 batches"):
+            sampler.start_at(epoch, batch)
+
+
+def test_feature_epochs_are_permutations_of_seed_and_epoch():
+    n = 300
+    rows = {"h": torch.arange(n, dtype=torch.float32)[:, None], "target": torch.zeros(n, 3),
+            "alpha": torch.zeros(n, 2), "category": torch.ones(n, dtype=torch.long)}
+    data = FeatureDataModule(FeatureDataset(rows), FeatureDataset(rows), batch_size=64, seed=1)
+    loader = data.train_dataloader()
+
+    def epoch(loader, e):
+        loader.sampler.set_epoch(e)
+        return [b["h"][:, 0].long() for b in loader]
+
+    first, second = epoch(loader, 0), epoch(loader, 1)
+    seen = torch.cat(first)
+    assert len(first) == 4 and len(seen) == 256 and len(set(seen.tolist())) == 256  # drops the short last batch
+    assert not torch.equal(seen, torch.cat(second))
+    again = FeatureDataModule(FeatureDataset(rows), FeatureDataset(rows), batch_size=64, seed=1)
+    again.resume_at(1, 3)  # as a stage resumed after 3 batches of its second epoch
+    tail = epoch(again.train_dataloader(), 1)
+    assert len(tail) == 1 and torch.equal(tail[0], second[3])
+
+
+class _TerminateAt(Callback):
+    """SIGTERM at one training batch of one stage's second epoch, as a scheduler would stop the run."""
+
+    def __init__(self, stage: int, batch: int) -> None:
+        self.stage, self.batch = stage, batch
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        if pl_module.stage == self.stage and trainer.current_epoch == 1 and batch_idx == self.batch:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+
+@pytest.mark.parametrize("model, stage", [("gcn_denoiser", 1), ("hyper_md", 2)])
+def test_a_stage_resumed_inside_an_epoch_ends_as_the_uninterrupted_run(tmp_path, mesh_folder, monkeypatch, caplog, model, stage):
+    import hypermd.fit as fit
+
+    # last.ckpt after every step, so the interrupted run's is the batch the signal came in
+    overrides = (f"model={model}", "trainer.max_epochs=2", "reuse_stage1=false", "callbacks.last.every_n_train_steps=1",
+                 "stages.stage2.batch_size=64", "stages.stage3.batch_size=64")  # several feature batches per epoch
+    fit.train(fit_cfg(tmp_path / "whole", mesh_folder, *overrides))
+    made = fit._trainer
+
+    def with_terminate(*args, **kwargs):
+        trainer = made(*args, **kwargs)
+        trainer.callbacks.append(_TerminateAt(stage, batch=1))
+        return trainer
+
+    monkeypatch.setattr(fit, "_trainer", with_terminate)
+    cfg = fit_cfg(tmp_path / "cut", mesh_folder, *overrides)
+    with pytest.raises(SystemExit):
+        fit.train(cfg)
+    saved = torch.load(tmp_path / "cut" / "run" / f"stage{stage}" / "last.ckpt", weights_only=True)
+    assert {k: saved["hypermd_position"][k] for k in ("epoch", "batches")} == {"epoch": 1, "batches": 2}
+    monkeypatch.setattr(fit, "_trainer", made)
+    with warnings.catch_warnings(record=True) as caught, caplog.at_level("INFO", logger="hypermd.lit.base"):
+        warnings.simplefilter("always")
+        fit.train(cfg)
+    assert not [w for w in caught if _LIGHTNING_RESTART_WARNING in str(w.message)]
+    assert "resuming epoch 2 at its batch 3" in caplog.text
+    for name in [f"stage{s}" for s in ((1,) if model == "gcn_denoiser" else (1, 2, 3))]:
+        whole = torch.load(tmp_path / "whole" / "run" / name / "final.ckpt", weights_only=True)["state_dict"]
+        resumed = torch.load(tmp_path / "cut" / "run" / name / "final.ckpt", weights_only=True)["state_dict"]
+        assert whole.keys() == resumed.keys()
+        for key in whole:
+            assert torch.equal(whole[key], resumed[key]), f"{name} {key}"
+
+
+def test_a_checkpoint_without_a_position_still_resumes_with_lightnings_warning(tmp_path, mesh_folder, monkeypatch):
+    # checkpoints written before the position was saved: Lightning's own resume, and its warning, as before
+    import hypermd.fit as fit
+
+    overrides = ("model=gcn_denoiser", "trainer.max_epochs=2", "reuse_stage1=false", "callbacks.last.every_n_train_steps=1")
+    made = fit._trainer
+
+    def with_terminate(*args, **kwargs):
+        trainer = made(*args, **kwargs)
+        trainer.callbacks.append(_TerminateAt(1, batch=1))
+        return trainer
+
+    monkeypatch.setattr(fit, "_trainer", with_terminate)
+    cfg = fit_cfg(tmp_path, mesh_folder, *overrides)
+    with pytest.raises(SystemExit):
+        fit.train(cfg)
+    last = tmp_path / "run" / "stage1" / "last.ckpt"
+    old = torch.load(last, weights_only=True)
+    del old["hypermd_position"]
+    torch.save(old, last)  # unsealed, as older checkpoints are
+    monkeypatch.setattr(fit, "_trainer", made)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        summary = fit.train(cfg)
+    assert [w for w in caught if _LIGHTNING_RESTART_WARNING in str(w.message)]
+    assert summary["stages"]["stage1"]["val_angle"] > 0
+
+
+def test_fresh_noise_resumed_inside_an_epoch_ends_as_the_uninterrupted_run(tmp_path, meshes, monkeypatch):
+    # fresh noise makes a loader per epoch (and one more to count the steps): each loader of the resumed epoch starts there
+    import hypermd.fit as fit
+    from test_fresh import fresh_cfg
+
+    overrides = ("data.fresh.patches_per_mesh=48", "stages.stage1.epochs=2", "trainer.max_epochs=2", "reuse_stage1=false",
+                 "callbacks.last.every_n_train_steps=1")
+    fit.train(fresh_cfg(tmp_path / "whole", meshes, *overrides))
+    made = fit._trainer
+
+    def with_terminate(*args, **kwargs):
+        trainer = made(*args, **kwargs)
+        trainer.callbacks.append(_TerminateAt(1, batch=1))
+        return trainer
+
+    monkeypatch.setattr(fit, "_trainer", with_terminate)
+    cfg = fresh_cfg(tmp_path / "cut", meshes, *overrides)
+    with pytest.raises(SystemExit):
+        fit.train(cfg)
+    monkeypatch.setattr(fit, "_trainer", made)
+    fit.train(cfg)
+    whole = torch.load(tmp_path / "whole" / "run" / "stage1" / "final.ckpt", weights_only=True)["state_dict"]
+    resumed = torch.load(tmp_path / "cut" / "run" / "stage1" / "final.ckpt", weights_only=True)["state_dict"]
+    for key in whole:
+        assert torch.equal(whole[key], resumed[key]), key
