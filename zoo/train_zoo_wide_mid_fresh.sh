@@ -32,6 +32,9 @@
 #   bash zoo/train_zoo_wide_mid_fresh.sh hyper_md_long  hyper_md's stages 2 + 3 and the cascade on that N_D, as the
 #                                                   hyper_md step: hyper_md.wide_mid_fresh7 and hyper_md.wide_mid_fresh7_cascade
 #   bash zoo/train_zoo_wide_mid_fresh.sh cascade_long   the same from the search on
+#   bash zoo/train_zoo_wide_mid_fresh.sh nd_alone_long  N_D alone on that stage 1 (runs/curve/mid_cont7_fresh, from the
+#                                                   stage-1 store), hyper_md_no_hypernet.wide_mid_fresh7, with
+#                                                   hyper_md.wide_mid_fresh's schedule (against 5.717 for mid_cont6_fresh's)
 # (2026-12-21: the N_D ended at validation 7.27 against 7.35; alone it scores 5.729 held out against the three-copy
 # N_D's 5.795, pairs 4.336 against 4.368; 424.7 CPU-minutes with the chain. Stop 31, on mid_cont6_fresh: hyper_md
 # validation 7.118 / 7.034 after stages 2 / 3 (copies3: 7.215 / 7.125), held out 5.593; its cascade 5.488 against the
@@ -81,5 +84,14 @@ case "${1:-}" in
     python -m hypermd.publish --retune hyper_md_no_hypernet.wide_mid_fresh_cont6 --schedule-from hyper_md.wide_mid_fresh \
       --test "$T" >> $L/publish_hyper_md_no_hypernet_cont6.log 2>&1
     python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more|stage1_long|hyper_md|cascade|hyper_md_long|cascade_long|nd_alone_more" >&2; exit 2 ;;
+  nd_alone_long)
+    python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md_no_hypernet data.noise.copies=3 \
+      init_from=runs/curve/mid_cont6_fresh/stage1/final.ckpt stages.stage1.epochs=24 stages.stage1.lr=2e-4 \
+      data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=30 threads=1 \
+      hydra.run.dir=$L/hyper_md_no_hypernet_cont7 >> $L/hyper_md_no_hypernet_cont7.log 2>&1
+    python -m hypermd.publish $L/hyper_md_no_hypernet_cont7 --tag wide_mid_fresh7 --no-tune >> $L/publish_hyper_md_no_hypernet_cont7.log 2>&1
+    python -m hypermd.publish --retune hyper_md_no_hypernet.wide_mid_fresh7 --schedule-from hyper_md.wide_mid_fresh \
+      --test "$T" >> $L/publish_hyper_md_no_hypernet_cont7.log 2>&1
+    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more|stage1_long|hyper_md|cascade|hyper_md_long|cascade_long|nd_alone_more|nd_alone_long" >&2; exit 2 ;;
 esac

@@ -15,7 +15,8 @@ The `*.wide_mid_fresh*` entries' stage 1 (runs/curve/mid_cont5_fresh, zoo/train_
 mid_cont4_copies3; its checkpoint's start record counts mid_cont4_copies3, mid_cont3_copies2 and mid_cont2 (254.1
 CPU-minutes), but not mid_cont2's own chain (104.1): added the same way; so for heads on its continuation
 runs/curve/mid_cont6_fresh (zoo/train_zoo_wide_mid_fresh.sh hyper_md), whose start record counts mid_cont5_fresh and
-that record.
+that record; and for those on runs/curve/mid_cont7_fresh (stage1_long, hyper_md_long, nd_alone_long), whose start
+record counts mid_cont6_fresh and the runs before it back to mid_cont2.
 Since stop 31 fit itemises a continued stage 1's chain itself (``start_runs``, saved with every checkpoint): a stage 1
 continued from a checkpoint trained after that carries its runs, and only the chains through these older files need
 this script.
@@ -34,6 +35,7 @@ STAGE1_COPIES2 = "runs/curve/mid_cont3_copies2/stage1/final.ckpt"
 STAGE1_COPIES3 = "runs/curve/mid_cont4_copies3/stage1/final.ckpt"
 STAGE1_FRESH = "runs/curve/mid_cont5_fresh/stage1/final.ckpt"
 STAGE1_FRESH2 = "runs/curve/mid_cont6_fresh/stage1/final.ckpt"
+STAGE1_FRESH3 = "runs/curve/mid_cont7_fresh/stage1/final.ckpt"
 chain = zoo.entries()["hyper_md.wide_mid_long2"].metrics["training"]["stage1"]  # mended already
 
 
@@ -54,12 +56,14 @@ def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
         # and its chain is the one of hyper_md.wide_mid_long2's stage 1 (the same file)
         stage1.update(start=chain["start"], start_cpu_minutes=chain["start_cpu_minutes"], start_chain=chain["start_chain"])
         return _add(entry, training, stage1, chain["start_cpu_minutes"])
-    if stage1.get("from") in (STAGE1_FRESH, STAGE1_FRESH2) or stage1.get("start") in (STAGE1_COPIES3, STAGE1_FRESH):
-        # stage 1 is mid_cont5_fresh (or its continuation): the start record counts every run back to mid_cont2
+    if stage1.get("from") in (STAGE1_FRESH, STAGE1_FRESH2, STAGE1_FRESH3) or stage1.get("start") in (STAGE1_COPIES3, STAGE1_FRESH, STAGE1_FRESH2):
+        # stage 1 is mid_cont5_fresh (or a continuation of it): the start record counts every run back to mid_cont2
         start = stage1.get("start_cpu_minutes", 0.0)
         runs = "runs/curve/mid_cont4_copies3, runs/curve/mid_cont3_copies2 and runs/curve/mid_cont2"
-        if stage1.get("from") == STAGE1_FRESH2 or stage1.get("start") == STAGE1_FRESH:
+        if stage1.get("from") in (STAGE1_FRESH2, STAGE1_FRESH3) or stage1.get("start") in (STAGE1_FRESH, STAGE1_FRESH2):
             runs = "runs/curve/mid_cont5_fresh, " + runs
+        if stage1.get("from") == STAGE1_FRESH3 or stage1.get("start") == STAGE1_FRESH2:
+            runs = "runs/curve/mid_cont6_fresh, " + runs
         stage1["start_chain"] = f"{runs} ({start:.1f} CPU-min) after {chain['start_chain']}"
         stage1["start_cpu_minutes"] = start + chain["start_cpu_minutes"]
         return _add(entry, training, stage1, chain["start_cpu_minutes"])
