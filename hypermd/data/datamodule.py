@@ -257,7 +257,7 @@ class PatchDataModule(L.LightningDataModule):
     def resume_at(self, epoch: int, batch: int) -> None:
         """A stage resumed from a checkpoint saved after ``batch`` batches of ``epoch``: the training loader
         continues there (:meth:`PatchBatchSampler.start_at`), also when it was made before the checkpoint
-        was read. The stage's module calls this as its checkpoint loads (``BaseStage.on_load_checkpoint``)."""
+        was read. The stage's module calls this as its checkpoint loads (``StageModule.on_load_checkpoint``)."""
         self._resume = (int(epoch), int(batch))
         if self._train_sampler is not None:
             self._train_sampler.start_at(*self._resume)
