@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import os
-import signal
 import warnings
 
 import numpy as np
 import pytest
 import torch
-from lightning.pytorch.callbacks import Callback
+from test_ecosystem import _Terminate
 from test_fit import fit_cfg, mesh_folder  # noqa: F401  (mesh_folder is a fixture)
 
 from hypermd.data.sampling import PatchBatchSampler
@@ -73,15 +71,19 @@ def test_feature_epochs_are_permutations_of_seed_and_epoch():
     assert len(tail) == 1 and torch.equal(tail[0], second[3])
 
 
-class _TerminateAt(Callback):
-    """SIGTERM at one training batch of one stage's second epoch, as a scheduler would stop the run."""
+def _stop_inside_epoch_2(fit, monkeypatch, cfg, stage: int) -> None:
+    """Run ``cfg`` until SIGTERM comes after batch 2 of stage ``stage``'s second epoch (fit exits 143)."""
+    made = fit._trainer
 
-    def __init__(self, stage: int, batch: int) -> None:
-        self.stage, self.batch = stage, batch
+    def with_terminate(*args, **kwargs):
+        trainer = made(*args, **kwargs)
+        trainer.callbacks.append(_Terminate(stage, batch=1))
+        return trainer
 
-    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
-        if pl_module.stage == self.stage and trainer.current_epoch == 1 and batch_idx == self.batch:
-            os.kill(os.getpid(), signal.SIGTERM)
+    monkeypatch.setattr(fit, "_trainer", with_terminate)
+    with pytest.raises(SystemExit):
+        fit.train(cfg)
+    monkeypatch.setattr(fit, "_trainer", made)
 
 
 @pytest.mark.parametrize("model, stage", [("gcn_denoiser", 1), ("hyper_md", 2)])
@@ -92,20 +94,10 @@ def test_a_stage_resumed_inside_an_epoch_ends_as_the_uninterrupted_run(tmp_path,
     overrides = (f"model={model}", "trainer.max_epochs=2", "reuse_stage1=false", "callbacks.last.every_n_train_steps=1",
                  "stages.stage2.batch_size=64", "stages.stage3.batch_size=64")  # several feature batches per epoch
     fit.train(fit_cfg(tmp_path / "whole", mesh_folder, *overrides))
-    made = fit._trainer
-
-    def with_terminate(*args, **kwargs):
-        trainer = made(*args, **kwargs)
-        trainer.callbacks.append(_TerminateAt(stage, batch=1))
-        return trainer
-
-    monkeypatch.setattr(fit, "_trainer", with_terminate)
     cfg = fit_cfg(tmp_path / "cut", mesh_folder, *overrides)
-    with pytest.raises(SystemExit):
-        fit.train(cfg)
+    _stop_inside_epoch_2(fit, monkeypatch, cfg, stage)
     saved = torch.load(tmp_path / "cut" / "run" / f"stage{stage}" / "last.ckpt", weights_only=True)
     assert {k: saved["hypermd_position"][k] for k in ("epoch", "batches")} == {"epoch": 1, "batches": 2}
-    monkeypatch.setattr(fit, "_trainer", made)
     with warnings.catch_warnings(record=True) as caught, caplog.at_level("INFO", logger="hypermd.lit.base"):
         warnings.simplefilter("always")
         fit.train(cfg)
@@ -124,22 +116,12 @@ def test_a_checkpoint_without_a_position_still_resumes_with_lightnings_warning(t
     import hypermd.fit as fit
 
     overrides = ("model=gcn_denoiser", "trainer.max_epochs=2", "reuse_stage1=false", "callbacks.last.every_n_train_steps=1")
-    made = fit._trainer
-
-    def with_terminate(*args, **kwargs):
-        trainer = made(*args, **kwargs)
-        trainer.callbacks.append(_TerminateAt(1, batch=1))
-        return trainer
-
-    monkeypatch.setattr(fit, "_trainer", with_terminate)
     cfg = fit_cfg(tmp_path, mesh_folder, *overrides)
-    with pytest.raises(SystemExit):
-        fit.train(cfg)
+    _stop_inside_epoch_2(fit, monkeypatch, cfg, 1)
     last = tmp_path / "run" / "stage1" / "last.ckpt"
     old = torch.load(last, weights_only=True)
     del old["hypermd_position"]
     torch.save(old, last)  # unsealed, as older checkpoints are
-    monkeypatch.setattr(fit, "_trainer", made)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         summary = fit.train(cfg)
@@ -155,18 +137,8 @@ def test_fresh_noise_resumed_inside_an_epoch_ends_as_the_uninterrupted_run(tmp_p
     overrides = ("data.fresh.patches_per_mesh=48", "stages.stage1.epochs=2", "trainer.max_epochs=2", "reuse_stage1=false",
                  "callbacks.last.every_n_train_steps=1")
     fit.train(fresh_cfg(tmp_path / "whole", meshes, *overrides))
-    made = fit._trainer
-
-    def with_terminate(*args, **kwargs):
-        trainer = made(*args, **kwargs)
-        trainer.callbacks.append(_TerminateAt(1, batch=1))
-        return trainer
-
-    monkeypatch.setattr(fit, "_trainer", with_terminate)
     cfg = fresh_cfg(tmp_path / "cut", meshes, *overrides)
-    with pytest.raises(SystemExit):
-        fit.train(cfg)
-    monkeypatch.setattr(fit, "_trainer", made)
+    _stop_inside_epoch_2(fit, monkeypatch, cfg, 1)
     fit.train(cfg)
     whole = torch.load(tmp_path / "whole" / "run" / "stage1" / "final.ckpt", weights_only=True)["state_dict"]
     resumed = torch.load(tmp_path / "cut" / "run" / "stage1" / "final.ckpt", weights_only=True)["state_dict"]
