@@ -31,7 +31,8 @@ trained on, with the dropout draws the run would have made, so it ends with the
 weights of the uninterrupted run (``tests/test_resume.py``: equal tensors, for
 stage 1 on the cache and on fresh noise, and for stage 2). Lightning alone would
 iterate the epoch from its start, training again on its first batches and never
-on as many of its last. Checkpoints from before this record resume as before.
+on as many of its last. Checkpoints from before this record, and runs of several
+processes (DDP), resume that way.
 
 Integrity: every checkpoint (``last.ckpt``, ``best-*.ckpt``, ``final.ckpt``)
 is written sealed and atomically by :class:`hypermd.atomic.SealedCheckpointIO`

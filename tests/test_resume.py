@@ -144,3 +144,20 @@ def test_fresh_noise_resumed_inside_an_epoch_ends_as_the_uninterrupted_run(tmp_p
     resumed = torch.load(tmp_path / "cut" / "run" / "stage1" / "final.ckpt", weights_only=True)["state_dict"]
     for key in whole:
         assert torch.equal(whole[key], resumed[key]), key
+
+
+def test_a_run_of_several_processes_leaves_the_loader_and_rng_alone():
+    # under DDP the distributed sampler Lightning wraps around the batch sampler expects whole epochs
+    from types import SimpleNamespace
+
+    from hypermd.lit import STAGES
+
+    calls = []
+    module = STAGES[1](model="gcn_denoiser")
+    checkpoint = {"hypermd_position": {"epoch": 1, "batches": 3, "torch_rng": torch.get_rng_state()}}
+    for world, expected in ((2, []), (1, [(1, 3)])):
+        module._trainer = SimpleNamespace(world_size=world, datamodule=SimpleNamespace(resume_at=lambda *a: calls.append(a)))
+        module._resumed_rng = None
+        module.on_load_checkpoint(checkpoint)
+        assert calls == expected and (module._resumed_rng is None) == (world > 1)
+        calls.clear()

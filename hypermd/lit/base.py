@@ -145,7 +145,10 @@ class StageModule(L.LightningModule):
         self.start_cpu_seconds = float(checkpoint.get("hypermd_start_cpu_seconds", self.start_cpu_seconds))
         self.start_runs = [dict(run) for run in checkpoint.get("hypermd_start_runs", self.start_runs)]
         position = checkpoint.get("hypermd_position")  # absent in checkpoints of hypermd before it
-        if position is None or self._trainer is None:
+        if position is None or self._trainer is None or self.trainer.world_size > 1:
+            # One process only. Under DDP Lightning wraps the batch sampler in a distributed one that expects
+            # whole epochs, the count is one rank's batches, and the RNG saved is rank 0's: such a run resumes
+            # as Lightning resumes it (the epoch from its start, with its warning).
             return
         self._epoch_batches = int(position["batches"])
         self._resumed_rng = position["torch_rng"]
