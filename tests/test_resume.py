@@ -90,9 +90,10 @@ def _stop_inside_epoch_2(fit, monkeypatch, cfg, stage: int) -> None:
 def test_a_stage_resumed_inside_an_epoch_ends_as_the_uninterrupted_run(tmp_path, mesh_folder, monkeypatch, caplog, model, stage):
     import hypermd.fit as fit
 
-    # last.ckpt after every step, so the interrupted run's is the batch the signal came in
+    # last.ckpt after every step, so the interrupted run's is the batch the signal came in; several feature batches
+    # per epoch; one thread in both runs (the default follows the machine's load, and 1 or 2 threads may round apart)
     overrides = (f"model={model}", "trainer.max_epochs=2", "reuse_stage1=false", "callbacks.last.every_n_train_steps=1",
-                 "stages.stage2.batch_size=64", "stages.stage3.batch_size=64")  # several feature batches per epoch
+                 "stages.stage2.batch_size=64", "stages.stage3.batch_size=64", "threads=1")
     fit.train(fit_cfg(tmp_path / "whole", mesh_folder, *overrides))
     cfg = fit_cfg(tmp_path / "cut", mesh_folder, *overrides)
     _stop_inside_epoch_2(fit, monkeypatch, cfg, stage)
