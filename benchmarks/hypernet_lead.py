@@ -63,6 +63,8 @@ GROUPS: list[tuple[str, str, str, str | None, str | None]] = [
      None, "hyper_md_no_hypernet.wide_mid_copies3"),
     ("mid, then new noise every epoch (wide_mid_fresh)", "3.83M (all, 3 copies)", "hyper_md.wide_mid_fresh",
      None, "hyper_md_no_hypernet.wide_mid_fresh_cont6"),
+    ("mid, new noise for 24 epochs more (wide_mid_fresh7)", "3.83M (all, 3 copies)", "hyper_md.wide_mid_fresh7",
+     None, "hyper_md_no_hypernet.wide_mid_fresh7"),
 ]
 
 #: More rows of a group, by its hyper_md: (role, zoo name).

@@ -1,0 +1,7 @@
+- experiment=zoo_wide_mid
+- model=hyper_md
+- data.noise.copies=3
+- stage=[2,3]
+- init_from=runs/curve/mid_cont7_fresh/stage1/final.ckpt
+- features.max_patches=null
+- threads=2
