@@ -162,3 +162,17 @@ def test_a_run_of_several_processes_leaves_the_loader_and_rng_alone():
         module.on_load_checkpoint(checkpoint)
         assert calls == expected and (module._resumed_rng is None) == (world > 1)
         calls.clear()
+
+
+def test_a_position_reaches_a_sampler_made_before_it_and_only_its_epochs_loaders():
+    from hypermd.data.sampling import ResumePosition
+
+    categories = np.ones(100, dtype=int)
+    position = ResumePosition()
+    early = position.positioned(PatchBatchSampler(categories, 10, seed=0))  # made before the checkpoint is read
+    position.resume_at(2, 4)
+    assert early.epoch == 2 and len(_batches(early)) == 6
+    other = position.positioned(PatchBatchSampler(categories, 10, seed=0), for_epoch=3)  # a loader of another epoch
+    assert other.epoch == 0 and len(_batches(other)) == 10
+    same = position.positioned(PatchBatchSampler(categories, 10, seed=0), for_epoch=2)
+    assert len(_batches(same)) == 6

@@ -24,7 +24,7 @@ from ..geometry.agent import N_CATEGORIES
 from . import patches
 from .cache import CacheSettings, PatchArrays, build_cache
 from .fresh import FreshNoise
-from .sampling import BALANCE_MODES, PatchBatchSampler
+from .sampling import BALANCE_MODES, PatchBatchSampler, ResumePosition
 from .sources import MeshSource, NoiseProtocol
 
 
@@ -211,8 +211,7 @@ class PatchDataModule(L.LightningDataModule):
         self.arrays: PatchArrays | None = None
         self.train_dataset: PatchDataset | None = None
         self.val_dataset: PatchDataset | None = None
-        self._resume: tuple[int, int] | None = None  # (epoch, batch) a resumed stage starts at (resume_at)
-        self._train_sampler: PatchBatchSampler | None = None
+        self.position = ResumePosition()  # where a resumed stage's training loader starts (resume_at)
 
     def prepare_data(self) -> tuple[Path, bool]:
         """Build the cache if it is missing; returns its path and whether it was reused."""
@@ -249,18 +248,12 @@ class PatchDataModule(L.LightningDataModule):
         sampler = PatchBatchSampler(
             self.train_dataset.categories, self.batch_size, self.balance, self.samples_per_epoch, self.seed
         )
-        if self._resume is not None:
-            sampler.start_at(*self._resume)
-        self._train_sampler = sampler
-        return self._loader(self.train_dataset, sampler)
+        return self._loader(self.train_dataset, self.position.positioned(sampler))
 
     def resume_at(self, epoch: int, batch: int) -> None:
         """A stage resumed from a checkpoint saved after ``batch`` batches of ``epoch``: the training loader
-        continues there (:meth:`PatchBatchSampler.start_at`), also when it was made before the checkpoint
-        was read. The stage's module calls this as its checkpoint loads (``StageModule.on_load_checkpoint``)."""
-        self._resume = (int(epoch), int(batch))
-        if self._train_sampler is not None:
-            self._train_sampler.start_at(*self._resume)
+        continues there (:class:`~hypermd.data.sampling.ResumePosition`)."""
+        self.position.resume_at(epoch, batch)
 
     def held_out_meshes(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
         """The validation split's clean meshes (:func:`held_out_meshes`)."""

@@ -64,7 +64,7 @@ from ..geometry import face_normals, normalize_scale
 from .cache import _join_parts, _worker_init, copy_patches, remove_dead_folders, save_copy_parts
 from .cache_format import CacheSettings, PatchArrays
 from .facets import FacetContext, PatchSettings
-from .sampling import PatchBatchSampler
+from .sampling import PatchBatchSampler, ResumePosition
 
 __all__ = ["FreshNoise", "FreshNoiseData", "fresh_mesh_patches"]
 
@@ -194,7 +194,7 @@ class FreshNoiseData(L.LightningDataModule):
         self._cpu_counted: set[int] = set()
         self._built: tuple[int, PatchArrays] | None = None  # the last chunk: asked again, it is not built twice
         self._resumed_in: int | None = None  # the last epoch of a loaded record (load_state_dict)
-        self._resume: tuple[int, int] | None = None  # (epoch, batch) of a stage resumed inside an epoch
+        self.position = ResumePosition()  # (epoch, batch) of a stage resumed inside an epoch
 
     # -- building ----------------------------------------------------------------------------------------------
     def _submit(self, epoch: int) -> None:
@@ -265,15 +265,13 @@ class FreshNoiseData(L.LightningDataModule):
         base = self.base
         sampler = PatchBatchSampler(dataset.categories, base.batch_size, base.balance, base.samples_per_epoch, base.seed)
         sampler.set_epoch(epoch)
-        if self._resume is not None and self._resume[0] == epoch:
-            # every loader of the resumed epoch (the one made to count steps and the one trained on) starts there
-            sampler.start_at(*self._resume)
-        return base._loader(dataset, sampler)
+        # every loader of the resumed epoch (the one made to count steps and the one trained on) starts there
+        return base._loader(dataset, self.position.positioned(sampler, for_epoch=epoch))
 
     def resume_at(self, epoch: int, batch: int) -> None:
         """The epoch and batch a resumed stage continues at (:meth:`PatchDataModule.resume_at`); this module
         makes a loader per epoch, so the position applies to the loaders of that epoch."""
-        self._resume = (int(epoch), int(batch))
+        self.position.resume_at(epoch, batch)
 
     def val_dataloader(self):
         return self.base.val_dataloader()

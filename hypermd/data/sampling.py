@@ -155,3 +155,31 @@ class PatchBatchSampler:
         for k in range(first, len(self)):
             # Sorted positions read the memory-mapped arrays front to back.
             yield np.sort(order[k * self.batch_size : (k + 1) * self.batch_size])
+
+
+class ResumePosition:
+    """Where a resumed stage's training loaders start, for the data modules that make them.
+
+    The stage's module calls :meth:`resume_at` as its checkpoint loads (``StageModule.on_load_checkpoint``);
+    each loader's sampler goes through :meth:`positioned` as it is made. Lightning restores the module before
+    it makes a loader (single-device strategies), but a sampler made earlier is positioned too.
+    """
+
+    def __init__(self) -> None:
+        self.at: tuple[int, int] | None = None  # (epoch, batch)
+        self._made: list[tuple[PatchBatchSampler, int | None]] = []
+
+    def resume_at(self, epoch: int, batch: int) -> None:
+        self.at = (int(epoch), int(batch))
+        for sampler, for_epoch in self._made:
+            self._apply(sampler, for_epoch)
+
+    def positioned(self, sampler: PatchBatchSampler, for_epoch: int | None = None) -> PatchBatchSampler:
+        """``sampler`` started at the position; ``for_epoch``: a loader of that epoch only (one per epoch)."""
+        self._made = [(sampler, for_epoch)]
+        self._apply(sampler, for_epoch)
+        return sampler
+
+    def _apply(self, sampler: PatchBatchSampler, for_epoch: int | None) -> None:
+        if self.at is not None and for_epoch in (None, self.at[0]):
+            sampler.start_at(*self.at)

@@ -20,7 +20,7 @@ from torch import Tensor
 from torch.utils.data import DataLoader, Dataset
 from tqdm.auto import tqdm
 
-from ..data.sampling import PatchBatchSampler
+from ..data.sampling import PatchBatchSampler, ResumePosition
 
 FEATURE_KEYS = ("h", "target", "alpha", "category")
 
@@ -146,21 +146,15 @@ class FeatureDataModule(L.LightningDataModule):
         self.train_set, self.val_set = train, val
         self.batch_size = batch_size
         self.seed = seed
-        self._resume: tuple[int, int] | None = None
-        self._train_sampler: PatchBatchSampler | None = None
+        self.position = ResumePosition()
 
     def train_dataloader(self) -> DataLoader:
         sampler = PatchBatchSampler(self.train_set.tensors["category"].numpy(), self.batch_size, "none", seed=self.seed)
-        if self._resume is not None:
-            sampler.start_at(*self._resume)
-        self._train_sampler = sampler
-        return DataLoader(self.train_set, batch_size=None, sampler=sampler, collate_fn=_as_batch)
+        return DataLoader(self.train_set, batch_size=None, sampler=self.position.positioned(sampler), collate_fn=_as_batch)
 
     def resume_at(self, epoch: int, batch: int) -> None:
         """Continue the training loader at ``batch`` of ``epoch`` (as ``PatchDataModule.resume_at``)."""
-        self._resume = (int(epoch), int(batch))
-        if self._train_sampler is not None:
-            self._train_sampler.start_at(*self._resume)
+        self.position.resume_at(epoch, batch)
 
     def val_dataloader(self) -> DataLoader:
         return DataLoader(self.val_set, batch_size=4 * self.batch_size, shuffle=False, collate_fn=_as_batch)
