@@ -17,6 +17,9 @@ stage: null
 # Checkpoint of the previous stage, for `stage=2` / `stage=3`; for `stage=cascade` the first network
 # (a zoo name or model file; default: run_dir/model.pt).
 init_from: null
+# With init_from a stage-1 checkpoint of a narrower N_D (e.g. the mid preset's) and a wider model.kwargs.preset:
+# start the wider N_D as the narrower one, new units near zero (hypermd/models/widen.py), instead of from scratch.
+init_widen: false
 # Reuse a finished stage 1 with the same N_D, data and stage-1 settings from the shared store
 # (all Hyper-MD ablations and gcn_denoiser train the same N_D in stage 1).
 reuse_stage1: true
@@ -61,6 +64,7 @@ hydra:
         compile=true                                       stage 1 through torch.compile (about 1.4x on CPU)
         stage=2 init_from=PATH.ckpt                        one stage from a checkpoint
         stage=[2,3] init_from=STAGE1.ckpt                  the head's stages on a given N_D (one feature extraction)
+        model.kwargs.preset=large init_from=STAGE1.ckpt init_widen=true   a wider N_D grown from a narrower one
         stage=cascade init_from=ZOO_NAME|MODEL.pt          a second network on the first's output (model.pt with both)
         experiment=zoo_shared_cpu                          the zoo's recipe
         hydra/launcher=slurm -m ...                        submit to SLURM (pip install "hypermd[cluster]")

@@ -43,6 +43,7 @@ import torch
 from .atomic import IntegrityError, load_torch, load_torch_bytes, read_sealed, save_torch
 from .models import HyperMD, create_model
 from .models.hyper_md import trained_modules
+from .models.widen import widen_state, widths_of
 
 FORMAT = "hypermd-model/1"
 
@@ -192,7 +193,7 @@ def _build(path: Path, payload: dict[str, Any], state: dict[str, torch.Tensor], 
 
 
 
-def load_net_weights(net: torch.nn.Module, checkpoint: str | Path) -> int:
+def load_net_weights(net: torch.nn.Module, checkpoint: str | Path, widen: bool = False) -> int:
     """Copy into ``net`` the weights a stage checkpoint has trained; returns that stage.
 
     A stage-1 checkpoint of ``hyper_md`` also holds the untrained initial
@@ -200,6 +201,12 @@ def load_net_weights(net: torch.nn.Module, checkpoint: str | Path) -> int:
     The file's seal is verified (:func:`hypermd.atomic.load_torch`); an
     unsealed checkpoint of an older hypermd is accepted if it loads with
     ``weights_only``.
+
+    With ``widen``, a checkpoint whose N_D is narrower than ``net``'s starts
+    ``net``'s N_D through :func:`hypermd.models.widen.widen_state` (the same
+    function, new units near zero); only its N_D is taken, whatever its stage
+    (the later stages' modules are shaped by N_D's widths), and 1 is returned.
+    Without it, other widths are refused in one line that names them.
     """
     payload = load_torch(checkpoint, allow_unsealed=True)
     stage = int(payload.get("hypermd_stage", 3))
@@ -208,6 +215,7 @@ def load_net_weights(net: torch.nn.Module, checkpoint: str | Path) -> int:
         for k, v in payload["state_dict"].items()
         if k.startswith("net.") and k[len("net.") :].startswith(trained_modules(stage))
     }
+    state, stage = _fit_widths(net, state, stage, checkpoint, widen)
     result = net.load_state_dict(state, strict=False)
     if result.unexpected_keys:
         raise ValueError(f"{checkpoint}: weights {result.unexpected_keys[:3]} do not belong to model {type(net).__name__}")
@@ -215,3 +223,31 @@ def load_net_weights(net: torch.nn.Module, checkpoint: str | Path) -> int:
     if missing:
         raise ValueError(f"{checkpoint}: lacks the weights {missing[:3]} that its stage {stage} trains")
     return stage
+
+
+def _fit_widths(
+    net: torch.nn.Module, state: dict[str, torch.Tensor], stage: int, checkpoint: str | Path, widen: bool
+) -> tuple[dict[str, torch.Tensor], int]:
+    """``state`` as it is when its N_D has ``net``'s widths; widened (N_D only, stage 1) with ``widen``; else refused."""
+    prefix = "denoiser."
+    own = net.state_dict()
+    if not any(k.startswith(prefix) for k in own) or not any(k.startswith(prefix) for k in state):
+        return state, stage
+    if all(k not in own or own[k].shape == v.shape for k, v in state.items()) and not widen:
+        return state, stage
+    nd = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+    config = net.denoiser.config  # type: ignore[union-attr]
+    theirs = widths_of(nd)
+    if theirs == {f: getattr(config, f) for f in theirs}:
+        return state, stage  # the same widths (with widen: nothing to widen)
+    if not widen:
+        differ = ", ".join(f"{f} {theirs[f]} (model: {getattr(config, f)})" for f in theirs if theirs[f] != getattr(config, f))
+        raise ValueError(
+            f"{checkpoint}: its N_D has other widths than the model: {differ}; "
+            "to start a wider stage 1 from it, add init_widen=true (hypermd.models.widen)"
+        )
+    try:
+        wide = widen_state(nd, config)
+    except ValueError as exc:
+        raise ValueError(f"{checkpoint}: {exc}") from None
+    return {f"{prefix}{k}": v for k, v in wide.items()}, 1

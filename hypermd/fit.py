@@ -122,6 +122,8 @@ def stage1_key(cfg: DictConfig) -> str:
     what = {"kwargs": _container(cfg.model.kwargs), "data": data, "stage1": _container(cfg.stages.stage1), "trainer": trainer, "seed": cfg.seed}
     if cfg.get("init_from") is not None:
         what["init_from"] = sha256_of(Path(cfg.init_from))
+    if cfg.get("init_widen"):  # only when set: the keys of earlier entries stay as they were
+        what["init_widen"] = True
     blob = json.dumps(what, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -282,6 +284,8 @@ def preflight(cfg: DictConfig) -> None:
 
         if not torch.cuda.is_available():
             raise ValueError(f"trainer.accelerator={accelerator}: CUDA is not available on this machine (use trainer=cpu)")
+    if cfg.get("init_widen") and (cfg.init_from is None or is_cascade(cfg.stage)):
+        raise ValueError("init_widen=true starts a wider stage 1 from a narrower N_D: give init_from=STAGE1.ckpt and run stage 1")
     if cfg.init_from is not None and not (is_cascade(cfg.stage) and str(cfg.init_from) in zoo_entries()):
         problem = check_torch_file(Path(cfg.init_from), allow_unsealed=True)
         if problem is not None:
@@ -301,11 +305,16 @@ def _export_interrupted(cfg: DictConfig, run_dir: Path, stage: int, previous: Pa
     # a net whose heads are untrained (only stage 1 done) denoises as N_D alone
     arch = "gcn_denoiser" if payload_stage == 1 else cfg.model.name
     net = create_model(arch, **_container(cfg.model.kwargs))
-    load_net_weights(net, source)
+    load_net_weights(net, source, widen=_widens(cfg, source))
     schedule = _schedule(cfg)
     meta = {"data": _container(cfg.data), "stages": summary["stages"], "seed": cfg.seed, "interrupted": {"stage": stage, "from": str(source)}}
     save_model(run_dir / "model.pt", net, arch, _container(cfg.model.kwargs), schedule, meta=meta)
     return f"{run_dir / 'model.pt'} ({arch}, from {source.relative_to(run_dir) if source.is_relative_to(run_dir) else source})"
+
+
+def _widens(cfg: DictConfig, source: Path) -> bool:
+    """Whether loading ``source`` widens it: ``init_widen`` and ``source`` is the ``init_from`` file."""
+    return bool(cfg.get("init_widen")) and cfg.init_from is not None and Path(source) == Path(cfg.init_from)
 
 
 def _schedule(cfg: DictConfig) -> dict[str, Any]:
@@ -354,6 +363,8 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         start_from = run_dir / f"stage{before}" / "final.ckpt"
         if not start_from.exists():
             raise ValueError(f"stage {stages[0]} starts from stage {before}: give init_from=PATH of its checkpoint")
+    if cfg.get("init_widen") and stages[0] != 1:
+        raise ValueError(f"init_widen=true widens the N_D that stage 1 trains on; stage={cfg.stage} starts at stage {stages[0]}")
     run_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True)
 
@@ -399,7 +410,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             continue
         module = _module(cfg, stage)
         if previous is not None:
-            load_net_weights(module.net, previous)
+            load_net_weights(module.net, previous, widen=_widens(cfg, previous))
         start_record = _start_cpu(Path(cfg.init_from)) if stage == 1 and cfg.init_from is not None else None
         if start_record:  # saved with the stage's checkpoints: a continuation of it counts this too
             module.start_cpu_seconds = 60.0 * start_record.get("start_cpu_minutes", 0.0)

@@ -304,3 +304,28 @@ def test_stage1_key_ignores_progress_but_not_data(tmp_path, mesh_folder):
     assert stage1_key(fit_cfg(tmp_path, mesh_folder, "data.progress=true")) == base
     assert stage1_key(fit_cfg(tmp_path, mesh_folder, "data.faces_per_mesh=128")) != base
     assert stage1_key(fit_cfg(tmp_path, mesh_folder, "model=hyper_md_no_fine")) == base
+
+
+def test_a_wider_stage_1_grows_from_a_narrower_one_with_init_widen(tmp_path, mesh_folder):
+    from hypermd.models.widen import widen_state
+
+    narrow = ("+model.kwargs.static_widths=[16,16,16]", "+model.kwargs.dynamic_widths=[16,16,16]", "+model.kwargs.fusion_width=32")
+    train(fit_cfg(tmp_path / "a", mesh_folder, "model=gcn_denoiser", "reuse_stage1=false", *narrow))
+    start = tmp_path / "a" / "run" / "stage1" / "final.ckpt"
+    with pytest.raises(ValueError, match=r"final.ckpt: its N_D has other widths than the model: static_widths \(16, 16, 16\) \(model: \(32, 32, 32\)\).*init_widen=true"):
+        train(fit_cfg(tmp_path / "b", mesh_folder, "model=gcn_denoiser", f"init_from={start}", "stages.stage1.epochs=0"))
+    with pytest.raises(ValueError, match="init_widen=true starts a wider stage 1 from a narrower N_D: give init_from"):
+        train(fit_cfg(tmp_path / "c", mesh_folder, "model=gcn_denoiser", "init_widen=true"))
+    with pytest.raises(ValueError, match=r"init_widen=true widens the N_D that stage 1 trains on; stage=2 starts at stage 2"):
+        train(fit_cfg(tmp_path / "c", mesh_folder, "model=hyper_md", "stage=2", f"init_from={start}", "init_widen=true"))
+    wide = fit_cfg(tmp_path / "d", mesh_folder, "model=gcn_denoiser", f"init_from={start}", "init_widen=true", "stages.stage1.lr=0.0")
+    assert stage1_key(wide) != stage1_key(fit_cfg(tmp_path / "d", mesh_folder, "model=gcn_denoiser", f"init_from={start}"))
+    summary = train(wide)
+    assert summary["stages"]["stage1"]["start"] == str(start)
+    # at learning rate 0 the weights stay the widened start (BatchNorm's running statistics move; the weights not)
+    trained = _weights(tmp_path / "d" / "run" / "stage1" / "final.ckpt", "net.denoiser.")
+    narrow_nd = {k[len("net.denoiser.") :]: v for k, v in _weights(start, "net.denoiser.").items()}
+    expected = widen_state(narrow_nd, load_model(tmp_path / "d" / "run" / "model.pt")[0].denoiser.config)
+    for key in ("static.0.linear.weight", "dynamic.2.linear.weight", "fusion.weight", "head.linears.3.weight", "head.norms.1.weight"):
+        assert torch.equal(trained[f"net.denoiser.{key}"], expected[key]), key
+    assert trained["net.denoiser.fusion.weight"].shape == (64, 6 * 32)

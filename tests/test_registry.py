@@ -103,7 +103,7 @@ def test_presets_and_overrides():
     assert model.hypernet.weight_basis[0].shape == (PRESETS["cpu"].hyper_rank + 1, 20, 48)
     with pytest.raises(ValueError, match="unknown model config fields \\['fusion'\\]"):
         create_model("hyper_md", fusion=3)
-    with pytest.raises(ValueError, match="unknown preset 'gpu'.*'cpu', 'mid', 'paper'"):
+    with pytest.raises(ValueError, match="unknown preset 'gpu'.*'cpu', 'large', 'mid', 'paper'"):
         create_model("hyper_md", preset="gpu")
     with pytest.raises(ValueError, match="one rate per hidden layer"):
         model_config("cpu", head_widths=(8, 8))

@@ -1,4 +1,4 @@
-"""Layer widths of the networks: one frozen config, two named presets.
+"""Layer widths of the networks: one frozen config, four named presets.
 
 ``paper`` reproduces GCN-Denoiser's widths (the project's reference notes on GCN-Denoiser's code, ``shared/REFERENCE.md``), which
 the Hyper-MD paper builds on; the paper does not publish its hyper-network
@@ -12,6 +12,17 @@ stage-1 training step, against 300 and 64 for ``paper``. Narrower layers buy
 little more (all widths 16: 1.4x) because the kNN selection, whose cost does
 not depend on the widths, and the per-edge gathers dominate. Dropout is 0.1
 rather than 0.5: the nets are 50x smaller and get far fewer training steps.
+
+``mid`` (about 3x ``cpu``'s FLOP per patch) is the zoo's width since the
+learning curves of ``docs/learning_curve.md``; on fresh noise it plateaus near
+validation 7.15 after about 640 CPU-minutes, so it is bound by capacity, not by
+data or epochs. ``large`` is the next step towards ``paper``: ``paper``'s layer
+shapes for the static EdgeConvs and M_NI, half its dynamic widths and a quarter
+of its fusion width, 3.5x ``mid``'s parameters (702k against 201k) for 1.9x
+its stage-1 training cost per patch (320 against 603 patches/s, one thread,
+N = 32, batch 256, measured side by side on the 2-core machine); ``paper`` costs
+about 4x ``mid`` there. A ``large`` stage 1 starts from a trained ``mid`` one
+with ``init_widen=true`` (:mod:`.widen`), keeping the dropout of ``mid``.
 """
 
 from __future__ import annotations
@@ -85,6 +96,16 @@ PRESETS: dict[str, ModelConfig] = {
         dynamic_widths=(64, 64, 64),
         fusion_width=128,
         head_widths=(256, 128, 64),
+        head_dropout=(0.1, 0.1, 0.0),
+        hyper_width=64,
+        hyper_rank=16,
+    ),
+    # Between mid and paper (the module docstring); widened from a trained mid N_D (init_widen).
+    "large": ModelConfig(
+        static_widths=(64, 64, 128),
+        dynamic_widths=(128, 128, 128),
+        fusion_width=256,
+        head_widths=(512, 256, 64),
         head_dropout=(0.1, 0.1, 0.0),
         hyper_width=64,
         hyper_rank=16,

@@ -1,6 +1,6 @@
 """The model registry: named factories, each a small configuration of :class:`HyperMD`.
 
-Every factory takes ``preset='cpu'|'paper'`` and :class:`ModelConfig` field
+Every factory takes ``preset=`` a key of :data:`~.presets.PRESETS` (cpu, mid, large, paper) and :class:`ModelConfig` field
 overrides, and returns a :class:`HyperMD`, so every registered model has the
 same API. The ablations are those of the paper's Table 3.
 """
