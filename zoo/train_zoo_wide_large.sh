@@ -10,8 +10,16 @@
 # copies=3 patch cache must exist (python -m hypermd.prepare data=mixed noise=wide data.noise.copies=3), and
 # runs/curve/mid_cont7_fresh/stage1/final.ckpt is committed.
 #   bash zoo/train_zoo_wide_large.sh stage1      the N_D (runs/curve/large_from_mid7)
-# Next, once it has finished: N_D alone with hyper_md.wide_mid_fresh7's schedule against
-# hyper_md_no_hypernet.wide_mid_fresh7 (5.696 held out), then the head and its cascade (experiment=zoo_wide_large).
+#   bash zoo/train_zoo_wide_large.sh nd_alone    that N_D alone (from the stage-1 store), hyper_md_no_hypernet.wide_large,
+#                                                with hyper_md.wide_mid_fresh7's schedule: against
+#                                                hyper_md_no_hypernet.wide_mid_fresh7 (5.696 held out with
+#                                                hyper_md.wide_mid_fresh's), the network's width is what differs
+#   bash zoo/train_zoo_wide_large.sh hyper_md    hyper_md's stages 2 + 3 on it over every cached patch of the three copies
+#                                                (M_FE features are 512 wide: about 8 GB), its schedule search beside its
+#                                                cascade (zoo/head_and_cascade.sh): hyper_md.wide_large(_cascade)
+#   bash zoo/train_zoo_wide_large.sh cascade     the same from the search on
+# The start-chain backfill (runs/zoo_wide_mid_long2/backfill_start_chain.py, run by those steps) must learn these
+# entries first: their chain runs through mid_cont7_fresh, whose record lacks mid_cont2's own 104.1 CPU-minutes.
 set -euo pipefail
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 L=runs/zoo_wide_large
@@ -22,5 +30,17 @@ case "${1:-}" in
     # shellcheck disable=SC2086  # the settings are several override words
     python -m hypermd.fit experiment=learning_curve $LARGE threads="${THREADS:-1}" \
       hydra.run.dir=runs/curve/large_from_mid7 >> $L/stage1.log 2>&1 ;;
-  *) echo "usage: bash zoo/train_zoo_wide_large.sh stage1" >&2; exit 2 ;;
+  nd_alone)
+    # shellcheck disable=SC2086
+    python -m hypermd.fit experiment=zoo_wide_large model=hyper_md_no_hypernet $LARGE threads=1 \
+      hydra.run.dir=$L/hyper_md_no_hypernet >> $L/hyper_md_no_hypernet.log 2>&1
+    python -m hypermd.publish $L/hyper_md_no_hypernet --tag wide_large --no-tune >> $L/publish_nd.log 2>&1
+    python -m hypermd.publish --retune hyper_md_no_hypernet.wide_large --schedule-from hyper_md.wide_mid_fresh7 \
+      --test "${HYPERMD_MESHES:-../shared/meshes}/test" >> $L/publish_nd.log 2>&1
+    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+  hyper_md|cascade)
+    # shellcheck source=zoo/head_and_cascade.sh
+    . zoo/head_and_cascade.sh
+    HEAD_EXPERIMENT=zoo_wide_large head_and_cascade wide_large runs/curve/large_from_mid7/stage1/final.ckpt 3 $L 2 "$1" ;;
+  *) echo "usage: bash zoo/train_zoo_wide_large.sh stage1|nd_alone|hyper_md|cascade" >&2; exit 2 ;;
 esac
