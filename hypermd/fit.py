@@ -13,6 +13,7 @@ Examples::
     python -m hypermd.fit model=hyper_md 'stage=[2,3]' init_from=outputs/.../stage1/final.ckpt   # the head on a given N_D
     python -m hypermd.fit model=hyper_md run_dir=outputs/fit/hyper_md/2026-12-12_08-00-00   # resume
     python -m hypermd.fit experiment=zoo_wide_cpu stage=cascade init_from=hyper_md.wide_cpu_adaptive   # a second network
+    python -m hypermd.fit model=gcn_denoiser model.kwargs.preset=large init_from=MID_STAGE1.ckpt init_widen=true   # grow N_D
     python -m hypermd.fit -m model=hyper_md,hyper_md_no_coarse,hyper_md_no_fine,hyper_md_no_alpha_n,hyper_md_no_alpha_g
 
 Run directory (``run_dir``)::
