@@ -31,13 +31,9 @@ case "${1:-}" in
     python -m hypermd.fit experiment=learning_curve $LARGE threads="${THREADS:-1}" \
       hydra.run.dir=runs/curve/large_from_mid7 >> $L/stage1.log 2>&1 ;;
   nd_alone)
-    # shellcheck disable=SC2086
-    python -m hypermd.fit experiment=zoo_wide_large model=hyper_md_no_hypernet $LARGE threads=1 \
-      hydra.run.dir=$L/hyper_md_no_hypernet >> $L/hyper_md_no_hypernet.log 2>&1
-    python -m hypermd.publish $L/hyper_md_no_hypernet --tag wide_large --no-tune >> $L/publish_nd.log 2>&1
-    python -m hypermd.publish --retune hyper_md_no_hypernet.wide_large --schedule-from hyper_md.wide_mid_fresh7 \
-      --test "${HYPERMD_MESHES:-../shared/meshes}/test" >> $L/publish_nd.log 2>&1
-    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+    # shellcheck source=zoo/nd_alone.sh
+    . zoo/nd_alone.sh
+    nd_alone zoo_wide_large $L hyper_md_no_hypernet wide_large "$LARGE" hyper_md.wide_mid_fresh7 ;;
   hyper_md|cascade)
     # shellcheck source=zoo/head_and_cascade.sh
     . zoo/head_and_cascade.sh

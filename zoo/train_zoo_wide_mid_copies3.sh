@@ -36,12 +36,9 @@ case "${1:-}" in
     python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid $CONT threads=1 \
       hydra.run.dir=runs/curve/mid_cont4_copies3 >> $L/stage1.log 2>&1 ;;
   nd_alone)
-    python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md_no_hypernet $CONT threads=1 \
-      hydra.run.dir=$L/hyper_md_no_hypernet >> $L/hyper_md_no_hypernet.log 2>&1
-    python -m hypermd.publish $L/hyper_md_no_hypernet --tag wide_mid_copies3 --no-tune >> $L/publish_hyper_md_no_hypernet.log 2>&1
-    python -m hypermd.publish --retune hyper_md_no_hypernet.wide_mid_copies3 --schedule-from hyper_md.wide_mid_copies2 \
-      --test "$T" >> $L/publish_hyper_md_no_hypernet.log 2>&1
-    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+    # shellcheck source=zoo/nd_alone.sh
+    . zoo/nd_alone.sh
+    nd_alone zoo_wide_mid $L hyper_md_no_hypernet wide_mid_copies3 "$CONT" hyper_md.wide_mid_copies2 ;;
   hyper_md|cascade)
     # shellcheck source=zoo/head_and_cascade.sh
     . zoo/head_and_cascade.sh

@@ -49,24 +49,16 @@ CONT="data.noise.copies=3 init_from=runs/curve/mid_cont4_copies3/stage1/final.ck
 # the stage-1 store only if they are the same)
 MORE="data.noise.copies=3 init_from=runs/curve/mid_cont5_fresh/stage1/final.ckpt stages.stage1.epochs=12 stages.stage1.lr=3e-4 data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=18"
 LONG="data.noise.copies=3 init_from=runs/curve/mid_cont6_fresh/stage1/final.ckpt stages.stage1.epochs=24 stages.stage1.lr=2e-4 data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=30"
-# N_D alone of a stage 1 (from the stage-1 store), published as hyper_md_no_hypernet.TAG with another entry's schedule:
-#   nd_alone RUN TAG "STAGE-1 SETTINGS" SCHEDULE_FROM
-nd_alone() {
-  local run=$1 tag=$2 settings=$3 from=$4
-  # shellcheck disable=SC2086  # the settings are several override words
-  python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md_no_hypernet $settings threads=1 \
-    hydra.run.dir=$L/$run >> $L/$run.log 2>&1
-  python -m hypermd.publish $L/$run --tag "$tag" --no-tune >> $L/publish_$run.log 2>&1
-  python -m hypermd.publish --retune "hyper_md_no_hypernet.$tag" --schedule-from "$from" --test "$T" >> $L/publish_$run.log 2>&1
-  python runs/zoo_wide_mid_long2/backfill_start_chain.py  # the start's chain before mid_cont2 (104.1 CPU-min)
-}
+# N_D alone of a stage 1 (from the stage-1 store), published as hyper_md_no_hypernet.TAG with another entry's schedule
+# shellcheck source=zoo/nd_alone.sh
+. zoo/nd_alone.sh
 mkdir -p $L
 case "${1:-}" in
   stage1)
     python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid $CONT threads=1 \
       hydra.run.dir=runs/curve/mid_cont5_fresh >> $L/stage1.log 2>&1 ;;
   nd_alone)
-    nd_alone hyper_md_no_hypernet wide_mid_fresh "$CONT" hyper_md.wide_mid_copies3 ;;  # the start's chain before mid_cont2 (104.1 CPU-min)
+    nd_alone zoo_wide_mid $L hyper_md_no_hypernet wide_mid_fresh "$CONT" hyper_md.wide_mid_copies3 ;;
   stage1_more)
     python -m hypermd.fit experiment=learning_curve model.kwargs.preset=mid $MORE threads=1 \
       hydra.run.dir=runs/curve/mid_cont6_fresh >> $L/stage1_more.log 2>&1 ;;
@@ -82,8 +74,8 @@ case "${1:-}" in
     . zoo/head_and_cascade.sh
     head_and_cascade wide_mid_fresh7 runs/curve/mid_cont7_fresh/stage1/final.ckpt 3 runs/zoo_wide_mid_fresh7 2 "${1%_long}" ;;
   nd_alone_more)
-    nd_alone hyper_md_no_hypernet_cont6 wide_mid_fresh_cont6 "$MORE" hyper_md.wide_mid_fresh ;;
+    nd_alone zoo_wide_mid $L hyper_md_no_hypernet_cont6 wide_mid_fresh_cont6 "$MORE" hyper_md.wide_mid_fresh ;;
   nd_alone_long)
-    nd_alone hyper_md_no_hypernet_cont7 wide_mid_fresh7 "$LONG" hyper_md.wide_mid_fresh ;;
+    nd_alone zoo_wide_mid $L hyper_md_no_hypernet_cont7 wide_mid_fresh7 "$LONG" hyper_md.wide_mid_fresh ;;
   *) echo "usage: bash zoo/train_zoo_wide_mid_fresh.sh stage1|nd_alone|stage1_more|stage1_long|hyper_md|cascade|hyper_md_long|cascade_long|nd_alone_more|nd_alone_long" >&2; exit 2 ;;
 esac
