@@ -1,0 +1,7 @@
+- experiment=zoo_wide_mid
+- stage=cascade
+- init_from=hyper_md.wide_mid_fresh7
+- data.build_workers=1
+- stages.cascade.epochs=5
+- threads=1
+- run_dir=runs/cascade/hyper_md.wide_mid_fresh7
