@@ -23,11 +23,14 @@ With ``gain = 0`` every new unit outputs exactly zero, so the wider net equals
 the narrow one (up to float rounding) in training and in evaluation mode, and
 the kNN graphs are the same. But then nothing would ever train the new units:
 a new unit's scale gets a gradient only through the weights that read it, and
-those only through its output. A small ``gain`` (default 1e-2) gives both a
-gradient, which Adam's normalised steps grow at the learning rate's pace; the
-price is a perturbation of order ``gain`` squared in the kNN distances (a few
-neighbour choices flip) and none in the output layer, which still reads the
-new units with zero weights. ``tests/test_widen.py`` bounds both.
+those only through its output. With a small ``gain`` (default 1e-2) the new
+units output small values: the output layer's zero columns that read them get
+a gradient at once, and after that first Adam step every new unit gets one
+(Adam's normalised steps grow them at the learning rate's pace, however small
+the gradient). The price is a perturbation of order ``gain`` squared in the
+kNN distances (a few neighbour choices flip) and none in the output layer,
+which starts reading the new units with zero weights. ``tests/test_widen.py``
+bounds the perturbation and checks the gradients.
 """
 
 from __future__ import annotations
