@@ -18,10 +18,12 @@ learning curves of ``docs/learning_curve.md``; on fresh noise it plateaus near
 validation 7.15 after about 640 CPU-minutes, so it is bound by capacity, not by
 data or epochs. ``large`` is the next step towards ``paper``: ``paper``'s layer
 shapes for the static EdgeConvs and M_NI, half its dynamic widths and a quarter
-of its fusion width, 3.5x ``mid``'s parameters (702k against 201k) for 1.9x
-its stage-1 training cost per patch (320 against 603 patches/s, one thread,
-N = 32, batch 256, measured side by side on the 2-core machine); ``paper`` costs
-about 4x ``mid`` there. A ``large`` stage 1 starts from a trained ``mid`` one
+of its fusion width, 3.5x ``mid``'s N_D parameters (702k against 201k). Per
+CPU-second, side by side (``benchmarks/bench_models.py --presets mid large
+--nodes 32 --threads 1``, ``runs/bench/bench_models_2026-12-22_mid_vs_large.txt``):
+1.9x ``mid``'s stage-1 training cost per patch, 2.0x its inference cost, and
+2.9-3.1x in stages 2-3, whose 12 candidate heads and N_M grow with M_NI (Hyper-MD
+12.6M parameters against 3.3M); ``paper`` costs about 4x ``mid`` in stage 1. A ``large`` stage 1 starts from a trained ``mid`` one
 with ``init_widen=true`` (:mod:`.widen`), keeping the dropout of ``mid``.
 """
 
