@@ -230,13 +230,11 @@ def _fit_widths(
 ) -> tuple[dict[str, torch.Tensor], int]:
     """``state`` as it is when its N_D has ``net``'s widths; widened (N_D only, stage 1) with ``widen``; else refused."""
     prefix = "denoiser."
-    own = net.state_dict()
-    if not any(k.startswith(prefix) for k in own) or not any(k.startswith(prefix) for k in state):
-        return state, stage
-    if all(k not in own or own[k].shape == v.shape for k, v in state.items()) and not widen:
-        return state, stage
+    denoiser = getattr(net, "denoiser", None)
+    if denoiser is None or f"{prefix}fusion.weight" not in state:
+        return state, stage  # no N_D here, or an incomplete one: load_state_dict's checks report it
     nd = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
-    config = net.denoiser.config  # type: ignore[union-attr]
+    config = denoiser.config
     theirs = widths_of(nd)
     if theirs == {f: getattr(config, f) for f in theirs}:
         return state, stage  # the same widths (with widen: nothing to widen)
