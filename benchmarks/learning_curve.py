@@ -19,6 +19,8 @@ epochs, patches seen, CPU-minutes, E_a) and draws the curves.
 N_D (``init_from=``, e.g. a warm restart of the schedule); its CPU-minutes and
 patches are counted after PARENT's, and it is drawn dashed in PARENT's colour.
 PARENT may itself be an earlier ``--continued`` RUN (drawn dotted, a third generation dash-dot, later ones dash-dot-dot).
+A RUN of another preset than PARENT's line (its N_D widened from PARENT's, ``init_widen=true``) is a
+line of its own, solid in a new colour, labelled as grown from that preset; its continuations follow it.
 ``--note RUN TEXT`` adds a remark to RUN's legend entry and table row.
 """
 
@@ -74,6 +76,14 @@ def continued(run: Path, parent: dict) -> dict:
     """``read_curve(run)`` placed after ``parent``'s curve: its steps and CPU-minutes offset by the parent's last."""
     curve = read_curve(run)
     last_step, last_cpu = parent["steps"][-1], parent["cpu_minutes"][-1]
+    root = parent.get("parent", parent["label"])
+    if curve["label"] != root:  # grown into another preset (init_widen=true): a line of its own, named after both
+        return {
+            **curve,
+            "steps": [last_step + s for s in curve["steps"]],
+            "cpu_minutes": [last_cpu + c for c in curve["cpu_minutes"]],
+            "grown_from": root,
+        }
     generation = parent.get("generation", 0) + 1  # a continuation of a continuation: 2
     return {
         **curve,
@@ -86,8 +96,11 @@ def continued(run: Path, parent: dict) -> dict:
 
 
 def plot_label(curve: dict) -> str:
-    """``mid preset``, ``mid preset, continued``, ``mid preset, continued x2``, then the run's ``--note`` if any."""
+    """``mid preset``, ``mid preset, continued``, ``mid preset, continued x2``, ``large preset, grown from mid's last``
+    (a continuation whose own preset differs: its N_D was widened from the parent's), then the run's ``--note`` if any."""
     note = f" ({curve['note']})" if curve.get("note") else ""
+    if "grown_from" in curve:
+        return f"{curve['label']} preset, grown from {curve['grown_from']}'s last{note}"
     if "parent" not in curve:
         return f"{curve['label']} preset{note}"
     again = f" x{curve['generation']}" if curve["generation"] > 1 else ""
@@ -123,7 +136,8 @@ def main() -> None:
     for c in curves:
         seen = c["steps"][-1] * c["batch"] / 1e6
         print(
-            f"| {c['label']}{' (' + c['note'] + ')' if c.get('note') else ''} | {len(c['steps'])} | {seen:.2f} | {c['cpu_minutes'][-1]:.0f} | "
+            f"| {c['label']}{', grown from ' + c['grown_from'] if c.get('grown_from') else ''}"
+            f"{' (' + c['note'] + ')' if c.get('note') else ''} | {len(c['steps'])} | {seen:.2f} | {c['cpu_minutes'][-1]:.0f} | "
             f"{c['angle'][0]:.2f} | {min(c['angle']):.2f} | {c['angle'][-1]:.2f} |"
         )
     for c in curves:
