@@ -18,6 +18,7 @@
 #                                                (M_FE features are 512 wide: about 8 GB), its schedule search beside its
 #                                                cascade (zoo/head_and_cascade.sh): hyper_md.wide_large(_cascade)
 #   bash zoo/train_zoo_wide_large.sh cascade     the same from the search on
+# THREADS sets the torch threads of the stage-1 step (default 1) and of the head's stages 2 + 3 (default 2).
 # The start-chain backfill (runs/zoo_wide_mid_long2/backfill_start_chain.py, run by those steps) must learn these
 # entries first: their chain runs through mid_cont7_fresh, whose record lacks mid_cont2's own 104.1 CPU-minutes.
 set -euo pipefail
@@ -37,6 +38,6 @@ case "${1:-}" in
   hyper_md|cascade)
     # shellcheck source=zoo/head_and_cascade.sh
     . zoo/head_and_cascade.sh
-    HEAD_EXPERIMENT=zoo_wide_large head_and_cascade wide_large runs/curve/large_from_mid7/stage1/final.ckpt 3 $L 2 "$1" ;;
+    HEAD_EXPERIMENT=zoo_wide_large head_and_cascade wide_large runs/curve/large_from_mid7/stage1/final.ckpt 3 $L "${THREADS:-2}" "$1" ;;
   *) echo "usage: bash zoo/train_zoo_wide_large.sh stage1|nd_alone|hyper_md|cascade" >&2; exit 2 ;;
 esac

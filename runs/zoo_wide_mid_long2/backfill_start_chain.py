@@ -17,6 +17,10 @@ CPU-minutes), but not mid_cont2's own chain (104.1): added the same way; so for 
 runs/curve/mid_cont6_fresh (zoo/train_zoo_wide_mid_fresh.sh hyper_md), whose start record counts mid_cont5_fresh and
 that record; and for those on runs/curve/mid_cont7_fresh (stage1_long, hyper_md_long, nd_alone_long), whose start
 record counts mid_cont6_fresh and the runs before it back to mid_cont2.
+The `*.wide_large*` entries' stage 1 (runs/curve/large_from_mid7, zoo/train_zoo_wide_large.sh) is the `large` preset
+grown from mid_cont7_fresh; its checkpoint's start record itemises mid_cont7_fresh and mid_cont6_fresh and lumps the runs
+before them back to mid_cont2 (320.7 CPU-minutes), still without mid_cont2's own chain (104.1): added the same way,
+whether the entry took that stage 1 from the file (heads) or from the stage-1 store (``start`` is mid_cont7_fresh).
 Since stop 31 fit itemises a continued stage 1's chain itself (``start_runs``, saved with every checkpoint): a stage 1
 continued from a checkpoint trained after that carries its runs, and only the chains through these older files need
 this script.
@@ -36,6 +40,7 @@ STAGE1_COPIES3 = "runs/curve/mid_cont4_copies3/stage1/final.ckpt"
 STAGE1_FRESH = "runs/curve/mid_cont5_fresh/stage1/final.ckpt"
 STAGE1_FRESH2 = "runs/curve/mid_cont6_fresh/stage1/final.ckpt"
 STAGE1_FRESH3 = "runs/curve/mid_cont7_fresh/stage1/final.ckpt"
+STAGE1_LARGE = "runs/curve/large_from_mid7/stage1/final.ckpt"
 chain = zoo.entries()["hyper_md.wide_mid_long2"].metrics["training"]["stage1"]  # mended already
 
 
@@ -55,6 +60,14 @@ def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
         # a head trained from that file (fit stage=[2,3] init_from=...): the file carries only its own CPU time,
         # and its chain is the one of hyper_md.wide_mid_long2's stage 1 (the same file)
         stage1.update(start=chain["start"], start_cpu_minutes=chain["start_cpu_minutes"], start_chain=chain["start_chain"])
+        return _add(entry, training, stage1, chain["start_cpu_minutes"])
+    if stage1.get("from") == STAGE1_LARGE or stage1.get("start") == STAGE1_FRESH3:
+        # the large N_D grown from mid_cont7_fresh: its start record counts mid_cont7_fresh and every run back to mid_cont2
+        start = stage1.get("start_cpu_minutes", 0.0)
+        runs = "runs/curve/mid_cont7_fresh, runs/curve/mid_cont6_fresh, runs/curve/mid_cont5_fresh, " \
+            "runs/curve/mid_cont4_copies3, runs/curve/mid_cont3_copies2 and runs/curve/mid_cont2"
+        stage1["start_chain"] = f"{runs} ({start:.1f} CPU-min) after {chain['start_chain']}"
+        stage1["start_cpu_minutes"] = start + chain["start_cpu_minutes"]
         return _add(entry, training, stage1, chain["start_cpu_minutes"])
     if stage1.get("from") in (STAGE1_FRESH, STAGE1_FRESH2, STAGE1_FRESH3) or stage1.get("start") in (STAGE1_COPIES3, STAGE1_FRESH, STAGE1_FRESH2):
         # stage 1 is mid_cont5_fresh (or a continuation of it): the start record counts every run back to mid_cont2
@@ -84,6 +97,6 @@ def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
     return _add(entry, training, stage1, mid)
 
 
-for name in zoo.list("*.wide_mid_long2*") + zoo.list("*.wide_mid_copies2*") + zoo.list("*.wide_mid_copies3*") + zoo.list("*.wide_mid_fresh*"):
+for name in zoo.list("*.wide_mid_long2*") + zoo.list("*.wide_mid_copies2*") + zoo.list("*.wide_mid_copies3*") + zoo.list("*.wide_mid_fresh*") + zoo.list("*.wide_large*"):
     entry = zoo.update_entry(name, fix)
     print(name, round(entry.metrics["training"]["cpu_minutes_total"], 2), "CPU-min")
