@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# A probe of the patch size (docs/learning_curve.md, "64-node patches"): the zoo cuts 32-facet patches from the
+# vertex 2-ring (conf/data/common.yaml: 2.5x faster than GCN-Denoiser's 64 on a CPU), and every later lever (more
+# epochs, more data, fresh noise, a 3.5x wider N_D) has bought less than 0.1 degree of validation E_a. Here
+# mid_cont7_fresh's N_D continues on 64-facet patches of the 3-ring (EdgeConv, pooling and the head do not depend on
+# the node count, so the same weights load), 12 epochs of 200k class-balanced samples of new noise (copies 78-89, none
+# seen before) with a cosine schedule from 2e-4, validated on the 64-node patches of the same centre facets as the
+# learning curve's copies=3 subset: the same targets, so its numbers read against mid's 7.17 and large's 7.085.
+# About twice mid's CPU time per patch: about 15 CPU-minutes per epoch; several sessions, each resuming at the batch
+# it stopped after. Run from the repository root; the 64-node copies=3 patch cache must exist
+# (python -m hypermd.prepare data=mixed noise=wide data.noise.copies=3 data.nodes=64 data.ring=3, about 10.5 GB).
+#   bash zoo/train_mid_n64.sh stage1      the N_D (runs/curve/mid_n64_from_mid7); THREADS torch threads (default 1)
+set -euo pipefail
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
+L=runs/zoo_mid_n64
+N64="model.kwargs.preset=mid init_from=runs/curve/mid_cont7_fresh/stage1/final.ckpt data.nodes=64 data.ring=3 data.noise.copies=3 stages.stage1.epochs=12 stages.stage1.lr=2e-4 data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=78"
+mkdir -p $L
+case "${1:-}" in
+  stage1)
+    # shellcheck disable=SC2086  # the settings are several override words
+    python -m hypermd.fit experiment=learning_curve $N64 threads="${THREADS:-1}" \
+      hydra.run.dir=runs/curve/mid_n64_from_mid7 >> $L/stage1.log 2>&1 ;;
+  *) echo "usage: bash zoo/train_mid_n64.sh stage1" >&2; exit 2 ;;
+esac
