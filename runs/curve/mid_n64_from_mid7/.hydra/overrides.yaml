@@ -1,0 +1,12 @@
+- experiment=learning_curve
+- model.kwargs.preset=mid
+- init_from=runs/curve/mid_cont7_fresh/stage1/final.ckpt
+- data.nodes=64
+- data.ring=3
+- data.noise.copies=3
+- stages.stage1.epochs=12
+- stages.stage1.lr=2e-4
+- data.samples_per_epoch=200000
+- data.fresh.patches_per_mesh=1024
+- data.fresh.first_copy=78
+- threads=2

@@ -1,0 +1,19 @@
+model: gcn_denoiser
+model_kwargs:
+  preset: mid
+lr: 0.0002
+weight_decay: 0.0
+betas:
+- 0.9
+- 0.999
+patch:
+  nodes: 64
+  ring: 3
+denoise:
+  iterations: 3
+  vertex_iterations: 10
+  refine_iterations: 3
+  refine_sigma_r: 0.2
+  refine_radius: 2.0
+  refine_vertex_iterations: 16
+compiled: false
