@@ -12,13 +12,10 @@
 #   bash zoo/train_mid_n64.sh stage1      the N_D (runs/curve/mid_n64_from_mid7); THREADS torch threads (default 1)
 set -euo pipefail
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
-L=runs/zoo_mid_n64
 N64="model.kwargs.preset=mid init_from=runs/curve/mid_cont7_fresh/stage1/final.ckpt data.nodes=64 data.ring=3 data.noise.copies=3 stages.stage1.epochs=12 stages.stage1.lr=2e-4 data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=78"
-mkdir -p $L
+# shellcheck source=zoo/curve_stage1.sh
+. zoo/curve_stage1.sh
 case "${1:-}" in
-  stage1)
-    # shellcheck disable=SC2086  # the settings are several override words
-    python -m hypermd.fit experiment=learning_curve $N64 threads="${THREADS:-1}" \
-      hydra.run.dir=runs/curve/mid_n64_from_mid7 >> $L/stage1.log 2>&1 ;;
+  stage1) curve_stage1 runs/curve/mid_n64_from_mid7 runs/zoo_mid_n64/stage1.log "$N64" ;;
   *) echo "usage: bash zoo/train_mid_n64.sh stage1" >&2; exit 2 ;;
 esac

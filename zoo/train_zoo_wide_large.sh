@@ -28,9 +28,9 @@ LARGE="model.kwargs.preset=large init_widen=true init_from=runs/curve/mid_cont7_
 mkdir -p $L
 case "${1:-}" in
   stage1)
-    # shellcheck disable=SC2086  # the settings are several override words
-    python -m hypermd.fit experiment=learning_curve $LARGE threads="${THREADS:-1}" \
-      hydra.run.dir=runs/curve/large_from_mid7 >> $L/stage1.log 2>&1 ;;
+    # shellcheck source=zoo/curve_stage1.sh
+    . zoo/curve_stage1.sh
+    curve_stage1 runs/curve/large_from_mid7 $L/stage1.log "$LARGE" ;;
   nd_alone)
     # shellcheck source=zoo/nd_alone.sh
     . zoo/nd_alone.sh
