@@ -10,6 +10,9 @@
 # it stopped after. Run from the repository root; the 64-node copies=3 patch cache must exist
 # (python -m hypermd.prepare data=mixed noise=wide data.noise.copies=3 data.nodes=64 data.ring=3, about 10.5 GB).
 #   bash zoo/train_mid_n64.sh stage1      the N_D (runs/curve/mid_n64_from_mid7); THREADS torch threads (default 1)
+#   bash zoo/train_mid_n64.sh nd_alone    that N_D alone (from the stage-1 store), hyper_md_no_hypernet.wide_mid_n64, with
+#                                         hyper_md.wide_mid_fresh7's schedule: against the 32-node mid and large N_D alone
+#                                         (5.696 and 5.653 held out), the patch size is what differs
 set -euo pipefail
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 N64="model.kwargs.preset=mid init_from=runs/curve/mid_cont7_fresh/stage1/final.ckpt data.nodes=64 data.ring=3 data.noise.copies=3 stages.stage1.epochs=12 stages.stage1.lr=2e-4 data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=78"
@@ -17,5 +20,10 @@ N64="model.kwargs.preset=mid init_from=runs/curve/mid_cont7_fresh/stage1/final.c
 . zoo/curve_stage1.sh
 case "${1:-}" in
   stage1) curve_stage1 runs/curve/mid_n64_from_mid7 runs/zoo_mid_n64/stage1.log "$N64" ;;
-  *) echo "usage: bash zoo/train_mid_n64.sh stage1" >&2; exit 2 ;;
+  nd_alone)
+    # shellcheck source=zoo/nd_alone.sh
+    . zoo/nd_alone.sh
+    mkdir -p runs/zoo_mid_n64
+    nd_alone zoo_wide_mid runs/zoo_mid_n64 hyper_md_no_hypernet wide_mid_n64 "$N64" hyper_md.wide_mid_fresh7 ;;
+  *) echo "usage: bash zoo/train_mid_n64.sh stage1|nd_alone" >&2; exit 2 ;;
 esac

@@ -21,6 +21,8 @@ The `*.wide_large*` entries' stage 1 (runs/curve/large_from_mid7, zoo/train_zoo_
 grown from mid_cont7_fresh; its checkpoint's start record itemises mid_cont7_fresh and mid_cont6_fresh and lumps the runs
 before them back to mid_cont2 (320.7 CPU-minutes), still without mid_cont2's own chain (104.1): added the same way,
 whether the entry took that stage 1 from the file (heads) or from the stage-1 store (``start`` is mid_cont7_fresh).
+So do the `*.wide_mid_n64*` entries (runs/curve/mid_n64_from_mid7, zoo/train_mid_n64.sh: mid_cont7_fresh's N_D continued on
+64-facet patches), whose start is mid_cont7_fresh too.
 Since stop 31 fit itemises a continued stage 1's chain itself (``start_runs``, saved with every checkpoint): a stage 1
 continued from a checkpoint trained after that carries its runs, and only the chains through these older files need
 this script.
@@ -97,6 +99,6 @@ def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
     return _add(entry, training, stage1, mid)
 
 
-for name in zoo.list("*.wide_mid_long2*") + zoo.list("*.wide_mid_copies2*") + zoo.list("*.wide_mid_copies3*") + zoo.list("*.wide_mid_fresh*") + zoo.list("*.wide_large*"):
+for name in zoo.list("*.wide_mid_long2*") + zoo.list("*.wide_mid_copies2*") + zoo.list("*.wide_mid_copies3*") + zoo.list("*.wide_mid_fresh*") + zoo.list("*.wide_large*") + zoo.list("*.wide_mid_n64*"):
     entry = zoo.update_entry(name, fix)
     print(name, round(entry.metrics["training"]["cpu_minutes_total"], 2), "CPU-min")
