@@ -13,6 +13,9 @@
 #   bash zoo/train_mid_n64.sh nd_alone    that N_D alone (from the stage-1 store), hyper_md_no_hypernet.wide_mid_n64, with
 #                                         hyper_md.wide_mid_fresh7's schedule: against the 32-node mid and large N_D alone
 #                                         (5.696 and 5.653 held out), the patch size is what differs
+#   bash zoo/train_mid_n64.sh hyper_md    hyper_md's stages 2 + 3 on it over every cached 64-node patch of the three copies, its
+#                                         schedule search beside its cascade (zoo/head_and_cascade.sh): hyper_md.wide_mid_n64(_cascade)
+#   bash zoo/train_mid_n64.sh cascade     the same from the search on
 set -euo pipefail
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 N64="model.kwargs.preset=mid init_from=runs/curve/mid_cont7_fresh/stage1/final.ckpt data.nodes=64 data.ring=3 data.noise.copies=3 stages.stage1.epochs=12 stages.stage1.lr=2e-4 data.samples_per_epoch=200000 data.fresh.patches_per_mesh=1024 data.fresh.first_copy=78"
@@ -25,5 +28,10 @@ case "${1:-}" in
     . zoo/nd_alone.sh
     mkdir -p runs/zoo_mid_n64
     nd_alone zoo_wide_mid runs/zoo_mid_n64 hyper_md_no_hypernet wide_mid_n64 "$N64" hyper_md.wide_mid_fresh7 ;;
-  *) echo "usage: bash zoo/train_mid_n64.sh stage1|nd_alone" >&2; exit 2 ;;
+  hyper_md|cascade)
+    # shellcheck source=zoo/head_and_cascade.sh
+    . zoo/head_and_cascade.sh
+    HEAD_SETTINGS="data.nodes=64 data.ring=3" head_and_cascade wide_mid_n64 runs/curve/mid_n64_from_mid7/stage1/final.ckpt 3 \
+      runs/zoo_mid_n64 "${THREADS:-2}" "$1" ;;
+  *) echo "usage: bash zoo/train_mid_n64.sh stage1|nd_alone|hyper_md|cascade" >&2; exit 2 ;;
 esac
