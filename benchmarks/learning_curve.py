@@ -76,23 +76,17 @@ def continued(run: Path, parent: dict) -> dict:
     """``read_curve(run)`` placed after ``parent``'s curve: its steps and CPU-minutes offset by the parent's last."""
     curve = read_curve(run)
     last_step, last_cpu = parent["steps"][-1], parent["cpu_minutes"][-1]
-    root = parent.get("parent", parent["label"])
-    if curve["label"] != root:  # grown into another preset (init_widen=true): a line of its own, named after both
-        return {
-            **curve,
-            "steps": [last_step + s for s in curve["steps"]],
-            "cpu_minutes": [last_cpu + c for c in curve["cpu_minutes"]],
-            "grown_from": root,
-        }
-    generation = parent.get("generation", 0) + 1  # a continuation of a continuation: 2
-    return {
+    placed = {
         **curve,
-        "label": f"{curve['label']}, continued" + (f" x{generation}" if generation > 1 else ""),
         "steps": [last_step + s for s in curve["steps"]],
         "cpu_minutes": [last_cpu + c for c in curve["cpu_minutes"]],
-        "parent": parent.get("parent", parent["label"]),  # the preset whose colour the dashed line takes
-        "generation": generation,
     }
+    root = parent.get("parent", parent["label"])  # the preset whose colour the line of continuations takes
+    if curve["label"] != root:  # grown into another preset (init_widen=true): a line of its own, named after both
+        return {**placed, "grown_from": root}
+    generation = parent.get("generation", 0) + 1  # a continuation of a continuation: 2
+    label = f"{curve['label']}, continued" + (f" x{generation}" if generation > 1 else "")
+    return {**placed, "label": label, "parent": root, "generation": generation}
 
 
 def plot_label(curve: dict) -> str:

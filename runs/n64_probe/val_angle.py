@@ -20,6 +20,7 @@ learning-curve number, so the two read against each other exactly.
 import sys
 from pathlib import Path
 
+import hydra
 import lightning as L
 import numpy as np
 from hydra import compose, initialize_config_dir
@@ -34,14 +35,15 @@ checkpoint, overrides = Path(sys.argv[1]), sys.argv[2:]
 def datamodule_of(words: list[str]):
     with initialize_config_dir(str(Path("conf").resolve()), version_base=None):
         cfg = compose("fit", overrides=["experiment=learning_curve", *words])
-    data = fit.hydra.utils.instantiate(cfg.data)
+    data = hydra.utils.instantiate(cfg.data)
     data.setup("fit")
     return cfg, data
 
 
-def keys(data, rows: np.ndarray) -> np.ndarray:
+def keys(data, rows: np.ndarray | None = None) -> np.ndarray:
+    """(mesh, noisy copy, facet) of the cache's rows (all of them by default) packed into one int64 each."""
     fields = data.arrays.fields
-    mesh, copy, facet = (np.asarray(fields[name])[rows].astype(np.int64) for name in ("mesh", "copy", "facet"))
+    mesh, copy, facet = (np.asarray(fields[name] if rows is None else fields[name][rows]).astype(np.int64) for name in ("mesh", "copy", "facet"))
     return (mesh << 40) | (copy << 24) | facet
 
 
@@ -56,8 +58,7 @@ plain = [w for w in overrides if not w.startswith(("data.nodes=", "data.ring="))
 if plain != overrides:
     _, reference = datamodule_of(plain)
     wanted = keys(reference, reference.val_dataset.index)
-    every = np.flatnonzero(np.isin(np.asarray(datamodule.arrays.fields["mesh"]), np.unique(np.asarray(reference.arrays.fields["mesh"])[reference.val_dataset.index])))
-    rows = np.sort(every[np.isin(keys(datamodule, every), wanted)])
+    rows = np.flatnonzero(np.isin(keys(datamodule), wanted))  # ascending, as the datamodule keeps its rows
     assert len(rows) == len(wanted), f"{len(rows)} of the {len(wanted)} reference facets found"
     datamodule.val_dataset = PatchDataset(datamodule.arrays, rows, datamodule.val_dataset.meshes)
     matched = trainer.validate(module, datamodule=datamodule, verbose=False)[0]["val/angle"]

@@ -20,7 +20,8 @@ record counts mid_cont6_fresh and the runs before it back to mid_cont2.
 The `*.wide_large*` entries' stage 1 (runs/curve/large_from_mid7, zoo/train_zoo_wide_large.sh) is the `large` preset
 grown from mid_cont7_fresh; its checkpoint's start record itemises mid_cont7_fresh and mid_cont6_fresh and lumps the runs
 before them back to mid_cont2 (320.7 CPU-minutes), still without mid_cont2's own chain (104.1): added the same way,
-whether the entry took that stage 1 from the file (heads) or from the stage-1 store (``start`` is mid_cont7_fresh).
+whether the entry took that stage 1 from the file (heads) or from the stage-1 store: both itemise mid_cont7_fresh
+in ``start_runs``, which is what the script looks for.
 So do the `*.wide_mid_n64*` entries (runs/curve/mid_n64_from_mid7, zoo/train_mid_n64.sh: mid_cont7_fresh's N_D continued on
 64-facet patches), whose start is mid_cont7_fresh too.
 Since stop 31 fit itemises a continued stage 1's chain itself (``start_runs``, saved with every checkpoint): a stage 1
@@ -42,7 +43,6 @@ STAGE1_COPIES3 = "runs/curve/mid_cont4_copies3/stage1/final.ckpt"
 STAGE1_FRESH = "runs/curve/mid_cont5_fresh/stage1/final.ckpt"
 STAGE1_FRESH2 = "runs/curve/mid_cont6_fresh/stage1/final.ckpt"
 STAGE1_FRESH3 = "runs/curve/mid_cont7_fresh/stage1/final.ckpt"
-STAGE1_LARGE = "runs/curve/large_from_mid7/stage1/final.ckpt"
 chain = zoo.entries()["hyper_md.wide_mid_long2"].metrics["training"]["stage1"]  # mended already
 
 
@@ -63,8 +63,9 @@ def fix(entry: zoo.ZooEntry) -> zoo.ZooEntry:
         # and its chain is the one of hyper_md.wide_mid_long2's stage 1 (the same file)
         stage1.update(start=chain["start"], start_cpu_minutes=chain["start_cpu_minutes"], start_chain=chain["start_chain"])
         return _add(entry, training, stage1, chain["start_cpu_minutes"])
-    if stage1.get("from") == STAGE1_LARGE or stage1.get("start") == STAGE1_FRESH3:
-        # the large N_D grown from mid_cont7_fresh: its start record counts mid_cont7_fresh and every run back to mid_cont2
+    if STAGE1_FRESH3 in {run["run"] for run in stage1.get("start_runs", [])}:
+        # a stage 1 continued from mid_cont7_fresh (the large N_D, the 64-facet one), taken from its file or from the
+        # stage-1 store: its start record counts mid_cont7_fresh and every run back to mid_cont2
         start = stage1.get("start_cpu_minutes", 0.0)
         runs = "runs/curve/mid_cont7_fresh, runs/curve/mid_cont6_fresh, runs/curve/mid_cont5_fresh, " \
             "runs/curve/mid_cont4_copies3, runs/curve/mid_cont3_copies2 and runs/curve/mid_cont2"
