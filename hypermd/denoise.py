@@ -80,7 +80,7 @@ def denoise(
         ``views`` (patch views averaged per facet), ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
         ``refine_vertex_iterations``, ``refine_flat_angle``,
         ``refine_light_ratio``, ``refine_light_iterations``,
-        ``network_light_ratio``, ``network_light_iterations``, ``cascade`` (the
+        ``network_light_ratio``, ``network_light_iterations``, ``network_facet_angle``, ``cascade`` (the
         second network of a model trained with ``fit stage=cascade``).
 
     Returns
@@ -148,6 +148,11 @@ def _main(argv: list[str]) -> int:
         "is below this (0: off; default: the model's)",
     )
     parser.add_argument("--network-light-iterations", type=int, help="network iterations below --network-light-ratio, >= 1 (default: the model's)")
+    parser.add_argument(
+        "--network-facet-angle", type=float,
+        help="degrees in [0, 180): from the second network iteration on, run the network only on facets whose last "
+        "prediction lies more than this from a vertex neighbour's; the others keep it (0: every facet; default: the model's)",
+    )
     parser.add_argument(
         "--cascade", action=argparse.BooleanOptionalAction, default=None,
         help="run the model's second network from iteration 2 on (a model trained with fit stage=cascade; default: the model's)",
@@ -218,8 +223,10 @@ def _main(argv: list[str]) -> int:
     if report.noise_ratio is not None:
         refined += f" (noise ratio {report.noise_ratio:.2f})"
     cascade = " (cascade: the second network from iteration 2)" if report.schedule.get("cascade") and report.iterations >= 2 else ""
+    later = report.network_facets[1 : report.iterations]
+    gated = f" (later iterations on {', '.join(f'{n / max(report.faces, 1):.0%}' for n in later)} of the facets)" if later and min(later) < report.faces else ""
     print(
-        f"{args.output}: {report.faces} faces, model {label}{cascade}, {report.iterations} iterations x "
+        f"{args.output}: {report.faces} faces, model {label}{cascade}, {report.iterations} iterations{gated} x "
         f"{report.vertex_iterations} vertex updates{refined}, {report.seconds:.2f} s on {report.device}"
     )
     return 0

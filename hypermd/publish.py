@@ -47,6 +47,7 @@ from . import zoo
 from ._cli import Parser, fail
 from .atomic import atomic_write
 from .data.datamodule import held_out_meshes
+from .data.facets import PatchSettings
 from .evaluation.testsets import load_cases, testset_entries
 from .export import read_model_file, write_model_file
 from .inference import Schedule, default_batch_size, pick_device
@@ -386,7 +387,8 @@ TABLE_BEGIN, TABLE_END = "<!-- zoo table: python -m hypermd.publish --table READ
 
 def _schedule_text(d: dict[str, Any]) -> str:
     """``network iterations + refinement steps (σ_r, flat angle)``, the network's early stop (``network n below noise
-    ratio r``), ``cascade`` when the second network runs, ``k views``."""
+    ratio r``), its facet gate (``later passes on facets past a°``), ``cascade`` when the second network runs, ``k views``,
+    and the patch size when it is not the default's (``64-facet patches of the 3-ring``)."""
     schedule = Schedule.from_mapping(d)
     refine = schedule.refine_iterations
     details = [f"σ_r {d.get('refine_sigma_r')}"] if refine else []
@@ -398,8 +400,12 @@ def _schedule_text(d: dict[str, Any]) -> str:
     text = f"{d['iterations']} + {refine}" + (f" ({', '.join(details)})" if details else "")
     if schedule.network_gated:
         text += f", network {schedule.network_light_iterations} below noise ratio {schedule.network_light_ratio:g}"
+    if schedule.network_facet_angle > 0 and schedule.iterations > 1:
+        text += f", later passes on facets past {schedule.network_facet_angle:g}°"
     views = int(d.get("views", 1))
-    return text + (", cascade" if d.get("cascade") else "") + (f", {views} views" if views > 1 else "")
+    text += (", cascade" if d.get("cascade") else "") + (f", {views} views" if views > 1 else "")
+    patch, default = PatchSettings.from_mapping(d), PatchSettings()
+    return text + (f", {patch.nodes}-facet patches of the {patch.ring}-ring" if patch != default else "")
 
 
 #: What an entry's noise description adds when its stage 1 trained on new noise every epoch (``data.fresh``).

@@ -60,9 +60,9 @@ REFINE_GRID = {
 
 #: The schedule fields :func:`schedule_search` varies: the refinement settings and the network's early stop
 #: (``network_light_ratio``: a gated case takes the result of the model's ``network_light_iterations``), on one
-#: network run per case, and the patch views, on one network run per case and views count. Every other field is the
-#: model's own.
-SEARCHED_FIELDS = tuple(f for f in Schedule.fields() if f.startswith("refine_")) + ("views", "network_light_ratio")
+#: network run per case, and the patch views and the facet gate (``network_facet_angle``), on one network run per case,
+#: views count and gate angle. Every other field is the model's own.
+SEARCHED_FIELDS = tuple(f for f in Schedule.fields() if f.startswith("refine_")) + ("views", "network_light_ratio", "network_facet_angle")
 
 
 def noisy_cases(
@@ -130,8 +130,10 @@ def schedule_search(
     grid
         Refinement settings, :class:`~hypermd.inference.Schedule` field -> values
         (default :data:`REFINE_GRID`); fields not named keep the model's values.
-        It may also name ``views`` (patch views per facet): the network then
-        runs once per case and views count, the refinement settings on each.
+        It may also name ``views`` (patch views per facet) and
+        ``network_facet_angle`` (the facet gate of later network iterations):
+        the network then runs once per case, views count and gate angle, the
+        refinement settings on each.
     noise
         ``(kind, level)`` cases per mesh.
 
@@ -143,12 +145,15 @@ def schedule_search(
     if not isinstance(runner, LearnedDenoiser):
         raise ValueError(f"schedule tuning needs a learned model, got {runner.label!r}")
     grid = dict(REFINE_GRID if grid is None else grid)
-    # Patch views change the network's output: the network runs once per case and views count.
+    # Patch views and the facet gate change the network's output: the network runs once per case, views count and
+    # gate angle.
     views_wanted = sorted({int(v) for v in grid.pop("views", (runner.schedule.views,))})
+    angles_wanted = sorted({float(a) for a in grid.pop("network_facet_angle", (runner.schedule.network_facet_angle,))})
+    network_runs = list(itertools.product(views_wanted, angles_wanted))
     network_fields = sorted(set(grid) - set(SEARCHED_FIELDS))
     if network_fields:  # the network runs once per case (and views count) with the model's schedule; the refinement varies
         raise ValueError(
-            f"schedule_search varies refinement settings, views and network_light_ratio only; {network_fields} are the model's "
+            f"schedule_search varies refinement settings, views, network_light_ratio and network_facet_angle only; {network_fields} are the model's "
             "(set its denoise defaults)"
         )
     counts = sorted({int(i) for i in iterations})
@@ -164,22 +169,30 @@ def schedule_search(
     base = dataclasses.replace(runner.schedule, iterations=counts[-1])
     needs_light = any(g > 0 for g in gates) and light < counts[-1]
     scores: dict[tuple, list[float]] = {}
+    passes: dict[tuple, list[float]] = {}  # per setting and case: network passes over the whole mesh (facets run / F)
 
-    def record(schedule: Schedule, error: float) -> None:
+    def record(schedule: Schedule, error: float, network_passes: float) -> None:
         key = tuple(sorted(schedule.asdict().items()))
         scores.setdefault(key, []).append(error)
+        passes.setdefault(key, []).append(network_passes)
 
     cases = noisy_cases(meshes, noise, seed)
     for n_case, case in enumerate(cases):
         faces, clean = case["faces"], case["clean"]
         input_normals = face_normals(case["noisy"], faces)
-        context = None  # the case's facet pipeline (connectivity only), built once for every views count
-        for views in views_wanted:
-            steps = runner.network_steps(case["noisy"], faces, dataclasses.replace(base, views=views), context=context)
+        context = None  # the case's facet pipeline (connectivity only), built once for every network run
+        firsts: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # per views count: iteration 1, the same for every gate angle
+        for views, angle in network_runs:
+            network = {"views": views, "network_facet_angle": angle}
+            steps = runner.network_steps(
+                case["noisy"], faces, dataclasses.replace(base, **network), context=context, first=firsts.get(views)
+            )
             context = steps.context
             at_light: dict[int, dict[int, float]] = {}  # per setting: E_a per refinement target at the light count
             light_ratio: dict[float, float] = {}  # per radius: the noise ratio at the light count (the early stop's gate)
             for count, (vertices, guidance, _) in enumerate(steps, start=1):
+                if count == 1:
+                    firsts.setdefault(views, (vertices, guidance))
                 is_light = needs_light and count == light
                 if count not in counts and not is_light:
                     continue
@@ -195,7 +208,7 @@ def schedule_search(
                 ratio = None
                 for n_setting, setting in enumerate(settings):
                     schedule = Schedule.from_mapping(
-                        base.asdict(), **{**setting, "iterations": count, "views": views, "refine_iterations": 0}
+                        base.asdict(), **{**setting, "iterations": count, **network, "refine_iterations": 0}
                     )
                     if (schedule.refine_light_ratio or is_light) and ratio is None:
                         ratio = noise_ratio(input_normals, guidance, refiner_of(schedule.refine_radius).patches)
@@ -216,15 +229,22 @@ def schedule_search(
                     for gate in gates:
                         gated = dataclasses.replace(schedule, network_light_ratio=gate)
                         stops = gated.network_gated and gated.network_stops(light_ratio[schedule.refine_radius])
+                        ran = steps.report.network_facets[: light if stops else count]
                         for target in steps_wanted:
                             record(
                                 dataclasses.replace(gated, refine_iterations=target),
                                 at_light[n_setting][target] if stops else errors[target],
+                                views * sum(ran) / len(faces),
                             )
         if progress:
             print(f"tuning case {n_case + 1}/{len(cases)}: {case['mesh']} {case['kind']} {case['level']:g}", flush=True)
     rows = [
-        {"schedule": dict(key), "mean_E_a": round(float(np.mean(errors)), 4), "per_case": [round(float(e), 4) for e in errors]}
+        {
+            "schedule": dict(key),
+            "mean_E_a": round(float(np.mean(errors)), 4),
+            "per_case": [round(float(e), 4) for e in errors],
+            "network_passes": round(float(np.mean(passes[key])), 4),
+        }
         for key, errors in scores.items()
     ]
     return {
@@ -262,8 +282,10 @@ def choose_schedule(
 
     ``score`` maps a setting's row to the number minimized (default its mean E_a over the cases; e.g. a
     geometric mean of ``row["per_case"]``, ``benchmarks/selection_criterion.py``). Cost order: network
-    passes (iterations times views), then refinement steps (a network pass costs far more than a filtering step).
-    A row without ``views`` (a search saved before the field) counts one view.
+    passes (``row["network_passes"]``: iterations times views, less the facets ``network_facet_angle`` let
+    skip, as a mean over the cases), then refinement steps (a network pass costs far more than a filtering step).
+    A row without ``network_passes`` (a search saved before the gate) counts iterations times views, one view
+    without ``views``.
     """
     score = score or (lambda r: r["mean_E_a"])
     rows = search["settings"]
@@ -272,7 +294,8 @@ def choose_schedule(
 
     def cost(r: Mapping[str, Any]) -> tuple[int, int, float]:
         s = r["schedule"]
-        return (int(s["iterations"]) * int(s.get("views", 1)), int(s["refine_iterations"]), score(r))
+        network = r.get("network_passes", int(s["iterations"]) * int(s.get("views", 1)))
+        return (round(float(network), 4), int(s["refine_iterations"]), score(r))
 
     chosen = min(near, key=cost)
     return dict(chosen["schedule"])

@@ -347,6 +347,61 @@ def test_network_stops_early_below_its_light_ratio(sphere, one_thread):
     assert report.iterations == 3 and report.noise_ratio == pytest.approx(expected, rel=1e-9)
 
 
+def test_ring_spread_is_the_largest_angle_to_a_vertex_neighbour(box):
+    from hypermd.geometry import normal_angles, vertex_adjacency_faces
+    from hypermd.inference.network import ring_spread
+
+    v, f = box
+    rng = np.random.default_rng(3)
+    normals = face_normals(add_gaussian_noise(v, f, 0.4, seed=2), f)
+    rings = vertex_adjacency_faces(f, len(v))
+    spread = ring_spread(normals, rings)
+    for i in rng.choice(len(f), 40, replace=False):  # the slow loop: every facet sharing a vertex with facet i
+        others = [j for j in range(len(f)) if j != i and set(f[i]) & set(f[j])]
+        assert spread[i] == pytest.approx(normal_angles(normals[others], np.repeat(normals[i : i + 1], len(others), 0)).max(), abs=1e-5)
+    np.testing.assert_allclose(ring_spread(face_normals(v, f), rings).max(), 90.0, atol=1e-6)  # the clean box's edges
+
+
+def test_network_facet_gate_runs_later_passes_on_the_unsettled_facets(sphere, one_thread):
+    from hypermd.inference.network import ring_spread
+
+    v, f = sphere
+    noisy = add_gaussian_noise(v, f, 0.3, seed=5)
+    net = untrained("hyper_md")
+    (full, _), full_report = denoise((noisy, f), net, iterations=2, refine_iterations=0, return_report=True)
+    (off, _) = denoise((noisy, f), net, iterations=2, refine_iterations=0, network_facet_angle=0.0)
+    np.testing.assert_array_equal(off, full)  # 0: every facet, the plain path
+    assert full_report.network_facets == [len(f), len(f)]
+    # Rebuilt by hand: the first pass, its vertex update, then the second pass on the facets past the angle only.
+    runner = zoo.resolve(net)
+    work, normalization = normalize_scale(noisy)
+    steps = runner.network_steps(work, f, Schedule.from_mapping(runner.defaults, iterations=2))
+    first = steps.network(work)
+    moved = steps.context.updater(work, first, steps.schedule.vertex_iterations)
+    second = steps.network(moved)
+    angle = float(np.percentile(ring_spread(first, steps.context.vertex_rings), 50))
+    through = ring_spread(first, steps.context.vertex_rings) > angle
+    (gated, _), report = denoise((noisy, f), net, iterations=2, refine_iterations=0, network_facet_angle=angle, return_report=True)
+    assert report.network_facets == [len(f), int(through.sum())] and 0 < through.sum() < len(f)
+    # (up to float32 rounding: the second pass's batches hold other patches than the full pass's)
+    expected = steps.context.updater(moved, np.where(through[:, None], second, first), steps.schedule.vertex_iterations)
+    np.testing.assert_allclose(gated, normalization.invert(expected), atol=1e-6)
+    assert not np.allclose(gated, full, atol=1e-6)
+    # An earlier run's iteration 1 is taken as it is (tuning shares it among gate angles), and must fit the mesh.
+    resumed = runner.network_steps(work, f, Schedule.from_mapping(runner.defaults, iterations=2, network_facet_angle=angle), first=(moved, first))
+    outputs = [w for w, _, _ in resumed]
+    np.testing.assert_array_equal(outputs[0], moved)
+    np.testing.assert_allclose(normalization.invert(outputs[1]), gated, atol=1e-9)
+    assert resumed.report.network_facets == [len(f), int(through.sum())]
+    with pytest.raises(ValueError, match=r"first: an earlier iteration 1 of this mesh .* got shapes \(3, 3\) and"):
+        runner.network_steps(work, f, Schedule.from_mapping(runner.defaults, iterations=2), first=(moved[:3], first))
+    # A subset needs the normals the other facets keep.
+    with pytest.raises(ValueError, match=f"needs previous normals of all {len(f)} facets"):
+        steps.network(moved, facets=np.arange(3))
+    with pytest.raises(ValueError, match=r"network_facet_angle must lie in \[0, 180\) degrees \(0: off\), got 180"):
+        Schedule(network_facet_angle=180)
+
+
 def test_cli_refuses_a_network_light_count_of_zero(tmp_path, sphere, capsys):
     v, f = sphere
     save_mesh(tmp_path / "in.obj", v, f)
@@ -371,3 +426,22 @@ def test_cli_light_ratio_reaches_the_schedule_and_prints_the_ratio(tmp_path, sph
     with pytest.raises(SystemExit):
         denoise_main([*argv, "--refine-light-ratio", "101"])
     assert "error: --refine-light-ratio must lie in [0, 100] (0: off), got 101.0" in capsys.readouterr().err
+
+
+def test_cli_facet_gate_reaches_the_schedule_and_prints_the_share(tmp_path, sphere, capsys):
+    v, f = sphere
+    save_mesh(tmp_path / "in.obj", add_gaussian_noise(v, f, 0.2, seed=1), f)
+    net = untrained("hyper_md")
+    save_model(tmp_path / "model.pt", net, "hyper_md", {}, net.denoise_defaults)
+    argv = [str(tmp_path / "in.obj"), "--model", str(tmp_path / "model.pt"), "--iterations", "2", "-o", str(tmp_path / "out.ply")]
+    read, _ = load_mesh(tmp_path / "in.obj")
+    assert denoise_main([*argv, "--network-facet-angle", "179"]) == 0  # nothing spreads that far: the second pass runs on none
+    assert "2 iterations (later iterations on 0% of the facets) x " in capsys.readouterr().out
+    (expected, _), report = denoise((read, f), str(tmp_path / "model.pt"), iterations=2, network_facet_angle=179.0, return_report=True)
+    assert report.network_facets == [len(f), 0]
+    np.testing.assert_allclose(load_mesh(tmp_path / "out.ply")[0], expected, atol=1e-6)
+    assert denoise_main(argv) == 0
+    assert "2 iterations x " in capsys.readouterr().out  # ungated: no share printed
+    with pytest.raises(SystemExit):
+        denoise_main([*argv, "--network-facet-angle", "-1"])
+    assert "error: --network-facet-angle must lie in [0, 180) degrees (0: off), got -1.0" in capsys.readouterr().err

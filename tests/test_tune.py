@@ -13,6 +13,7 @@ from hypermd import zoo
 from hypermd.data.sources import NoiseProtocol, noise_seed
 from hypermd.geometry import normalize_scale
 from hypermd.inference import Schedule
+from hypermd.inference.network import ring_spread
 from hypermd.metrics import angular_error
 from hypermd.models import create_model
 from hypermd.tune import (
@@ -41,7 +42,7 @@ def test_schedule_search_scores_what_denoise_would_produce(box):
         assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
     with pytest.raises(ValueError, match="needs a learned model"):
         schedule_search("bnf", [("box", v, f)])
-    with pytest.raises(ValueError, match=r"refinement settings, views and network_light_ratio only; \[.vertex_iterations.\]"):
+    with pytest.raises(ValueError, match=r"refinement settings, views, network_light_ratio and network_facet_angle only; \[.vertex_iterations.\]"):
         schedule_search(net, [("box", v, f)], grid={"vertex_iterations": (2, 5)})  # the network phase runs once, with the model's
 
 
@@ -133,6 +134,31 @@ def test_schedule_search_stops_the_network_as_denoise_runs_it(sphere):
         assert rows[(r["schedule"]["refine_iterations"], 0.0, 100.0)]["per_case"] == r["per_case"]
 
 
+def test_schedule_search_gates_facets_as_denoise_runs_it(box):
+    # The facet gate changes the network's second pass: one network run per gate angle, each row what denoise gives,
+    # and its network passes the facets that ran over the mesh's (1 for the first pass plus the second's share).
+    v, f = box
+    torch.manual_seed(0)
+    net = create_model("hyper_md").eval()
+    net.denoise_defaults = {"iterations": 2, "vertex_iterations": 5}
+    (case,) = noisy_cases([("box", v, f)], [("gaussian", 0.3)])
+    runner = zoo.resolve(net)
+    # an angle that lets about half the facets through (the untrained net's first pass spreads widely)
+    work, _ = normalize_scale(case["noisy"])
+    steps = runner.network_steps(work, f, Schedule.from_mapping(runner.defaults))
+    half = round(float(np.median(ring_spread(steps.network(work), steps.context.vertex_rings))), 3)
+    grid = {"network_facet_angle": (0.0, half, 179.0), "refine_iterations": (0, 2), "refine_sigma_r": (0.3,)}
+    search = schedule_search(net, [("box", v, f)], iterations=(2,), grid=grid, noise=[("gaussian", 0.3)])
+    rows = {(r["schedule"]["network_facet_angle"], r["schedule"]["refine_iterations"]): r for r in search["settings"]}
+    assert sorted(rows) == [(0.0, 0), (0.0, 2), (half, 0), (half, 2), (179.0, 0), (179.0, 2)]
+    for (angle, refine_iterations), row in rows.items():
+        out, report = runner.run(case["noisy"], f, network_facet_angle=angle, refine_iterations=refine_iterations, refine_sigma_r=0.3)
+        assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
+        assert row["network_passes"] == pytest.approx(sum(report.network_facets) / len(f), abs=1e-4)
+    assert rows[(0.0, 0)]["network_passes"] == 2.0 and rows[(179.0, 0)]["network_passes"] == 1.0  # 179: nothing runs again
+    assert 1.3 < rows[(half, 0)]["network_passes"] < 1.7
+
+
 def test_choose_schedule_takes_the_cheapest_near_the_best():
     def row(iterations, refine, e_a):
         return {"schedule": {"iterations": iterations, "refine_iterations": refine}, "mean_E_a": e_a}
@@ -149,6 +175,11 @@ def test_choose_schedule_takes_the_cheapest_near_the_best():
                            {"schedule": {"iterations": 2, "views": 1, "refine_iterations": 0}, "mean_E_a": 3.10}]}
     assert choose_schedule(passes, tolerance=0.005)["iterations"] == 3
     assert choose_schedule(passes, tolerance=0.0)["views"] == 2
+    # a row's measured network passes (the facet gate's share) rank before its nominal count: a gated 3 beats a plain 2
+    gated = {"settings": [{"schedule": {"iterations": 3, "network_facet_angle": 8.0, "refine_iterations": 4}, "mean_E_a": 3.00,
+                           "network_passes": 1.6},
+                          {"schedule": {"iterations": 2, "refine_iterations": 0}, "mean_E_a": 3.01, "network_passes": 2.0}]}
+    assert choose_schedule(gated, tolerance=0.005)["iterations"] == 3
 
 
 def test_one_seed_rule_for_training_tuning_and_evaluation(box):
@@ -240,7 +271,7 @@ def test_publish_retune_grid_searches_the_given_settings(tmp_path, monkeypatch, 
         (["refine_sigma_r"], "--grid: 'refine_sigma_r' is not FIELD=V1,V2"),
         (["sigma=0.1"], "--grid: 'sigma' is not a schedule setting"),
         (["refine_iterations=1.5"], "--grid: 'refine_iterations=1.5': values must be integers"),
-        (["vertex_iterations=2,5"], "--grid: schedule_search varies refinement settings, views and network_light_ratio only"),
+        (["vertex_iterations=2,5"], "--grid: schedule_search varies refinement settings, views, network_light_ratio and network_facet_angle only"),
         (["refine_sigma_r=3"], "--grid: refine_sigma_r must lie in (0, 2], got 3.0"),
     ]:
         with pytest.raises(SystemExit):

@@ -228,7 +228,7 @@ def test_publish_set_default_moves_the_default(tiny_zoo, monkeypatch):
     assert zoo.default_name(root) == "other.t0"
 
 
-def test_zoo_table_schedule_names_the_flat_angle_the_cascade_and_the_views():
+def test_zoo_table_schedule_names_the_flat_angle_the_cascade_the_views_the_gate_and_the_patch():
     from hypermd.publish import _schedule_text
 
     assert _schedule_text({"iterations": 4}) == "4 + 0"
@@ -243,6 +243,11 @@ def test_zoo_table_schedule_names_the_flat_angle_the_cascade_and_the_views():
     assert _schedule_text({**stops, "iterations": 1}) == "1 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), cascade"
     assert _schedule_text({**stored, "views": 2}) == "2 + 16 (σ_r 0.1, flat 5°), cascade, 2 views"
     assert _schedule_text({"iterations": 4, "views": 1}) == "4 + 0"
+    facet_gate = {**stored, "network_facet_angle": 8.0}
+    assert _schedule_text(facet_gate) == "2 + 16 (σ_r 0.1, flat 5°), later passes on facets past 8°, cascade"
+    assert _schedule_text({**facet_gate, "iterations": 1}) == "1 + 16 (σ_r 0.1, flat 5°), cascade"  # no later pass to gate
+    assert _schedule_text({"iterations": 2, "nodes": 64, "ring": 3}) == "2 + 0, 64-facet patches of the 3-ring"
+    assert _schedule_text({"iterations": 2, "nodes": 32, "ring": 2}) == "2 + 0"  # the default patch says nothing
 
 
 def test_zoo_table_noise_names_more_than_one_copy_per_level():

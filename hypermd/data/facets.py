@@ -28,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 import torch
 
-from ..geometry import FacetAngles, VertexUpdater, face_edge_adjacency, facet_angles, facet_rings
+from ..geometry import FacetAngles, VertexUpdater, face_edge_adjacency, facet_angles, facet_rings, vertex_adjacency_faces
 from .patches import PATCH_NODES, PATCH_RING, PatchBatch, PatchTopology, iter_patches
 
 
@@ -83,6 +83,14 @@ class FacetContext:
         self.topology = PatchTopology(self.faces, self.n_vertices, nodes=self.patch.nodes, ring=self.patch.ring)
         self.updater = VertexUpdater(self.faces, self.n_vertices)
         self._agent_connectivity: dict[str, Any] | None = None
+        self._vertex_rings: sp.csr_matrix | None = None
+
+    @property
+    def vertex_rings(self) -> sp.csr_matrix:
+        """The facets sharing a vertex with each facet, itself included: (F, F) CSR, built on first use."""
+        if self._vertex_rings is None:
+            self._vertex_rings = vertex_adjacency_faces(self.faces, self.n_vertices)
+        return self._vertex_rings
 
     def angles(self, vertices: np.ndarray) -> FacetAngles:
         """alpha^n, alpha^g and category of every facet of the geometry ``vertices`` (section 3.2)."""

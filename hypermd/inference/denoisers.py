@@ -173,6 +173,7 @@ class LearnedDenoiser:
         device: str | torch.device | None = None,
         batch_size: int | None = None,
         context: FacetContext | None = None,
+        first: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> NetworkSteps:
         """The network iterations of ``schedule`` on a (normalized) mesh, one at a time.
 
@@ -181,11 +182,15 @@ class LearnedDenoiser:
         try every refinement setting on the output of every iteration count.
         ``schedule.cascade`` runs the second network from iteration 2 on.
         ``context``: the facet pipeline of an earlier call on the same faces
-        (connectivity only), reused instead of built again.
+        (connectivity only), reused instead of built again. ``first``: the
+        ``(vertices, predicted normals)`` an earlier run of the same mesh and
+        net yielded after iteration 1, taken instead of running it again (the
+        first iteration depends on neither ``network_facet_angle`` nor the
+        later iterations: tuning runs it once for every gate angle).
         """
         self._check_cascade(schedule)
         return NetworkSteps(
-            self.net, vertices, faces, schedule, self.patch, pick_device(device), batch_size, self.cascade, context
+            self.net, vertices, faces, schedule, self.patch, pick_device(device), batch_size, self.cascade, context, first
         )
 
 

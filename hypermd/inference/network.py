@@ -9,6 +9,7 @@ from typing import Any
 from contextlib import contextmanager
 
 import numpy as np
+import scipy.sparse as sp
 import torch
 
 from ..data.facets import FacetContext, PatchSettings, alpha_tensor
@@ -62,6 +63,17 @@ def torch_threads(threads: int | None = None) -> Iterator[int]:
             torch.set_num_threads(previous)
 
 
+def ring_spread(normals: np.ndarray, rings: sp.csr_matrix) -> np.ndarray:
+    """(F,) degrees: the largest angle between each facet's unit normal and that of a facet in its row of ``rings``.
+
+    ``rings``: (F, F) CSR whose every row holds the facet itself (:attr:`FacetContext.vertex_rings`), so a
+    facet without other neighbours scores 0. The gate of :attr:`Schedule.network_facet_angle`.
+    """
+    dots = np.einsum("ij,ij->i", normals[np.repeat(np.arange(len(normals)), np.diff(rings.indptr))], normals[rings.indices])
+    lowest = np.minimum.reduceat(dots, rings.indptr[:-1]) if len(dots) else np.zeros(0)
+    return np.degrees(np.arccos(np.clip(lowest, -1.0, 1.0)))
+
+
 class NetworkNormals:
     """A net bound to one mesh connectivity: predicted normals of any geometry on it.
 
@@ -102,8 +114,20 @@ class NetworkNormals:
         self.needs_angles = net.uses_candidates or net.uses_offsets
 
     @torch.inference_mode()
-    def __call__(self, vertices: np.ndarray, report: DenoiseReport | None = None) -> np.ndarray:
+    def __call__(
+        self,
+        vertices: np.ndarray,
+        report: DenoiseReport | None = None,
+        facets: np.ndarray | None = None,
+        previous: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Predicted unit normals of every facet of the mesh ``vertices``: (F, 3) float64.
+
+        With ``facets`` (indices) only those facets' patches are built and
+        predicted; every other facet keeps its row of ``previous`` (F, 3),
+        which must then be given. A facet's prediction depends on the mesh
+        alone, so a predicted facet gets the normal of a full call (up to the
+        float32 rounding of batches composed of other patches).
 
         The net runs ``batch_size`` patches per pass, exactly as the plain loop
         (one pass per batch, the same batches: the results are bit-identical;
@@ -113,6 +137,8 @@ class NetworkNormals:
         patches: angles moved to the device once per call, one decode, one
         float64 rotation back and one scatter per chunk.
         """
+        if facets is not None and (previous is None or len(previous) != len(self.context.faces)):
+            raise ValueError(f"predicting a subset of the facets needs previous normals of all {len(self.context.faces)} facets")
         start = time.perf_counter()
         current = face_normals(vertices, self.context.faces)
         alpha = category = None
@@ -122,10 +148,10 @@ class NetworkNormals:
             category = torch.from_numpy(angles.category).to(self.device)
         if report is not None:
             report.add("angles", time.perf_counter() - start)
-        out = current.copy()
+        out = current.copy() if facets is None else np.array(previous, dtype=np.float64)
         extract = infer = 0.0
         t0 = time.perf_counter()
-        for chunk in self.context.patches(vertices):
+        for chunk in self.context.patches(vertices, facets):
             t1 = time.perf_counter()
             extract += t1 - t0
             facets = chunk.facets.to(self.device)
@@ -143,6 +169,8 @@ class NetworkNormals:
         if report is not None:
             report.add("patches", extract)
             report.add("network", infer)
+        if report is not None:
+            report.network_facets.append(len(out) if facets is None else len(facets))
         norm = np.linalg.norm(out, axis=1, keepdims=True)
         return np.where(norm > 0, out / np.where(norm > 0, norm, 1.0), current)
 
@@ -198,10 +226,17 @@ class NetworkSteps:
         batch_size: int | None,
         second: HyperMD | None = None,
         context: FacetContext | None = None,
+        first: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         if schedule.cascade and second is None:
             raise ValueError("schedule.cascade needs the second network")
+        if first is not None and (np.shape(first[0]) != np.shape(vertices) or np.shape(first[1]) != (len(faces), 3)):
+            raise ValueError(
+                f"first: an earlier iteration 1 of this mesh ((V, 3) vertices and (F, 3) normals), got shapes "
+                f"{np.shape(first[0])} and {np.shape(first[1])} for V = {len(vertices)}, F = {len(faces)}"
+            )
         self.schedule = schedule
+        self.first = first
         self.vertices = np.asarray(vertices, dtype=np.float64)
         self.report = DenoiseReport(len(faces), schedule.iterations, schedule.vertex_iterations, str(device), schedule=schedule.asdict())
         t0 = time.perf_counter()
@@ -211,10 +246,21 @@ class NetworkSteps:
         self.report.add("setup", time.perf_counter() - t0)
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, np.ndarray, DenoiseReport]]:
-        work = self.vertices
+        work, predicted, angle = self.vertices, None, float(self.schedule.network_facet_angle)
         for i in range(self.schedule.iterations):
             network = self.second if self.second is not None and i > 0 else self.network
-            predicted = network(work, self.report)
+            if i == 0 and self.first is not None:  # an earlier run's iteration 1 (see LearnedDenoiser.network_steps)
+                work, predicted = self.first
+                self.report.network_facets.append(len(predicted))
+                yield work, predicted, self.report
+                continue
+            if predicted is not None and angle > 0.0:  # Schedule.network_facet_angle: the settled facets keep theirs
+                t0 = time.perf_counter()
+                through = np.flatnonzero(ring_spread(predicted, self.context.vertex_rings) > angle)
+                self.report.add("gate", time.perf_counter() - t0)
+                predicted = network(work, self.report, through, predicted)
+            else:
+                predicted = network(work, self.report)
             t0 = time.perf_counter()
             work = self.context.updater(work, predicted, self.schedule.vertex_iterations)
             self.report.add("vertex update", time.perf_counter() - t0)

@@ -26,7 +26,9 @@ class DenoiseReport:
     taken, its ``iterations`` the network iterations that ran); ``noise_ratio``
     the input's :func:`~hypermd.inference.denoisers.noise_ratio` when
     ``refine_light_ratio`` or ``network_light_ratio`` asked for it (the
-    refinement's when both did and the network did not stop), else None.
+    refinement's when both did and the network did not stop), else None;
+    ``network_facets`` the facets each network iteration ran on (all of
+    them unless ``network_facet_angle`` gated later iterations).
     """
 
     faces: int
@@ -37,6 +39,7 @@ class DenoiseReport:
     phases: dict[str, float] = field(default_factory=dict)
     schedule: dict[str, Any] = field(default_factory=dict)
     noise_ratio: float | None = None
+    network_facets: list[int] = field(default_factory=list)
 
     def add(self, phase: str, seconds: float) -> None:
         self.phases[phase] = self.phases.get(phase, 0.0) + seconds
@@ -141,6 +144,19 @@ class Schedule:
         noise ratio does not.
     network_light_iterations
         Network iterations below ``network_light_ratio`` (>= 1).
+    network_facet_angle
+        Degrees, in [0, 180); 0 (the default) runs every facet through every
+        network iteration. Above 0, from the second iteration on only the
+        facets whose previous predicted normal lies more than this angle from
+        the previous prediction of some facet sharing a vertex with it go
+        through the network (their patches and their forward passes); every
+        other facet keeps its previous prediction
+        (:func:`~hypermd.inference.network.ring_spread`). Inside a flat region
+        the first pass has already found the normal, and another pass there
+        costs time and adds mottle the refinement must remove; along edges,
+        corners and curved or detailed surfaces the 1-ring spreads and the
+        network runs again. The facets that ran are in
+        :attr:`DenoiseReport.network_facets`.
     cascade
         Run the model's second network (GCN-Denoiser's cascade, trained on
         the first network's output by ``fit stage=cascade``) from the second
@@ -164,6 +180,7 @@ class Schedule:
     refine_light_iterations: int = 2
     network_light_ratio: float = 0.0
     network_light_iterations: int = 1
+    network_facet_angle: float = 0.0
     cascade: bool = False
 
     def __post_init__(self) -> None:
@@ -184,6 +201,8 @@ class Schedule:
             raise ValueError(f"refine_light_ratio must lie in [0, 100] (0: off), got {self.refine_light_ratio!r}")
         if not 0.0 <= float(self.network_light_ratio) <= 100.0:
             raise ValueError(f"network_light_ratio must lie in [0, 100] (0: off), got {self.network_light_ratio!r}")
+        if not 0.0 <= float(self.network_facet_angle) < 180.0:
+            raise ValueError(f"network_facet_angle must lie in [0, 180) degrees (0: off), got {self.network_facet_angle!r}")
         light = self.network_light_iterations
         if isinstance(light, bool) or not isinstance(light, (int, np.integer)) or light < 1:
             raise ValueError(f"network_light_iterations must be an integer >= 1, got {light!r}")
