@@ -402,6 +402,24 @@ def test_network_facet_gate_runs_later_passes_on_the_unsettled_facets(sphere, on
         Schedule(network_facet_angle=180)
 
 
+def test_network_facets_counts_every_chunk(sphere, one_thread, monkeypatch):
+    # A mesh of many patch chunks: the report counts the facets of all of them, in a full and in a gated pass.
+    import hypermd.data.patches as patches_module
+
+    v, f = sphere
+    monkeypatch.setattr(patches_module, "CHUNK_ENTRIES", 700)  # about ten facets per chunk
+    net = untrained("hyper_md")
+    (_, _), report = denoise((add_gaussian_noise(v, f, 0.3, seed=5), f), net, iterations=2, refine_iterations=0, return_report=True)
+    assert report.network_facets == [len(f), len(f)]
+    runner = zoo.resolve(net)
+    work, _ = normalize_scale(add_gaussian_noise(v, f, 0.3, seed=5))
+    steps = runner.network_steps(work, f, Schedule.from_mapping(runner.defaults, iterations=2))
+    first = steps.network(work)
+    subset = np.arange(0, len(f), 3)
+    steps.network(work, steps.report, subset, first)
+    assert steps.report.network_facets[-1] == len(subset)
+
+
 def test_cli_refuses_a_network_light_count_of_zero(tmp_path, sphere, capsys):
     v, f = sphere
     save_mesh(tmp_path / "in.obj", v, f)

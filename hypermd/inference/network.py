@@ -149,18 +149,19 @@ class NetworkNormals:
         if report is not None:
             report.add("angles", time.perf_counter() - start)
         out = current.copy() if facets is None else np.array(previous, dtype=np.float64)
+        ran = len(out) if facets is None else len(facets)
         extract = infer = 0.0
         t0 = time.perf_counter()
         for chunk in self.context.patches(vertices, facets):
             t1 = time.perf_counter()
             extract += t1 - t0
-            facets = chunk.facets.to(self.device)
+            held = chunk.facets.to(self.device)
             if self.views == 1:
-                parts = self._parts(facets)
-                raw = torch.cat([self._forward(chunk.features[part], chunk, facets, part, alpha, category) for part in parts])
+                parts = self._parts(held)
+                raw = torch.cat([self._forward(chunk.features[part], chunk, held, part, alpha, category) for part in parts])
                 local = decode_normal(raw.float()).cpu().double()
             else:
-                local = torch.cat([self._mean_of_views(chunk, facets, part, alpha, category) for part in self._parts(facets)])
+                local = torch.cat([self._mean_of_views(chunk, held, part, alpha, category) for part in self._parts(held)])
             world = chunk.to_world(local).numpy()
             valid = (chunk.mask.sum(dim=1) >= MIN_PATCH_NODES).numpy()
             out[chunk.facets.numpy()[valid]] = world[valid]
@@ -170,7 +171,7 @@ class NetworkNormals:
             report.add("patches", extract)
             report.add("network", infer)
         if report is not None:
-            report.network_facets.append(len(out) if facets is None else len(facets))
+            report.network_facets.append(ran)
         norm = np.linalg.norm(out, axis=1, keepdims=True)
         return np.where(norm > 0, out / np.where(norm > 0, norm, 1.0), current)
 
