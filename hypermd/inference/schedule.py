@@ -156,7 +156,12 @@ class Schedule:
         costs time and adds mottle the refinement must remove; along edges,
         corners and curved or detailed surfaces the 1-ring spreads and the
         network runs again. The facets that ran are in
-        :attr:`DenoiseReport.network_facets`.
+        :attr:`DenoiseReport.network_facets`. On the default's 24 held-out
+        training cases (``benchmarks/network_facet_gate.py``, then its
+        retune; ``docs/speed.md``) 6 degrees scored 5.443 against 5.450
+        ungated with 0.76 of the facets in the second pass, 12 degrees 5.464
+        with 0.48; the retune's rule (the cheapest within 0.5 % of the best)
+        chose 12, 0.65-0.67x the ungated time per face.
     cascade
         Run the model's second network (GCN-Denoiser's cascade, trained on
         the first network's output by ``fit stage=cascade``) from the second
