@@ -429,16 +429,21 @@ def test_cli_refuses_a_network_light_count_of_zero(tmp_path, sphere, capsys):
     assert not (tmp_path / "out.ply").exists()
 
 
-def test_cli_light_ratio_reaches_the_schedule_and_prints_the_ratio(tmp_path, sphere, capsys):
+def _noisy_sphere_and_model(tmp_path, sphere, *options: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """A noisy sphere file and an untrained hyper_md model file: the CLI's argv for them with ``options``, the mesh as read back, the faces."""
     v, f = sphere
     save_mesh(tmp_path / "in.obj", add_gaussian_noise(v, f, 0.2, seed=1), f)
     net = untrained("hyper_md")
     save_model(tmp_path / "model.pt", net, "hyper_md", {}, net.denoise_defaults)
-    argv = [str(tmp_path / "in.obj"), "--model", str(tmp_path / "model.pt"), "--refine-iterations", "3", "-o", str(tmp_path / "out.ply")]
+    argv = [str(tmp_path / "in.obj"), "--model", str(tmp_path / "model.pt"), *options, "-o", str(tmp_path / "out.ply")]
+    return argv, load_mesh(tmp_path / "in.obj")[0], f
+
+
+def test_cli_light_ratio_reaches_the_schedule_and_prints_the_ratio(tmp_path, sphere, capsys):
+    argv, read, f = _noisy_sphere_and_model(tmp_path, sphere, "--refine-iterations", "3")
     assert denoise_main([*argv, "--refine-light-ratio", "100", "--refine-light-iterations", "1"]) == 0
     printed = capsys.readouterr().out
     assert " + 1 refinement steps (noise ratio " in printed
-    read, _ = load_mesh(tmp_path / "in.obj")
     expected, _ = denoise((read, f), str(tmp_path / "model.pt"), refine_iterations=1)
     np.testing.assert_allclose(load_mesh(tmp_path / "out.ply")[0], expected, atol=1e-6)
     with pytest.raises(SystemExit):
@@ -447,12 +452,7 @@ def test_cli_light_ratio_reaches_the_schedule_and_prints_the_ratio(tmp_path, sph
 
 
 def test_cli_facet_gate_reaches_the_schedule_and_prints_the_share(tmp_path, sphere, capsys):
-    v, f = sphere
-    save_mesh(tmp_path / "in.obj", add_gaussian_noise(v, f, 0.2, seed=1), f)
-    net = untrained("hyper_md")
-    save_model(tmp_path / "model.pt", net, "hyper_md", {}, net.denoise_defaults)
-    argv = [str(tmp_path / "in.obj"), "--model", str(tmp_path / "model.pt"), "--iterations", "2", "-o", str(tmp_path / "out.ply")]
-    read, _ = load_mesh(tmp_path / "in.obj")
+    argv, read, f = _noisy_sphere_and_model(tmp_path, sphere, "--iterations", "2")
     assert denoise_main([*argv, "--network-facet-angle", "179"]) == 0  # nothing spreads that far: the second pass runs on none
     assert "2 iterations (later iterations on 0% of the facets) x " in capsys.readouterr().out
     (expected, _), report = denoise((read, f), str(tmp_path / "model.pt"), iterations=2, network_facet_angle=179.0, return_report=True)
