@@ -20,8 +20,9 @@ from hypermd.denoise import denoise
 from hypermd.denoise import main as denoise_main
 from hypermd.export import load_model, read_model_file, save_model
 from hypermd.fit import train
-from hypermd.geometry import add_gaussian_noise, normalize_scale, save_mesh
+from hypermd.geometry import add_gaussian_noise, normalize_scale, save_mesh, vertex_adjacency_faces
 from hypermd.inference import LearnedDenoiser, NetworkNormals, Schedule, refine
+from hypermd.inference.network import ring_spread
 from hypermd.lit import CascadeStage
 from hypermd.lit.summary import describe_stage
 from hypermd.metrics import angular_error
@@ -118,8 +119,17 @@ def test_zoo_entries_denoise_as_before(box, one_thread):
     work, normalization = normalize_scale(noisy)
     context = FacetContext(f, len(work), runner.patch)
     networks = [NetworkNormals(net, context, torch.device("cpu")) for net in (runner.net, runner.cascade) if net is not None]
+    rings = vertex_adjacency_faces(f, len(work))
     for i in range(schedule.iterations):
-        guidance = networks[min(i, len(networks) - 1) if schedule.cascade else 0](work)
+        network = networks[min(i, len(networks) - 1) if schedule.cascade else 0]
+        if i > 0 and schedule.network_facet_angle > 0:  # the facet gate: the settled facets keep their prediction
+            through = np.flatnonzero(ring_spread(guidance, rings) > schedule.network_facet_angle)
+            gated = network(work, None, through, guidance)
+            # (the facets that ran get the full pass's normals, up to float32 rounding of other batches)
+            np.testing.assert_allclose(gated[through], network(work)[through], atol=1e-5)
+            guidance = gated
+        else:
+            guidance = network(work)
         work = context.updater(work, guidance, schedule.vertex_iterations)
     refiner = GuidedFiltering(f, len(work), radius=schedule.refine_radius, updater=context.updater)
     for _ in range(schedule.refine_iterations):
