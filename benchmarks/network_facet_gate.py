@@ -7,10 +7,11 @@ The default's two network passes cost most of its denoise time, and a stronger N
 preset) costs 2-2.5x more per pass. After the first pass most facets of a CAD part lie inside flat regions, where the
 second pass can only move the normal by the little residual noise that the guided refinement removes next anyway.
 The gate: a facet goes through the second pass only if its first-pass normal is more than ``angle`` degrees from the
-first-pass normal of some facet sharing a vertex with it (:attr:`GuidedFiltering.patches`, the refinement's own
-1-ring); every other facet keeps a normal without a network call, either its first-pass prediction (``previous``) or
-its facet normal on the mesh the first pass's vertex update left (``current``). Then the vertex update and the
-model's own refinement (steps, sigma_r, flat angle, light ratio) run as :meth:`LearnedDenoiser.run` does.
+first-pass normal of some facet sharing a vertex with it (:func:`hypermd.inference.network.ring_spread` over
+:attr:`FacetContext.vertex_rings`, the refinement's own 1-ring); every other facet keeps a normal without a network
+call, either its first-pass prediction (``previous``) or its facet normal on the mesh the first pass's vertex update
+left (``current``). Then the vertex update and the model's own refinement (steps, sigma_r, flat angle, light
+ratio) run as :meth:`LearnedDenoiser.run` does.
 
 A facet's patch depends on the mesh only, not on the other facets' predictions, so one full second pass per case
 gives every gated variant exactly: its normals where the gate lets a facet through, the fallback elsewhere. Angle 0
@@ -35,23 +36,14 @@ from refine_heldout import is_cad  # noqa: E402
 
 from hypermd import zoo  # noqa: E402
 from hypermd.baselines.guided_normal import GuidedFiltering  # noqa: E402
-from hypermd.baselines.neighbourhood import rows_of  # noqa: E402
-from hypermd.geometry import face_normals, normal_angles, normalize_scale  # noqa: E402
+from hypermd.geometry import face_normals, normalize_scale  # noqa: E402
 from hypermd.inference import noise_ratio, refine  # noqa: E402
+from hypermd.inference.network import ring_spread  # noqa: E402
 from hypermd.metrics import angular_error  # noqa: E402
 from hypermd.publish import validation_meshes  # noqa: E402
 from hypermd.tune import TUNING_NOISE, noisy_cases  # noqa: E402
 
 FALLBACKS = ("previous", "current")
-
-
-def ring_spread(normals: np.ndarray, patches) -> np.ndarray:
-    """(F,) degrees: the largest angle between a facet's normal and the normal of a facet sharing a vertex with it."""
-    rows, cols = rows_of(patches), patches.indices
-    other = rows != cols
-    spread = np.zeros(len(normals))
-    np.maximum.at(spread, rows[other], normal_angles(normals[rows[other]], normals[cols[other]]))
-    return spread
 
 
 def finish(runner, schedule, work, faces, guidance, input_normals, refiner) -> np.ndarray:
@@ -77,8 +69,8 @@ def run_case(runner, case: dict, angles: list[float]) -> dict:
     moved = context.updater(noisy, first, schedule.vertex_iterations)
     second_net = steps.second if steps.second is not None else steps.network
     second = second_net(moved)
-    refiner = GuidedFiltering(faces, len(noisy), radius=schedule.refine_radius, updater=context.updater)
-    spread = ring_spread(first, refiner.patches)
+    refiner = GuidedFiltering(faces, len(noisy), radius=schedule.refine_radius, patches=context.vertex_rings, updater=context.updater)
+    spread = ring_spread(first, context.vertex_rings)
     inputs = face_normals(noisy, faces)
     fallback = {"previous": first, "current": face_normals(moved, faces)}
     out: dict = {"mesh": case["mesh"], "kind": case["kind"], "level": case["level"], "faces": len(faces), "angles": {}}

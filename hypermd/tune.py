@@ -200,7 +200,9 @@ def schedule_search(
 
                 def refiner_of(radius: float) -> GuidedFiltering:
                     if radius not in refiners:  # (not setdefault: it would build one every time)
-                        refiners[radius] = GuidedFiltering(faces, len(vertices), radius=radius, updater=steps.context.updater)
+                        refiners[radius] = GuidedFiltering(
+                            faces, len(vertices), radius=radius, patches=steps.context.vertex_rings, updater=steps.context.updater
+                        )
                     return refiners[radius]
 
                 # The case's noise ratio at this count, measured once when a setting gates on it: it reads the refiner's

@@ -87,9 +87,13 @@ class FacetContext:
 
     @property
     def vertex_rings(self) -> sp.csr_matrix:
-        """The facets sharing a vertex with each facet, itself included: (F, F) CSR, built on first use."""
+        """The facets sharing a vertex with each facet, itself included: (F, F) float64 CSR, built on first use.
+
+        The network's facet gate reads it, and so does the guided refinement: pass it as
+        :class:`~hypermd.baselines.guided_normal.GuidedFiltering`'s ``patches`` (the same matrix it would build).
+        """
         if self._vertex_rings is None:
-            self._vertex_rings = vertex_adjacency_faces(self.faces, self.n_vertices)
+            self._vertex_rings = sp.csr_matrix(vertex_adjacency_faces(self.faces, self.n_vertices), dtype=np.float64)
         return self._vertex_rings
 
     def angles(self, vertices: np.ndarray) -> FacetAngles:

@@ -138,7 +138,9 @@ class LearnedDenoiser:
                 t0 = time.perf_counter()
                 # The refiner's patches (facets sharing a vertex) are connectivity alone, and its neighbourhood is
                 # built at its first step, from the mesh it starts on: built here, it serves the refinement either way.
-                refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
+                refiner = GuidedFiltering(
+                    faces, len(work), radius=schedule.refine_radius, patches=steps.context.vertex_rings, updater=steps.context.updater
+                )
                 report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
                 report.add("gate", time.perf_counter() - t0)
                 stopped = schedule.network_stops(report.noise_ratio)
@@ -151,7 +153,9 @@ class LearnedDenoiser:
                 guidance = steps.network(work, report)
                 t0 = time.perf_counter()
             if refiner is None:
-                refiner = GuidedFiltering(faces, len(work), radius=schedule.refine_radius, updater=steps.context.updater)
+                refiner = GuidedFiltering(
+                    faces, len(work), radius=schedule.refine_radius, patches=steps.context.vertex_rings, updater=steps.context.updater
+                )
             if schedule.refine_light_ratio and not stopped:  # the ratio of the prediction the refinement follows
                 report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
             taken = schedule.refine_steps(report.noise_ratio)

@@ -12,6 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 import torch
 
+from ..baselines.neighbourhood import rows_of
 from ..data.facets import FacetContext, PatchSettings, alpha_tensor
 from ..data.patches import spin_about_normal, spin_features
 from ..geometry import face_normals
@@ -69,7 +70,7 @@ def ring_spread(normals: np.ndarray, rings: sp.csr_matrix) -> np.ndarray:
     ``rings``: (F, F) CSR whose every row holds the facet itself (:attr:`FacetContext.vertex_rings`), so a
     facet without other neighbours scores 0. The gate of :attr:`Schedule.network_facet_angle`.
     """
-    dots = np.einsum("ij,ij->i", normals[np.repeat(np.arange(len(normals)), np.diff(rings.indptr))], normals[rings.indices])
+    dots = np.einsum("ij,ij->i", normals[rows_of(rings)], normals[rings.indices])
     lowest = np.minimum.reduceat(dots, rings.indptr[:-1]) if len(dots) else np.zeros(0)
     return np.degrees(np.arccos(np.clip(lowest, -1.0, 1.0)))
 
@@ -170,7 +171,6 @@ class NetworkNormals:
         if report is not None:
             report.add("patches", extract)
             report.add("network", infer)
-        if report is not None:
             report.network_facets.append(ran)
         norm = np.linalg.norm(out, axis=1, keepdims=True)
         return np.where(norm > 0, out / np.where(norm > 0, norm, 1.0), current)
