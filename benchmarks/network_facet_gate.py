@@ -15,7 +15,8 @@ ratio) run as :meth:`LearnedDenoiser.run` does.
 
 A facet's patch depends on the mesh only, not on the other facets' predictions, so one full second pass per case
 gives every gated variant exactly: its normals where the gate lets a facet through, the fallback elsewhere. Angle 0
-runs every facet and must reproduce ``LearnedDenoiser.run`` (checked on every case). Prints, per angle and fallback,
+runs every facet and must reproduce ``LearnedDenoiser.run`` without its gate, and the model's stored angle (if
+searched) its run with it (both checked on every case). Prints, per angle and fallback,
 the mean E_a over the cases (all, CAD-like, organic), the share of facets the second pass ran on, and per mesh; the
 second pass's cost scales with that share (its patches and its network phase both).
 """
@@ -23,7 +24,6 @@ second pass's cost scales with that share (its patches and its network phase bot
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -37,24 +37,13 @@ from refine_heldout import is_cad  # noqa: E402
 from hypermd import zoo  # noqa: E402
 from hypermd.baselines.guided_normal import GuidedFiltering  # noqa: E402
 from hypermd.geometry import face_normals, normalize_scale  # noqa: E402
-from hypermd.inference import noise_ratio, refine  # noqa: E402
+from hypermd.inference import guided_refinement  # noqa: E402
 from hypermd.inference.network import ring_spread  # noqa: E402
 from hypermd.metrics import angular_error  # noqa: E402
 from hypermd.publish import validation_meshes  # noqa: E402
 from hypermd.tune import TUNING_NOISE, noisy_cases  # noqa: E402
 
 FALLBACKS = ("previous", "current")
-
-
-def finish(runner, schedule, work, faces, guidance, input_normals, refiner) -> np.ndarray:
-    """Vertex update of the second pass, then the schedule's refinement, as :meth:`LearnedDenoiser.run` runs them."""
-    if not schedule.refine_iterations:
-        return work
-    ratio = noise_ratio(input_normals, guidance, refiner.patches) if schedule.refine_light_ratio else None
-    one_step = dataclasses.replace(schedule, refine_iterations=1)
-    for _ in range(schedule.refine_steps(ratio)):
-        work = refine(work, faces, guidance, one_step, refiner)
-    return work
 
 
 def run_case(runner, case: dict, angles: list[float]) -> dict:
@@ -74,19 +63,28 @@ def run_case(runner, case: dict, angles: list[float]) -> dict:
     inputs = face_normals(noisy, faces)
     fallback = {"previous": first, "current": face_normals(moved, faces)}
     out: dict = {"mesh": case["mesh"], "kind": case["kind"], "level": case["level"], "faces": len(faces), "angles": {}}
-    reference, _ = runner.run(case["noisy"], faces)
+    # The library's own runs to reproduce: the ungated schedule, and the model's stored gate angle if it has one.
+    stored = runner.schedule.network_facet_angle
+    references = {0.0: runner.run(case["noisy"], faces, network_facet_angle=0.0)[0]}
+    if stored > 0 and stored in angles:
+        references[stored] = runner.run(case["noisy"], faces)[0]
     for angle in angles:
         through = spread > angle
         for name in FALLBACKS if angle > 0 else FALLBACKS[:1]:
             guidance = np.where(through[:, None], second, fallback[name])
             work = context.updater(moved, guidance, schedule.vertex_iterations)
-            work = finish(runner, schedule, work, faces, guidance, inputs, refiner)
+            work = guided_refinement(work, faces, guidance, schedule, refiner, inputs)[0]  # as LearnedDenoiser.run
             work = normalization.invert(work)
             e_a = angular_error(work, faces, clean)
-            if angle == 0:
-                gap = float(np.abs(work - reference).max())
-                if gap > 1e-9:
-                    raise SystemExit(f"{case['mesh']}: angle 0 is not LearnedDenoiser.run (max vertex gap {gap:.3g})")
+            if angle in references and name == "previous":
+                # The gated run batches a subset of the facets, and float32 forwards of other batch shapes differ by
+                # ~1e-6, which 16 refinement steps grow to ~1e-4 in a vertex: that run is checked on its E_a.
+                gap = float(np.abs(work - references[angle]).max())
+                e_gap = abs(e_a - angular_error(references[angle], faces, clean))
+                if gap > 1e-9 if angle == 0 else (gap > 1e-3 or e_gap > 1e-3):
+                    raise SystemExit(
+                        f"{case['mesh']}: angle {angle:g} is not LearnedDenoiser.run (max vertex gap {gap:.3g}, E_a gap {e_gap:.3g})"
+                    )
             out["angles"][f"{angle:g} {name}"] = {"E_a": e_a, "share": float(through.mean())}
     return out
 

@@ -92,11 +92,13 @@ def main() -> None:
         refiner = GuidedFiltering(case["faces"], len(case["vertices"]), radius=Schedule().refine_radius)
         for angle in args.flat_angles:
             for sigma in args.sigmas:
-                step, work = Schedule(refine_iterations=1, refine_sigma_r=sigma, refine_flat_angle=angle), case["vertices"]
-                for k in range(1, STEPS[-1] + 1):
-                    work = refine(work, case["faces"], case["guidance"], step, refiner)
+                schedule = Schedule(refine_iterations=STEPS[-1], refine_sigma_r=sigma, refine_flat_angle=angle)
+
+                def record(k: int, work: np.ndarray, angle: float = angle, sigma: float = sigma) -> None:
                     if k in STEPS:
                         errors.setdefault(f"flat {angle:g} sigma {sigma:g} x{k}", []).append(angular_error(work, case["faces"], case["clean"]))
+
+                refine(case["vertices"], case["faces"], case["guidance"], schedule, refiner, record)
         print(f"{case['mesh']} {case['kind']} {case['level']:g} done", flush=True)
     names = list(dict.fromkeys(c["mesh"] for c in cases))
     of_mesh = np.array([names.index(c["mesh"]) for c in cases])

@@ -218,11 +218,11 @@ def schedule_search(
                         light_ratio.setdefault(schedule.refine_radius, ratio)
                     # The steps each wanted count runs on this case (fewer below a light ratio), each run once, nested.
                     taken = {t: dataclasses.replace(schedule, refine_iterations=t).refine_steps(ratio) for t in steps_wanted}
-                    results, work, done = {0: vertices}, vertices, 0
-                    for target in sorted(set(taken.values()) - {0}):
-                        refiner = refiner_of(schedule.refine_radius)
-                        work = refine(work, faces, guidance, dataclasses.replace(schedule, refine_iterations=target - done), refiner)
-                        results[target], done = work, target
+                    results = {0: vertices}  # the mesh after every step, from one run of the longest count
+                    longest = max(taken.values())
+                    if longest:
+                        run = dataclasses.replace(schedule, refine_iterations=longest)
+                        refine(vertices, faces, guidance, run, refiner_of(schedule.refine_radius), results.__setitem__)
                     errors = {t: angular_error(results[taken[t]], faces, clean) for t in steps_wanted}
                     if is_light:
                         at_light[n_setting] = errors

@@ -306,6 +306,59 @@ def test_light_refinement_below_the_ratio_runs_the_light_steps(sphere, one_threa
     assert report.schedule["refine_iterations"] == 4
 
 
+def test_guided_filtering_callback_sees_every_step_as_separate_calls_give_it(box):
+    # The vertices after step k of one run must be those of k one-step calls with the same refiner (the neighbourhood
+    # is built once, from the first call's mesh), and the arrays handed out must not change under later steps.
+    v, f = box
+    noisy = add_gaussian_noise(v, f, 0.3, seed=2)
+    guidance = face_normals(v, f)
+    seen = {}
+    whole = GuidedFiltering(f, len(v))(noisy, lambda n, x: guidance, 0.2, 4, 5, None, seen.__setitem__)
+    assert sorted(seen) == [1, 2, 3, 4]
+    np.testing.assert_array_equal(seen[4], whole)
+    stepwise, work = GuidedFiltering(f, len(v)), noisy
+    for k in range(1, 5):
+        work = stepwise(work, lambda n, x: guidance, 0.2, 1, 5)
+        np.testing.assert_array_equal(seen[k], work)
+    assert not np.array_equal(seen[1], seen[4])
+
+
+def test_guided_refinement_is_the_denoisers_refinement(sphere, one_thread):
+    from hypermd.inference import guided_refinement, noise_ratio
+
+    v, f = sphere
+    noisy = add_gaussian_noise(v, f, 0.3, seed=4)
+    net = untrained("hyper_md")
+    runner = zoo.resolve(net)
+    work, normalization = normalize_scale(noisy)
+    inputs = face_normals(work, f)
+    for out, guidance, _ in runner.network_steps(work, f, Schedule.from_mapping(runner.defaults)):
+        pass
+    ratio = noise_ratio(inputs, guidance, GuidedFiltering(f, len(v)).patches)
+    for light_ratio in (0.0, ratio * 0.99, ratio * 1.01):
+        options = dict(refine_iterations=4, refine_light_ratio=light_ratio, refine_light_iterations=1, refine_flat_angle=5.0)
+        (expected, _), report = denoise((noisy, f), net, return_report=True, **options)
+        schedule = Schedule.from_mapping(runner.defaults, **options)
+        steps_seen = []
+        got, taken, measured = guided_refinement(out, f, guidance, schedule, None, inputs, callback=lambda k, _: steps_seen.append(k))
+        np.testing.assert_allclose(normalization.invert(got), expected, atol=1e-12)
+        assert taken == report.schedule["refine_iterations"] == (1 if light_ratio > ratio else 4)
+        assert steps_seen == list(range(1, taken + 1))
+        assert (measured is None) == (light_ratio == 0.0)
+        if light_ratio:
+            np.testing.assert_allclose(measured, ratio, rtol=1e-9)
+    # A ratio given is used as it is, without the input's normals; a gating schedule without either is refused.
+    gating = Schedule.from_mapping(runner.defaults, refine_iterations=4, refine_light_ratio=2.0, refine_light_iterations=1)
+    assert guided_refinement(out, f, guidance, gating, ratio=1.0)[1:] == (1, 1.0)
+    assert guided_refinement(out, f, guidance, gating, ratio=3.0)[1] == 4
+    with pytest.raises(ValueError, match="input_normals"):
+        guided_refinement(out, f, guidance, gating)
+    # No refinement: the vertices come back untouched and nothing is measured.
+    none = Schedule.from_mapping(runner.defaults, refine_iterations=0, refine_light_ratio=2.0)
+    back, taken, measured = guided_refinement(out, f, guidance, none)
+    assert back is out and taken == 0 and measured is None
+
+
 def test_schedule_network_light_ratio_gates_and_range():
     on = Schedule(iterations=3, network_light_ratio=1.5)
     assert on.network_gated and on.network_stops(1.0) and not on.network_stops(1.5) and not on.network_stops(float("inf"))

@@ -233,19 +233,22 @@ class GuidedFiltering:
         iterations: int,
         vertex_iterations: int,
         strength: np.ndarray | None = None,
+        callback: Callable[[int, np.ndarray], None] | None = None,
     ) -> np.ndarray:
         """Filtered vertices (V, 3) float64 after ``iterations`` guided steps.
 
         ``strength`` (F,) in [0, 1], optional: each filtered normal becomes
         ``normalize(s f + (1 - s) n)`` of the filtered f and the current n
         before the vertices follow (0 keeps a facet's normal; None, the
-        default, is the plain filter).
+        default, is the plain filter). ``callback(step, vertices)`` follows
+        every step (1-based; the array is not reused by later steps, so it
+        may be kept).
         """
         v = np.array(vertices, dtype=np.float64, copy=True)
         if self.neighbourhood is None:
             reach = self.radius * mean_adjacent_centroid_distance(v, self.faces, self.edge_adjacency)
             self.neighbourhood = grow_within_radius(face_centroids(v, self.faces), self.patches, reach)
-        for _ in range(iterations):
+        for step in range(1, iterations + 1):
             n = face_normals(v, self.faces)
             c, a = face_centroids(v, self.faces), face_areas(v, self.faces)
             spatial = self.sigma_s * mean_adjacent_centroid_distance(v, self.faces, self.edge_adjacency)
@@ -253,4 +256,6 @@ class GuidedFiltering:
             if strength is not None:
                 filtered = normalize_rows(strength[:, None] * filtered + (1.0 - strength[:, None]) * n, fallback=filtered)
             v = self.updater(v, filtered, vertex_iterations)
+            if callback is not None:
+                callback(step, v)
         return v

@@ -35,7 +35,9 @@ A learned model (:class:`LearnedDenoiser`) runs its :class:`Schedule`:
    network's normal change over its prediction's bend between neighbours)
    lies below it gets only ``refine_light_iterations`` steps: on detailed
    organic surfaces at low noise the long filter flattens detail (off by
-   default).
+   default). :func:`guided_refinement` is this stage as a denoise runs it,
+   for scripts that run the network iterations themselves
+   (:meth:`LearnedDenoiser.network_steps`); :func:`refine` is its steps alone.
 
 Every connectivity-only structure (rings, patch topology, edge adjacency,
 vertex updater, refinement neighbourhood) is built once per mesh. The mesh is
@@ -48,7 +50,7 @@ keeps its current normal, as GCN-Denoiser does for invalid patches.
 
 from __future__ import annotations
 
-from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, flat_share, noise_ratio, refine
+from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, flat_share, guided_refinement, noise_ratio, refine
 from .network import MIN_PATCH_NODES, NetworkNormals, NetworkSteps
 from .schedule import BATCH_SIZES, DenoiseReport, Schedule, default_batch_size, pick_device
 
@@ -65,6 +67,7 @@ __all__ = [
     "Schedule",
     "default_batch_size",
     "flat_share",
+    "guided_refinement",
     "noise_ratio",
     "pick_device",
     "refine",

@@ -156,15 +156,12 @@ class LearnedDenoiser:
                 refiner = GuidedFiltering(
                     faces, len(work), radius=schedule.refine_radius, patches=steps.context.vertex_rings, updater=steps.context.updater
                 )
-            if schedule.refine_light_ratio and not stopped:  # the ratio of the prediction the refinement follows
-                report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
-            taken = schedule.refine_steps(report.noise_ratio)
+            after = None if callback is None else (lambda j, v: callback(ran + j, normalization.invert(v)))
+            # The ratio of the guidance the refinement follows: measured by the network's early stop when it stopped (the
+            # same guidance), else measured here when the refinement gates on it (without that gate, kept as reported).
+            known = None if schedule.refine_light_ratio and not stopped else report.noise_ratio
+            work, taken, report.noise_ratio = guided_refinement(work, faces, guidance, schedule, refiner, input_normals, known, after)
             report.schedule["refine_iterations"] = taken  # what ran (the light count below refine_light_ratio)
-            one_step = dataclasses.replace(schedule, refine_iterations=1)
-            for j in range(taken):
-                work = refine(work, faces, guidance, one_step, refiner)
-                if callback is not None:
-                    callback(ran + j + 1, normalization.invert(work))
             report.add("refinement", time.perf_counter() - t0)
         report.seconds = time.perf_counter() - start
         return normalization.invert(work), report
@@ -199,19 +196,71 @@ class LearnedDenoiser:
 
 
 def refine(
-    vertices: np.ndarray, faces: np.ndarray, guidance: np.ndarray, schedule: Schedule, refiner: GuidedFiltering | None = None
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    guidance: np.ndarray,
+    schedule: Schedule,
+    refiner: GuidedFiltering | None = None,
+    callback: Callback | None = None,
 ) -> np.ndarray:
     """The guided refinement of ``schedule`` alone: vertices (V, 3) float64 after its steps.
 
     ``guidance`` (F, 3) holds the network's predicted normals; ``refiner`` may
     be passed to reuse its neighbourhood across calls on the same mesh (it is
-    built on the first call, from that call's vertices).
+    built on the first call, from that call's vertices). All
+    ``schedule.refine_iterations`` steps run (the light ratio is
+    :func:`guided_refinement`'s); ``callback(step, vertices)`` follows each
+    (1-based; the arrays may be kept). The steps are the same whether run in
+    one call or in several calls with one refiner.
     """
     refiner = refiner or GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
     strength = flat_share(guidance, refiner.patches, schedule.refine_flat_angle) if schedule.refine_flat_angle else None
     return refiner(
-        vertices, lambda n, v: guidance, schedule.refine_sigma_r, schedule.refine_iterations, schedule.refine_vertex_iterations, strength
+        vertices,
+        lambda n, v: guidance,
+        schedule.refine_sigma_r,
+        schedule.refine_iterations,
+        schedule.refine_vertex_iterations,
+        strength,
+        callback,
     )
+
+
+def guided_refinement(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    guidance: np.ndarray,
+    schedule: Schedule,
+    refiner: GuidedFiltering | None = None,
+    input_normals: np.ndarray | None = None,
+    ratio: float | None = None,
+    callback: Callback | None = None,
+) -> tuple[np.ndarray, int, float | None]:
+    """The refinement stage as :meth:`LearnedDenoiser.run` runs it after the network: ``(vertices, steps, ratio)``.
+
+    ``schedule.refine_light_ratio`` on: the input's noise ratio
+    (:func:`noise_ratio` of ``input_normals``, the facet normals of the
+    denoiser's input, against ``guidance``) decides between
+    ``refine_light_iterations`` and ``refine_iterations`` steps
+    (:meth:`Schedule.refine_steps`); ``ratio``, when given, is taken instead
+    of measured. Returns the vertices after the steps, the steps run and the
+    ratio (None when the schedule does not gate). ``refiner``, ``callback``:
+    as :func:`refine`.
+
+    Raises
+    ------
+    ValueError
+        The schedule gates on the ratio and neither ``ratio`` nor ``input_normals`` is given.
+    """
+    refiner = refiner or GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
+    if schedule.refine_light_ratio and schedule.refine_iterations and ratio is None:
+        if input_normals is None:
+            raise ValueError("refine_light_ratio gates on the input's noise ratio: pass input_normals (the input's facet normals) or ratio")
+        ratio = noise_ratio(input_normals, guidance, refiner.patches)
+    taken = schedule.refine_steps(ratio)
+    if taken:
+        vertices = refine(vertices, faces, guidance, dataclasses.replace(schedule, refine_iterations=taken), refiner, callback)
+    return vertices, taken, ratio
 
 
 def noise_ratio(input_normals: np.ndarray, guidance: np.ndarray, patches: sp.csr_matrix) -> float:
