@@ -516,3 +516,26 @@ def test_cli_facet_gate_reaches_the_schedule_and_prints_the_share(tmp_path, sphe
     with pytest.raises(SystemExit):
         denoise_main([*argv, "--network-facet-angle", "-1"])
     assert "error: --network-facet-angle must lie in [0, 180) degrees (0: off), got -1.0" in capsys.readouterr().err
+
+
+def test_readme_step_by_step_denoise_is_denoise(tmp_path, sphere, one_thread):
+    # The README's "step by step" block, run on a model file with a gated, refining schedule: it must give denoise's
+    # output exactly, as the README says.
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "guided_refinement" in b)
+    v, f = sphere
+    save_mesh(tmp_path / "noisy.obj", add_gaussian_noise(v, f, 0.3, seed=5), f)
+    net = untrained("hyper_md")
+    defaults = {**net.denoise_defaults, "refine_iterations": 3, "refine_light_ratio": 50.0, "network_facet_angle": 4.0, "cascade": False}
+    save_model(tmp_path / "model.pt", net, "hyper_md", {}, defaults)
+    code = re.sub(r'zoo\.resolve\("[^"]+"\)', f"zoo.resolve({str(tmp_path / 'model.pt')!r})", block)
+    code = code.replace('load_mesh("noisy.obj")', f"load_mesh({str(tmp_path / 'noisy.obj')!r})")
+    assert code.count(str(tmp_path)) == 2
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    expected, _ = denoise(load_mesh(tmp_path / "noisy.obj"), str(tmp_path / "model.pt"))
+    np.testing.assert_array_equal(scope["v_out"], expected)
+    assert scope["steps"] in (scope["schedule"].refine_light_iterations, 3) and scope["ratio"] is not None
