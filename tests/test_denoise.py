@@ -37,12 +37,22 @@ def test_denoise_is_equivariant_under_similarity(box, name):
     assert not np.allclose(out, noisy)  # it did move the vertices
 
 
-def test_denoise_handles_boundaries_components_nonmanifold_and_isolated(odd_mesh):
+@pytest.mark.parametrize(
+    "schedule",
+    [{}, {"network_facet_angle": 1.0, "refine_iterations": 3, "refine_flat_angle": 5.0, "refine_light_ratio": 2.0, "network_light_ratio": 1.0}],
+    ids=["plain", "gate-refine-ratios"],
+)
+def test_denoise_handles_boundaries_components_nonmanifold_and_isolated(odd_mesh, schedule):
+    # Every stage of the schedule (the facet gate, the ratios, the flat share, the refinement's neighbourhood) on a mesh
+    # with a boundary, a non-manifold fin, a lone triangle (no neighbour at all) and an isolated vertex.
     v, f = odd_mesh
-    out, faces = denoise((v, f), untrained("hyper_md"), device="cpu")
+    (out, faces), report = denoise((v, f), untrained("hyper_md"), device="cpu", return_report=True, **schedule)
     assert out.shape == v.shape and np.isfinite(out).all()
     np.testing.assert_array_equal(faces, f)
     np.testing.assert_array_equal(out[-1], v[-1])  # isolated vertex
+    if schedule:
+        assert report.noise_ratio is not None and not np.isnan(report.noise_ratio)
+        assert all(0 <= n <= len(f) for n in report.network_facets)
 
 
 def test_denoise_trimesh_in_trimesh_out_and_input_untouched(sphere):
