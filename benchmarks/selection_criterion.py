@@ -84,7 +84,11 @@ def _short(schedule: dict[str, Any]) -> str:
         f"{schedule['iterations']} it, {schedule['refine_iterations']} steps, sigma_r {schedule['refine_sigma_r']:g}, "
         f"flat {schedule['refine_flat_angle']:g}, light {schedule['refine_light_ratio']:g}"
     )
-    return text + (f", network light {schedule['network_light_ratio']:g}" if schedule.get("network_light_ratio") else "")
+    if schedule.get("network_light_ratio"):
+        text += f", network light {schedule['network_light_ratio']:g} after {schedule.get('network_light_iterations', 1)}"
+    if schedule.get("network_facet_angle"):
+        text += f", facet gate {schedule['network_facet_angle']:g}"
+    return text
 
 
 def where(search: dict[str, Any], items: Sequence[str]) -> dict[str, Any]:
