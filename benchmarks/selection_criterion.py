@@ -1,6 +1,6 @@
 """Which aggregate should choose a schedule on the held-out cases: the mean E_a, or a scale-free one?
 
-Run: ``python benchmarks/selection_criterion.py MODEL [--iterations 2] [--out runs/selection/MODEL.json]``
+Run: ``python benchmarks/selection_criterion.py MODEL [--iterations 2 [3 ...]] [--out runs/selection/MODEL.json]``
 (a zoo name; about 10-15 minutes for a ``mid`` model on one thread), or
 ``python benchmarks/selection_criterion.py --search zoo/searches/MODEL.json`` to analyse a saved search instead
 (``publish --retune`` writes its whole search there; seconds).
@@ -162,7 +162,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("model", nargs="?", help="zoo name of a learned model (its refinement grid is searched)")
     parser.add_argument("--search", type=Path, help="analyse this saved search (zoo/searches/NAME.json, or an --out file) instead")
     parser.add_argument("--merge", type=Path, nargs="+", metavar="FILE", help="analyse these saved searches (one grid, other meshes) together")
-    parser.add_argument("--iterations", type=int, default=2, help="network iterations (the refinement grid is searched at this count)")
+    parser.add_argument(
+        "--iterations", type=int, nargs="+", default=[2], metavar="N", help="network iterations (the refinement grid is searched at these counts)"
+    )
     parser.add_argument("--grid", nargs="+", metavar="FIELD=V1,V2", help="search this grid instead of the default one")
     parser.add_argument("--meshes", nargs="+", help="only these held-out meshes")
     parser.add_argument("--fresh", type=int, default=0, metavar="N", help="also N procedural shapes of generator seed --fresh-seed")
@@ -198,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--meshes {args.meshes}: none of them is held out for {args.model}")
         grid = {"grid": parse_grid(args.grid)} if args.grid else {}
         start = time.perf_counter()
-        search = schedule_search(zoo.load(args.model), meshes, iterations=[args.iterations], progress=True, **grid)
+        search = schedule_search(zoo.load(args.model), meshes, iterations=args.iterations, progress=True, **grid)
         search["seconds"] = round(time.perf_counter() - start, 1)
         search["model"], search["sha256"] = args.model, entry.sha256  # publish --retune --from-search checks the file
         if args.grid:

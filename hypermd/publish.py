@@ -516,8 +516,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--notes", default="", help="free text stored with the entry")
     parser.add_argument("--no-tune", action="store_true", help="keep the iteration count of the run instead of validating it")
     parser.add_argument(
-        "--iterations", type=int,
-        help="set the iteration count instead of validating it (e.g. an ablation takes its full model's); with --retune: search only this count",
+        "--iterations", type=int, nargs="+", metavar="N",
+        help="set the iteration count instead of validating it (e.g. an ablation takes its full model's); with --retune: search only these counts",
     )
     parser.add_argument("--set-default", metavar="NAME", help="make this zoo model the default (the one denoise uses without --model)")
     parser.add_argument("--table", nargs="?", const="-", metavar="README", help="print the zoo's Markdown table, or rewrite it in README between its markers")
@@ -543,8 +543,8 @@ def main(argv: list[str] | None = None) -> int:
         for name in [*args.retune, *([args.schedule_from] if args.schedule_from else [])]:
             if name not in zoo.entries():
                 fail(f"{name}: not in the zoo (known: {', '.join(zoo.list())})")
-        if args.iterations is not None and args.iterations < 1:
-            fail(f"--iterations must be >= 1, got {args.iterations}")
+        if args.iterations is not None and min(args.iterations) < 1:
+            fail(f"--iterations must be >= 1, got {' '.join(map(str, args.iterations))}")
         if args.grid and args.schedule_from:
             fail("--grid searches settings; --schedule-from takes another model's: give one of them")
         if args.from_search and (args.grid or args.schedule_from or args.iterations or len(args.retune) > 1):
@@ -555,7 +555,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.retune:
             try:
                 entry = retune(
-                    name, schedule_from=args.schedule_from, iterations=[args.iterations] if args.iterations else None, grid=grid,
+                    name, schedule_from=args.schedule_from, iterations=args.iterations, grid=grid,
                     saved=Path(args.from_search) if args.from_search else None,
                 )
             except ValueError as exc:  # a grid field that is not a refinement setting, or a value out of range
@@ -581,12 +581,13 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = Path(args.run_dir)
     if not (run_dir / "model.pt").exists():
         fail(f"{run_dir}: no model.pt (is it a finished fit run?)")
-    if args.iterations is not None and args.iterations < 1:
-        fail(f"--iterations must be >= 1, got {args.iterations}")
+    if args.iterations is not None and (len(args.iterations) != 1 or args.iterations[0] < 1):
+        fail(f"--iterations: adding a run takes one count >= 1 (several only with --retune), got {' '.join(map(str, args.iterations))}")
+    iterations = None if args.iterations is None else args.iterations[0]
     cascade = (run_dir / "summary.json").is_file() and _is_cascade_run(json.loads((run_dir / "summary.json").read_text()))
-    tune_on = None if cascade or args.no_tune or args.iterations is not None else validation_meshes(fit_command(run_dir)[1])
+    tune_on = None if cascade or args.no_tune or iterations is not None else validation_meshes(fit_command(run_dir)[1])
     try:
-        entry = publish(run_dir, args.tag, test_dir, args.default, args.notes, tune_on=tune_on, iterations=None if cascade else args.iterations)
+        entry = publish(run_dir, args.tag, test_dir, args.default, args.notes, tune_on=tune_on, iterations=None if cascade else iterations)
     except ValueError as exc:
         fail(str(exc))
     files = " + ".join(zoo.files_of(entry))

@@ -62,7 +62,12 @@ REFINE_GRID = {
 #: (``network_light_ratio``: a gated case takes the result of the model's ``network_light_iterations``), on one
 #: network run per case, and the patch views and the facet gate (``network_facet_angle``), on one network run per case,
 #: views count and gate angle. Every other field is the model's own.
-SEARCHED_FIELDS = tuple(f for f in Schedule.fields() if f.startswith("refine_")) + ("views", "network_light_ratio", "network_facet_angle")
+SEARCHED_FIELDS = tuple(f for f in Schedule.fields() if f.startswith("refine_")) + (
+    "views",
+    "network_light_ratio",
+    "network_light_iterations",
+    "network_facet_angle",
+)
 
 
 def noisy_cases(
@@ -133,7 +138,10 @@ def schedule_search(
         It may also name ``views`` (patch views per facet) and
         ``network_facet_angle`` (the facet gate of later network iterations):
         the network then runs once per case, views count and gate angle, the
-        refinement settings on each.
+        refinement settings on each. ``network_light_ratio`` and
+        ``network_light_iterations`` (the network's early stop and the count
+        it stops after) cost no run of their own: the ratio is measured on the
+        way at each light count, and a stopped case takes that count's result.
     noise
         ``(kind, level)`` cases per mesh.
 
@@ -153,7 +161,8 @@ def schedule_search(
     network_fields = sorted(set(grid) - set(SEARCHED_FIELDS))
     if network_fields:  # the network runs once per case (and views count) with the model's schedule; the refinement varies
         raise ValueError(
-            f"schedule_search varies refinement settings, views, network_light_ratio and network_facet_angle only; {network_fields} are the model's "
+            f"schedule_search varies refinement settings, views, network_light_ratio, network_light_iterations and network_facet_angle only; "
+            f"{network_fields} are the model's "
             "(set its denoise defaults)"
         )
     counts = sorted({int(i) for i in iterations})
@@ -161,13 +170,17 @@ def schedule_search(
         raise ValueError(f"iterations must be counts >= 1, got {list(iterations)}")
     # Refinement step counts are nested: one run of the largest gives every smaller one on the way.
     steps_wanted = sorted({int(k) for k in grid.pop("refine_iterations", (runner.schedule.refine_iterations,))})
-    # The network's early stop picks, per case, the light count's result or the full count's: no run of its own.
+    # The network's early stop picks, per case, the light count's result or the full count's: no run of its own,
+    # for every light count (the ratio is measured on the way, at each light count below the largest count).
     gates = sorted({float(g) for g in grid.pop("network_light_ratio", (runner.schedule.network_light_ratio,))})
-    light = runner.schedule.network_light_iterations
+    lights = sorted({int(k) for k in grid.pop("network_light_iterations", (runner.schedule.network_light_iterations,))})
+    if lights[0] < 1:
+        raise ValueError(f"network_light_iterations must be counts >= 1, got {lights}")
     keys = list(grid)
     settings = [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
     base = dataclasses.replace(runner.schedule, iterations=counts[-1])
-    needs_light = any(g > 0 for g in gates) and light < counts[-1]
+    light_counts = {k for k in lights if k < counts[-1]} if any(g > 0 for g in gates) else set()
+    own_light = runner.schedule.network_light_iterations if runner.schedule.network_light_iterations in lights else lights[0]
     scores: dict[tuple, list[float]] = {}
     passes: dict[tuple, list[float]] = {}  # per setting and case: network passes over the whole mesh (facets run / F)
 
@@ -188,12 +201,14 @@ def schedule_search(
                 case["noisy"], faces, dataclasses.replace(base, **network), context=context, first=firsts.get(views)
             )
             context = steps.context
-            at_light: dict[int, dict[int, float]] = {}  # per setting: E_a per refinement target at the light count
-            light_ratio: dict[float, float] = {}  # per radius: the noise ratio at the light count (the early stop's gate)
+            # per light count and setting: E_a per refinement target at that count; per light count and radius: the
+            # noise ratio there (the early stop's gate)
+            at_light: dict[int, dict[int, dict[int, float]]] = {k: {} for k in light_counts}
+            light_ratio: dict[int, dict[float, float]] = {k: {} for k in light_counts}
             for count, (vertices, guidance, _) in enumerate(steps, start=1):
                 if count == 1:
                     firsts.setdefault(views, (vertices, guidance))
-                is_light = needs_light and count == light
+                is_light = count in light_counts
                 if count not in counts and not is_light:
                     continue
                 refiners: dict[float, GuidedFiltering] = {}  # one neighbourhood per radius, on the mesh the refinement starts from
@@ -215,7 +230,7 @@ def schedule_search(
                     if (schedule.refine_light_ratio or is_light) and ratio is None:
                         ratio = noise_ratio(input_normals, guidance, refiner_of(schedule.refine_radius).patches)
                     if is_light:
-                        light_ratio.setdefault(schedule.refine_radius, ratio)
+                        light_ratio[count].setdefault(schedule.refine_radius, ratio)
                     # The steps each wanted count runs on this case (fewer below a light ratio), each run once, nested.
                     taken = {t: dataclasses.replace(schedule, refine_iterations=t).refine_steps(ratio) for t in steps_wanted}
                     results = {0: vertices}  # the mesh after every step, from one run of the longest count
@@ -225,17 +240,19 @@ def schedule_search(
                         refine(vertices, faces, guidance, run, refiner_of(schedule.refine_radius), results.__setitem__)
                     errors = {t: angular_error(results[taken[t]], faces, clean) for t in steps_wanted}
                     if is_light:
-                        at_light[n_setting] = errors
+                        at_light[count][n_setting] = errors
                     if count not in counts:
                         continue
-                    for gate in gates:
-                        gated = dataclasses.replace(schedule, network_light_ratio=gate)
-                        stops = gated.network_gated and gated.network_stops(light_ratio[schedule.refine_radius])
+                    for gate, light in itertools.product(gates, lights):
+                        if not gate and light != own_light:
+                            continue  # without the early stop the light count changes nothing: one row
+                        gated = dataclasses.replace(schedule, network_light_ratio=gate, network_light_iterations=light)
+                        stops = gated.network_gated and gated.network_stops(light_ratio[light][schedule.refine_radius])
                         ran = steps.report.network_facets[: light if stops else count]
                         for target in steps_wanted:
                             record(
                                 dataclasses.replace(gated, refine_iterations=target),
-                                at_light[n_setting][target] if stops else errors[target],
+                                at_light[light][n_setting][target] if stops else errors[target],
                                 views * sum(ran) / len(faces),
                             )
         if progress:

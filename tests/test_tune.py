@@ -42,7 +42,7 @@ def test_schedule_search_scores_what_denoise_would_produce(box):
         assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
     with pytest.raises(ValueError, match="needs a learned model"):
         schedule_search("bnf", [("box", v, f)])
-    with pytest.raises(ValueError, match=r"refinement settings, views, network_light_ratio and network_facet_angle only; \[.vertex_iterations.\]"):
+    with pytest.raises(ValueError, match=r"refinement settings, views, network_light_ratio, network_light_iterations and network_facet_angle only; \[.vertex_iterations.\]"):
         schedule_search(net, [("box", v, f)], grid={"vertex_iterations": (2, 5)})  # the network phase runs once, with the model's
 
 
@@ -103,6 +103,37 @@ def test_schedule_search_gates_the_light_ratio_as_denoise_runs_it(sphere):
         assert report.schedule["refine_iterations"] == (min(steps, 2) if ratio else steps)
         assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
     assert rows[(3, 100.0)]["mean_E_a"] != rows[(3, 0.0)]["mean_E_a"]
+
+
+def test_schedule_search_tries_light_counts_as_denoise_runs_them(sphere):
+    # Three iterations, the early stop after 1 or 2 with a ratio that stops every case (100) or none (0): every row is
+    # denoise's own run of it (iterations that ran and E_a), the ungated rows appear once, and the passes counted are
+    # the iterations that ran.
+    v, f = sphere
+    torch.manual_seed(0)
+    net = create_model("hyper_md").eval()
+    net.denoise_defaults = {"iterations": 3, "vertex_iterations": 5}
+    grid = {"refine_iterations": (0, 2), "refine_sigma_r": (0.2,), "network_light_ratio": (0.0, 100.0), "network_light_iterations": (1, 2)}
+    search = schedule_search(net, [("sphere", v, f)], iterations=(2, 3), grid=grid, noise=[("gaussian", 0.3)])
+    rows = {
+        tuple(r["schedule"][k] for k in ("iterations", "refine_iterations", "network_light_ratio", "network_light_iterations")): r
+        for r in search["settings"]
+    }
+    # ungated: 2 counts x 2 steps, one light count each; gated: 2 counts x 2 steps x 2 light counts
+    assert len(rows) == len(search["settings"]) == 4 + 8
+    assert {k[3] for k in rows if k[2] == 0.0} == {1}  # the model's own light count
+    (case,) = noisy_cases([("sphere", v, f)], [("gaussian", 0.3)])
+    runner = zoo.resolve(net)
+    for (count, steps, gate, light), row in rows.items():
+        out, report = runner.run(
+            case["noisy"], f, iterations=count, refine_iterations=steps, refine_sigma_r=0.2, network_light_ratio=gate, network_light_iterations=light
+        )
+        ran = min(light, count) if gate else count
+        assert report.iterations == ran and row["network_passes"] == pytest.approx(ran)
+        assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
+    assert rows[(3, 0, 100.0, 2)]["per_case"] == rows[(2, 0, 0.0, 1)]["per_case"]  # stopped after 2 of 3: the 2-count run
+    with pytest.raises(ValueError, match="network_light_iterations must be counts >= 1"):
+        schedule_search(net, [("sphere", v, f)], iterations=(2,), grid={**grid, "network_light_iterations": (0, 1)}, noise=[("gaussian", 0.3)])
 
 
 def test_schedule_search_stops_the_network_as_denoise_runs_it(sphere):
@@ -252,6 +283,24 @@ def test_publish_retune_with_iterations_searches_only_that_count(tmp_path, monke
     assert choose_schedule(saved) == record["chosen"]
     with pytest.raises(SystemExit):
         publish.main(["--retune", "gcn_denoiser.t", "--iterations", "0"])
+    # several counts: each searched (the search's rows hold both), the early stop's light count in the grid
+    argv = ["--retune", "gcn_denoiser.t", "--iterations", "1", "2", "--grid", "refine_iterations=0", "network_light_ratio=0,100"]
+    assert publish.main([*argv, "network_light_iterations=1"]) == 0
+    saved = json.loads((root / "searches/gcn_denoiser.t.json").read_text())
+    counts = {(r["schedule"]["iterations"], r["schedule"]["network_light_ratio"], r["schedule"]["network_light_iterations"]) for r in saved["settings"]}
+    assert counts == {(1, 0.0, 1), (1, 100.0, 1), (2, 0.0, 1), (2, 100.0, 1)}
+    stopped = next(r for r in saved["settings"] if r["schedule"]["iterations"] == 2 and r["schedule"]["network_light_ratio"] == 100.0)
+    assert stopped["network_passes"] == 1.0
+
+
+def test_publish_adding_a_run_takes_one_iteration_count(tmp_path, capsys):
+    import hypermd.publish as publish
+
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "model.pt").write_bytes(b"")
+    with pytest.raises(SystemExit):
+        publish.main([str(tmp_path / "run"), "--tag", "t", "--iterations", "2", "3"])
+    assert "adding a run takes one count >= 1 (several only with --retune), got 2 3" in capsys.readouterr().err
 
 
 def test_publish_retune_grid_searches_the_given_settings(tmp_path, monkeypatch, box, capsys):
@@ -271,7 +320,7 @@ def test_publish_retune_grid_searches_the_given_settings(tmp_path, monkeypatch, 
         (["refine_sigma_r"], "--grid: 'refine_sigma_r' is not FIELD=V1,V2"),
         (["sigma=0.1"], "--grid: 'sigma' is not a schedule setting"),
         (["refine_iterations=1.5"], "--grid: 'refine_iterations=1.5': values must be integers"),
-        (["vertex_iterations=2,5"], "--grid: schedule_search varies refinement settings, views, network_light_ratio and network_facet_angle only"),
+        (["vertex_iterations=2,5"], "--grid: schedule_search varies refinement settings, views, network_light_ratio, network_light_iterations and network_facet_angle only"),
         (["refine_sigma_r=3"], "--grid: refine_sigma_r must lie in (0, 2], got 3.0"),
     ]:
         with pytest.raises(SystemExit):
