@@ -128,7 +128,20 @@ class Schedule:
         dragon, Gaussian 0.1: 12.67 degrees after the first pass against
         13.77 after the second, the noisy input 13.09).
 
-        Measured, and off in every zoo entry: ``runs/network_gate/`` (run
+        As a stop *before the last pass of three* it pays, and the default
+        uses it (``iterations=3``, ``network_light_iterations=2``,
+        ``network_light_ratio=4``, with the facet gate at 12 degrees): the
+        third pass runs only on inputs whose ratio after the second reaches 4,
+        CAD parts and strong noise, where it lowers the held-out E_a (cad
+        1.52 -> 1.46, mechanical2 4.45 -> 4.26, cad_flange 1.76 -> 1.62 degrees),
+        and not on detailed scans such as dragon, which a third pass makes 0.6
+        degrees worse. Held out 5.391 against 5.464 for two passes, on 8
+        procedural shapes of an unseen generator seed 1.510 against 1.557, for
+        1.63 network passes against 1.48 (``runs/iter3_gate/``; searched with
+        ``python -m hypermd.publish --retune NAME --iterations 2 3 --grid ...
+        network_light_ratio=0,1.5,2,2.5,3,4,6 network_light_iterations=2``).
+
+        As a stop after the first of two passes it does not: ``runs/network_gate/`` (run
         ``run_2026-12-22.sh``) searched it with the refinement for
         ``hyper_md.wide_mid_fresh_cascade`` on its six held-out training
         meshes and 8 procedural shapes of a generator seed no zoo run trained
