@@ -20,8 +20,8 @@ from hypermd.denoise import denoise
 from hypermd.denoise import main as denoise_main
 from hypermd.export import load_model, read_model_file, save_model
 from hypermd.fit import train
-from hypermd.geometry import add_gaussian_noise, normalize_scale, save_mesh, vertex_adjacency_faces
-from hypermd.inference import LearnedDenoiser, NetworkNormals, Schedule, refine
+from hypermd.geometry import add_gaussian_noise, face_normals, normalize_scale, save_mesh, vertex_adjacency_faces
+from hypermd.inference import LearnedDenoiser, NetworkNormals, Schedule, noise_ratio, refine
 from hypermd.inference.network import ring_spread
 from hypermd.lit import CascadeStage
 from hypermd.lit.summary import describe_stage
@@ -120,6 +120,8 @@ def test_zoo_entries_denoise_as_before(box, one_thread):
     context = FacetContext(f, len(work), runner.patch)
     networks = [NetworkNormals(net, context, torch.device("cpu")) for net in (runner.net, runner.cascade) if net is not None]
     rings = vertex_adjacency_faces(f, len(work))
+    patches = GuidedFiltering(f, len(work)).patches
+    inputs = face_normals(work, f)
     for i in range(schedule.iterations):
         network = networks[min(i, len(networks) - 1) if schedule.cascade else 0]
         if i > 0 and schedule.network_facet_angle > 0:  # the facet gate: the settled facets keep their prediction
@@ -131,8 +133,13 @@ def test_zoo_entries_denoise_as_before(box, one_thread):
         else:
             guidance = network(work)
         work = context.updater(work, guidance, schedule.vertex_iterations)
+        # the network's early stop: after its light count, below its noise ratio
+        if i + 1 == schedule.network_light_iterations and schedule.network_stops(noise_ratio(inputs, guidance, patches)):
+            break
     refiner = GuidedFiltering(f, len(work), radius=schedule.refine_radius, updater=context.updater)
-    for _ in range(schedule.refine_iterations):
+    # the refinement's light gate on the same ratio, of the prediction it follows
+    steps = schedule.refine_steps(noise_ratio(inputs, guidance, patches) if schedule.refine_light_ratio else None)
+    for _ in range(steps):
         work = refine(work, f, guidance, Schedule.from_mapping(runner.defaults, refine_iterations=1), refiner)
     np.testing.assert_array_equal(out, normalization.invert(work))
     plain = runner.run(noisy, f, device="cpu", cascade=False)[0]
