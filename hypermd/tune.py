@@ -59,8 +59,8 @@ REFINE_GRID = {
 }
 
 #: The schedule fields :func:`schedule_search` varies: the refinement settings and the network's early stop
-#: (``network_light_ratio``: a gated case takes the result of the model's ``network_light_iterations``), on one
-#: network run per case, and the patch views and the facet gate (``network_facet_angle``), on one network run per case,
+#: (``network_light_ratio``: a gated case takes the result at ``network_light_iterations``, the model's or the grid's),
+#: on one network run per case, and the patch views and the facet gate (``network_facet_angle``), on one network run per case,
 #: views count and gate angle. Every other field is the model's own.
 SEARCHED_FIELDS = tuple(f for f in Schedule.fields() if f.startswith("refine_")) + (
     "views",
