@@ -105,16 +105,26 @@ def test_schedule_search_gates_the_light_ratio_as_denoise_runs_it(sphere):
     assert rows[(3, 100.0)]["mean_E_a"] != rows[(3, 0.0)]["mean_E_a"]
 
 
+def _untrained_hyper_md(iterations: int):
+    torch.manual_seed(0)
+    net = create_model("hyper_md").eval()
+    net.denoise_defaults = {"iterations": iterations, "vertex_iterations": 5}
+    return net
+
+
+def _search_sphere(net, sphere, iterations, grid):
+    """schedule_search on the sphere at Gaussian 0.3 alone."""
+    return schedule_search(net, [("sphere", *sphere)], iterations=iterations, grid=grid, noise=[("gaussian", 0.3)])
+
+
 def test_schedule_search_tries_light_counts_as_denoise_runs_them(sphere):
     # Three iterations, the early stop after 1 or 2 with a ratio that stops every case (100) or none (0): every row is
     # denoise's own run of it (iterations that ran and E_a), the ungated rows appear once, and the passes counted are
     # the iterations that ran.
     v, f = sphere
-    torch.manual_seed(0)
-    net = create_model("hyper_md").eval()
-    net.denoise_defaults = {"iterations": 3, "vertex_iterations": 5}
+    net = _untrained_hyper_md(iterations=3)
     grid = {"refine_iterations": (0, 2), "refine_sigma_r": (0.2,), "network_light_ratio": (0.0, 100.0), "network_light_iterations": (1, 2)}
-    search = schedule_search(net, [("sphere", v, f)], iterations=(2, 3), grid=grid, noise=[("gaussian", 0.3)])
+    search = _search_sphere(net, sphere, (2, 3), grid)
     rows = {
         tuple(r["schedule"][k] for k in ("iterations", "refine_iterations", "network_light_ratio", "network_light_iterations")): r
         for r in search["settings"]
@@ -133,17 +143,15 @@ def test_schedule_search_tries_light_counts_as_denoise_runs_them(sphere):
         assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
     assert rows[(3, 0, 100.0, 2)]["per_case"] == rows[(2, 0, 0.0, 1)]["per_case"]  # stopped after 2 of 3: the 2-count run
     with pytest.raises(ValueError, match="network_light_iterations must be counts >= 1"):
-        schedule_search(net, [("sphere", v, f)], iterations=(2,), grid={**grid, "network_light_iterations": (0, 1)}, noise=[("gaussian", 0.3)])
+        _search_sphere(net, sphere, (2,), {**grid, "network_light_iterations": (0, 1)})
 
 
 def test_schedule_search_stops_the_network_as_denoise_runs_it(sphere):
     # A 100 threshold stops every case after the first network iteration, 0 none; both rows match denoise's own runs.
     v, f = sphere
-    torch.manual_seed(0)
-    net = create_model("hyper_md").eval()
-    net.denoise_defaults = {"iterations": 2, "vertex_iterations": 5}
+    net = _untrained_hyper_md(iterations=2)
     grid = {"refine_iterations": (0, 2), "refine_sigma_r": (0.2,), "refine_light_ratio": (0.0, 100.0), "network_light_ratio": (0.0, 100.0)}
-    search = schedule_search(net, [("sphere", v, f)], iterations=(2,), grid=grid, noise=[("gaussian", 0.3)])
+    search = _search_sphere(net, sphere, (2,), grid)
     rows = {
         (r["schedule"]["refine_iterations"], r["schedule"]["refine_light_ratio"], r["schedule"]["network_light_ratio"]): r
         for r in search["settings"]
