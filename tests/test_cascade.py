@@ -120,7 +120,6 @@ def test_zoo_entries_denoise_as_before(box, one_thread):
     context = FacetContext(f, len(work), runner.patch)
     networks = [NetworkNormals(net, context, torch.device("cpu")) for net in (runner.net, runner.cascade) if net is not None]
     rings = vertex_adjacency_faces(f, len(work))
-    patches = GuidedFiltering(f, len(work)).patches
     inputs = face_normals(work, f)
     for i in range(schedule.iterations):
         network = networks[min(i, len(networks) - 1) if schedule.cascade else 0]
@@ -134,11 +133,11 @@ def test_zoo_entries_denoise_as_before(box, one_thread):
             guidance = network(work)
         work = context.updater(work, guidance, schedule.vertex_iterations)
         # the network's early stop: after its light count, below its noise ratio
-        if i + 1 == schedule.network_light_iterations and schedule.network_stops(noise_ratio(inputs, guidance, patches)):
+        if i + 1 == schedule.network_light_iterations and schedule.network_stops(noise_ratio(inputs, guidance, rings)):
             break
     refiner = GuidedFiltering(f, len(work), radius=schedule.refine_radius, updater=context.updater)
     # the refinement's light gate on the same ratio, of the prediction it follows
-    steps = schedule.refine_steps(noise_ratio(inputs, guidance, patches) if schedule.refine_light_ratio else None)
+    steps = schedule.refine_steps(noise_ratio(inputs, guidance, rings) if schedule.refine_light_ratio else None)
     for _ in range(steps):
         work = refine(work, f, guidance, Schedule.from_mapping(runner.defaults, refine_iterations=1), refiner)
     np.testing.assert_array_equal(out, normalization.invert(work))

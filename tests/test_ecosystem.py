@@ -159,15 +159,16 @@ def test_denoise_folder(noisy_folder, tmp_path, model):
     rows = {Path(r["file"]).name: r for r in csv.DictReader(open(tmp_path / "out" / "summary.csv"))}
     assert set(rows) == {"box.obj", "torus.ply", "broken.obj"}
     assert rows["broken.obj"]["error"] and not rows["broken.obj"]["faces"]
+    default = zoo.resolve(None) if model is None else None
     for name in ("box.obj", "torus.ply"):
         row = rows[name]
         assert not row["error"] and int(row["faces"]) > 2000 and float(row["seconds"]) > 0
         noisy_ea = mesh_errors(*load_mesh(noisy_folder / "in" / name), *load_mesh(noisy_folder / "clean" / (Path(name).stem + ".off")), surface=False).E_a
         assert float(row["E_a"]) < noisy_ea  # denoised is closer to the ground truth
         if model is None:  # the iterations that ran: the default may stop its network early (network_light_ratio)
-            _, report = zoo.resolve(None).run(*load_mesh(noisy_folder / "in" / name))
+            _, report = default.run(*load_mesh(noisy_folder / "in" / name))
             assert int(row["iterations"]) == report.iterations
-            assert report.iterations in {report.schedule["network_light_iterations"], zoo.resolve(None).schedule.iterations}
+            assert report.iterations in {default.schedule.network_light_iterations, default.schedule.iterations}
     assert "2 of 3 meshes denoised" in out.stdout
 
 

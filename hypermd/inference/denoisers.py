@@ -130,18 +130,13 @@ class LearnedDenoiser:
         wants_ratio = gated or (schedule.refine_light_ratio and schedule.refine_iterations)
         input_normals = face_normals(work, faces) if wants_ratio else None
         steps = self.network_steps(work, faces, schedule, device, batch_size)
-        report, guidance, refiner, ran, stopped = steps.report, None, None, 0, False
+        report, guidance, ran, stopped = steps.report, None, 0, False
         for ran, (work, guidance, _) in enumerate(steps, start=1):
             if callback is not None:
                 callback(ran, normalization.invert(work))
             if gated and ran == schedule.network_light_iterations:
                 t0 = time.perf_counter()
-                # The refiner's patches (facets sharing a vertex) are connectivity alone, and its neighbourhood is
-                # built at its first step, from the mesh it starts on: built here, it serves the refinement either way.
-                refiner = GuidedFiltering(
-                    faces, len(work), radius=schedule.refine_radius, patches=steps.context.vertex_rings, updater=steps.context.updater
-                )
-                report.noise_ratio = noise_ratio(input_normals, guidance, refiner.patches)
+                report.noise_ratio = noise_ratio(input_normals, guidance, steps.context.vertex_rings)
                 report.add("gate", time.perf_counter() - t0)
                 stopped = schedule.network_stops(report.noise_ratio)
                 if stopped:
@@ -152,10 +147,10 @@ class LearnedDenoiser:
             if guidance is None:  # refinement alone still needs the network's guidance
                 guidance = steps.network(work, report)
                 t0 = time.perf_counter()
-            if refiner is None:
-                refiner = GuidedFiltering(
-                    faces, len(work), radius=schedule.refine_radius, patches=steps.context.vertex_rings, updater=steps.context.updater
-                )
+            # the facet pipeline's rings and eq. 5 updater; its neighbourhood is built at its first step, on this mesh
+            refiner = GuidedFiltering(
+                faces, len(work), radius=schedule.refine_radius, patches=steps.context.vertex_rings, updater=steps.context.updater
+            )
             after = None if callback is None else (lambda j, v: callback(ran + j, normalization.invert(v)))
             # The ratio of the guidance the refinement follows: measured by the network's early stop when it stopped (the
             # same guidance), else measured here when the refinement gates on it (without that gate, kept as reported).
