@@ -79,7 +79,7 @@ def denoise(
         Other :class:`~hypermd.inference.Schedule` fields of a learned model:
         ``views`` (patch views averaged per facet), ``refine_iterations``, ``refine_sigma_r``, ``refine_radius``,
         ``refine_vertex_iterations``, ``refine_flat_angle``,
-        ``refine_light_ratio``, ``refine_light_iterations``,
+        ``refine_light_ratio``, ``refine_light_iterations``, ``refine_trend_sigma``,
         ``network_light_ratio``, ``network_light_iterations``, ``network_facet_angle``, ``cascade`` (the
         second network of a model trained with ``fit stage=cascade``).
 
@@ -142,6 +142,11 @@ def _main(argv: list[str]) -> int:
         "is below this gets only --refine-light-iterations steps (0: off; default: the model's)",
     )
     parser.add_argument("--refine-light-iterations", type=int, help="refinement steps below --refine-light-ratio (default: the model's)")
+    parser.add_argument(
+        "--refine-trend-sigma", type=float,
+        help="in [0, 2]: compare guidance normals with their local linear trend, fitted at this range width, so curved "
+        "regions are refined as flat ones (0: the plain range kernel; default: the model's)",
+    )
     parser.add_argument(
         "--network-light-ratio", type=float,
         help="in [0, 100]: stop the network after --network-light-iterations on an input whose noise ratio, measured there, "

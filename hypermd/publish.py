@@ -394,6 +394,8 @@ def _schedule_text(d: dict[str, Any]) -> str:
     details = [f"σ_r {d.get('refine_sigma_r')}"] if refine else []
     if refine and float(d.get("refine_flat_angle", 0.0)) > 0:
         details.append(f"flat {float(d['refine_flat_angle']):g}°")
+    if refine and schedule.refine_trend_sigma > 0:
+        details.append(f"trend {schedule.refine_trend_sigma:g}")
     if refine and float(d.get("refine_light_ratio", 0.0)) > 0:
         light = schedule.refine_steps(0.0)  # the steps a gated input runs
         details.append(f"{light} below noise ratio {float(d['refine_light_ratio']):g}")

@@ -166,6 +166,7 @@ def test_schedule_is_range_checked_with_the_valid_range():
         ({"refine_radius": float("nan")}, "refine_radius must lie in"),
         ({"refine_flat_angle": 40.0}, "refine_flat_angle must lie in \\[0, 40\\) degrees, got 40.0"),
         ({"refine_flat_angle": -1.0}, "refine_flat_angle must lie in"),
+        ({"refine_trend_sigma": 2.5}, "refine_trend_sigma must lie in \\[0, 2\\] \\(0: the plain range kernel\\), got 2.5"),
     ]:
         with pytest.raises(ValueError, match=message):
             Schedule(**kwargs)
@@ -199,6 +200,7 @@ def test_cli_runs_model_file_and_refuses_bad_input(tmp_path, sphere, capsys):
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--refine-sigma-r", "3"], "--refine-sigma-r must lie in (0, 2], got 3.0"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--refine-flat-angle", "45"], "--refine-flat-angle must lie in [0, 40) degrees, got 45.0"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--refine-flat-angle", "nan"], "--refine-flat-angle must lie in [0, 40) degrees"),
+        ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--refine-trend-sigma", "-0.5"], "--refine-trend-sigma must lie in [0, 2]"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--vertex-iterations", "-1"], "--vertex-iterations must lie in [0, 1000], got -1"),
         ([str(tmp_path / "in.obj"), "-o", str(tmp_path / "x.obj"), "--model", "bnf", "--iterations", "3"], "apply to learned models only"),
     ]:
@@ -208,20 +210,21 @@ def test_cli_runs_model_file_and_refuses_bad_input(tmp_path, sphere, capsys):
         assert message in capsys.readouterr().err
 
 
-def test_cli_refine_flat_angle_reaches_the_schedule(tmp_path, sphere):
+@pytest.mark.parametrize("flag, field, value", [("--refine-flat-angle", "refine_flat_angle", 5.0), ("--refine-trend-sigma", "refine_trend_sigma", 0.3)])
+def test_cli_refinement_option_reaches_the_schedule(tmp_path, sphere, flag, field, value):
     v, f = sphere
     noisy = add_gaussian_noise(v, f, 0.2, seed=1)
     save_mesh(tmp_path / "in.obj", noisy, f)
     net = untrained("hyper_md")
     save_model(tmp_path / "model.pt", net, "hyper_md", {}, net.denoise_defaults)
     base = [str(tmp_path / "in.obj"), "--model", str(tmp_path / "model.pt"), "--refine-iterations", "2"]
-    assert denoise_main([*base, "-o", str(tmp_path / "flat.ply"), "--refine-flat-angle", "5"]) == 0
+    assert denoise_main([*base, "-o", str(tmp_path / "set.ply"), flag, str(value)]) == 0
     assert denoise_main([*base, "-o", str(tmp_path / "plain.ply")]) == 0
-    (flat, _), (plain, _) = load_mesh(tmp_path / "flat.ply"), load_mesh(tmp_path / "plain.ply")
+    (given, _), (plain, _) = load_mesh(tmp_path / "set.ply"), load_mesh(tmp_path / "plain.ply")
     read, _ = load_mesh(tmp_path / "in.obj")
-    expected, _ = denoise((read, f), str(tmp_path / "model.pt"), refine_iterations=2, refine_flat_angle=5.0)
-    np.testing.assert_allclose(flat, expected, atol=1e-6)
-    assert not np.allclose(flat, plain, atol=1e-4)
+    expected, _ = denoise((read, f), str(tmp_path / "model.pt"), refine_iterations=2, **{field: value})
+    np.testing.assert_allclose(given, expected, atol=1e-6)
+    assert not np.allclose(given, plain, atol=1e-4)
 
 
 @pytest.mark.slow

@@ -242,6 +242,8 @@ def test_zoo_table_schedule_names_the_flat_angle_the_cascade_the_views_the_gate_
     assert _schedule_text(stops) == "2 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), network 1 below noise ratio 1.5, cascade"
     assert _schedule_text({**stops, "iterations": 1}) == "1 + 16 (σ_r 0.1, flat 5°, 2 below noise ratio 2.75), cascade"
     assert _schedule_text({**stored, "views": 2}) == "2 + 16 (σ_r 0.1, flat 5°), cascade, 2 views"
+    assert _schedule_text({**stored, "refine_trend_sigma": 0.3}) == "2 + 16 (σ_r 0.1, flat 5°, trend 0.3), cascade"
+    assert _schedule_text({"iterations": 2, "refine_trend_sigma": 0.3}) == "2 + 0"  # no refinement to shape
     assert _schedule_text({"iterations": 4, "views": 1}) == "4 + 0"
     facet_gate = {**stored, "network_facet_angle": 8.0}
     assert _schedule_text(facet_gate) == "2 + 16 (σ_r 0.1, flat 5°), later passes on facets past 8°, cascade"

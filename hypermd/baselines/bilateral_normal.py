@@ -27,7 +27,7 @@ from hypermd.geometry import (
     vertex_adjacency_faces,
 )
 
-from .neighbourhood import mean_adjacent_centroid_distance, squared_distances
+from .neighbourhood import mean_adjacent_centroid_distance, rows_of, squared_distances
 from .registry import register_baseline
 
 
@@ -67,6 +67,88 @@ def joint_bilateral_normals(
     weights = np.take(areas, neighbourhood.indices) * np.exp(-0.5 * exponent)
     w = sp.csr_matrix((weights, neighbourhood.indices, neighbourhood.indptr), shape=neighbourhood.shape)
     return normalize_rows(w @ normals, fallback=normals)
+
+
+def _row_sums(values: np.ndarray, indptr: np.ndarray) -> np.ndarray:
+    """Sums of ``values`` (nnz, ...) over each CSR row given by ``indptr`` (an empty row sums to 0)."""
+    nnz = len(values)
+    summing = sp.csr_matrix((np.ones(nnz), np.arange(nnz), indptr), shape=(len(indptr) - 1, nnz))
+    return (summing @ values.reshape(nnz, -1)).reshape(len(indptr) - 1, *values.shape[1:])
+
+
+#: Ridge of the guidance trend fit, per unit weight, in units of sigma_s^2 (:func:`first_order_joint_bilateral_normals`).
+TREND_RIDGE = 0.1
+
+
+def first_order_joint_bilateral_normals(
+    normals: np.ndarray,
+    guidance: np.ndarray,
+    centroids: np.ndarray,
+    areas: np.ndarray,
+    neighbourhood: sp.csr_matrix,
+    sigma_s: float,
+    sigma_r: float,
+    sigma_trend: float,
+) -> np.ndarray:
+    """One joint bilateral step whose range weight compares the guidance with its local linear trend.
+
+    :func:`joint_bilateral_normals` weighs neighbour j of facet i by
+    ``W_r(|g_j - g_i|)``: a range kernel of order zero, which takes a smoothly
+    curved surface for an edge as soon as the guidance turns by about
+    ``sigma_r`` across the neighbourhood, so curved regions are barely
+    filtered at the small sigma that keeps creases. Here the range distance is
+    the guidance's deviation from its linear trend about i,
+
+        r_ij = g_j - g_i - J_i (c_j - c_i),
+
+    where ``J_i`` (3 x 3) is the weighted least-squares fit of
+    ``g_j - g_i ~ J (c_j - c_i)`` over N(i), with weights
+    ``A_j W_s(|c_i - c_j|) W_t(|g_j - g_i|)`` (``W_t`` of width
+    ``sigma_trend`` keeps the facets across a crease out of the fit) and a
+    ridge of :data:`TREND_RIDGE` sigma_s^2 per unit weight (the offsets span a
+    plane; the ridge fixes the normal direction and damps a fit on few
+    facets). A guidance that bends smoothly then weighs its neighbours as a
+    flat one does, while a step (a crease) or detail finer than the
+    neighbourhood still stands out. The filtered normal is the normalized
+    ``sum_j A_j W_s W_r(|r_ij|) n_j``, as in eq. 7. With a constant guidance
+    (J = 0) it is :func:`joint_bilateral_normals` exactly.
+
+    Why it exists, and why no zoo entry uses it: on the published test pairs the default loses to BNF† on the facets
+    whose clean 1-ring spans 5-20 degrees (``benchmarks/error_classes.py``, ``docs/error_classes.md``), which the
+    order-zero kernel filters little at the default's sigma_r. Measured on the default's 24 held-out *training*
+    cases, its own refinement with this kernel instead (``benchmarks/refine_trend.py``, ``runs/refine_trend/``;
+    never the test set): the filleted CAD part gains (cad_flange 1.615 -> 1.276 degrees at sigma_trend 0.5, sigma_r
+    0.2, no flat blend; cad 1.455 -> 1.365 at 0.3 / 0.1), but every organic mesh loses (dragon 16.39 -> 16.76-19.31,
+    nefertiti 7.18 -> 7.24-7.79, organic_blob 1.44 -> 1.49-1.73; likely because a linear trend also absorbs detail
+    at the neighbourhood's scale, which the filter then averages away). Mean 5.46-6.07 against 5.391 for the plain
+    kernel, over the 8 settings tried. An option for CAD inputs with filleted or cylindrical surfaces
+    (``--refine-trend-sigma``).
+
+    Parameters
+    ----------
+    normals, guidance, centroids, areas, neighbourhood, sigma_s, sigma_r
+        As :func:`joint_bilateral_normals`.
+    sigma_trend
+        Width of ``W_t`` on |g_j - g_i| for the trend fit, > 0.
+
+    Returns
+    -------
+    (F, 3) float64 unit normals; a face whose weights all vanish keeps its normal.
+    """
+    rows, cols, indptr = rows_of(neighbourhood), neighbourhood.indices, neighbourhood.indptr
+    offset = centroids[cols] - centroids[rows]
+    turn = guidance[cols] - guidance[rows]
+    spatial = np.take(areas, cols) * np.exp(-0.5 * np.einsum("ij,ij->i", offset, offset) / sigma_s**2)
+    fit = spatial * np.exp(-0.5 * np.einsum("ij,ij->i", turn, turn) / sigma_trend**2)
+    gram = _row_sums(fit[:, None, None] * offset[:, :, None] * offset[:, None, :], indptr)
+    gram += (TREND_RIDGE * sigma_s**2 * _row_sums(fit, indptr))[:, None, None] * np.eye(3)
+    cross = _row_sums(fit[:, None, None] * turn[:, :, None] * offset[:, None, :], indptr)
+    trend = np.zeros_like(gram)
+    solvable = np.linalg.det(gram) > 0  # a facet with no weight (zero areas) has no trend
+    trend[solvable] = cross[solvable] @ np.linalg.inv(gram[solvable])
+    residual = turn - np.einsum("kij,kj->ki", trend[rows], offset)
+    weights = spatial * np.exp(-0.5 * np.einsum("ij,ij->i", residual, residual) / sigma_r**2)
+    return normalize_rows(_row_sums(weights[:, None] * normals[cols], indptr), fallback=normals)
 
 
 @register_baseline("bnf", grid={"sigma_r": (0.25, 0.35, 0.5), "outer_iterations": (5, 10, 20, 40)})

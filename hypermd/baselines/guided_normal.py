@@ -39,7 +39,7 @@ from hypermd.geometry import (
     vertex_adjacency_faces,
 )
 
-from .bilateral_normal import joint_bilateral_normals
+from .bilateral_normal import first_order_joint_bilateral_normals, joint_bilateral_normals
 from .neighbourhood import grow_within_radius, mean_adjacent_centroid_distance, rows_of
 from .registry import register_baseline
 
@@ -234,6 +234,7 @@ class GuidedFiltering:
         vertex_iterations: int,
         strength: np.ndarray | None = None,
         callback: Callable[[int, np.ndarray], None] | None = None,
+        trend_sigma: float = 0.0,
     ) -> np.ndarray:
         """Filtered vertices (V, 3) float64 after ``iterations`` guided steps.
 
@@ -242,8 +243,13 @@ class GuidedFiltering:
         before the vertices follow (0 keeps a facet's normal; None, the
         default, is the plain filter). ``callback(step, vertices)`` follows
         every step (1-based; the array is not reused by later steps, so it
-        may be kept).
+        may be kept). ``trend_sigma`` > 0 compares each guidance normal with
+        the guidance's local linear trend instead of with the facet's own
+        (:func:`~.bilateral_normal.first_order_joint_bilateral_normals`, that
+        width for the trend fit); 0, the default, is the plain range kernel.
         """
+        if trend_sigma < 0:
+            raise ValueError(f"trend_sigma must be >= 0 (0: the plain range kernel), got {trend_sigma!r}")
         v = np.array(vertices, dtype=np.float64, copy=True)
         if self.neighbourhood is None:
             reach = self.radius * mean_adjacent_centroid_distance(v, self.faces, self.edge_adjacency)
@@ -252,7 +258,10 @@ class GuidedFiltering:
             n = face_normals(v, self.faces)
             c, a = face_centroids(v, self.faces), face_areas(v, self.faces)
             spatial = self.sigma_s * mean_adjacent_centroid_distance(v, self.faces, self.edge_adjacency)
-            filtered = joint_bilateral_normals(n, guidance(n, v), c, a, self.neighbourhood, spatial, sigma_r)
+            if trend_sigma > 0:
+                filtered = first_order_joint_bilateral_normals(n, guidance(n, v), c, a, self.neighbourhood, spatial, sigma_r, trend_sigma)
+            else:
+                filtered = joint_bilateral_normals(n, guidance(n, v), c, a, self.neighbourhood, spatial, sigma_r)
             if strength is not None:
                 filtered = normalize_rows(strength[:, None] * filtered + (1.0 - strength[:, None]) * n, fallback=filtered)
             v = self.updater(v, filtered, vertex_iterations)

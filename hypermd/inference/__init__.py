@@ -35,7 +35,10 @@ A learned model (:class:`LearnedDenoiser`) runs its :class:`Schedule`:
    network's normal change over its prediction's bend between neighbours)
    lies below it gets only ``refine_light_iterations`` steps: on detailed
    organic surfaces at low noise the long filter flattens detail (off by
-   default). :func:`guided_refinement` is this stage as a denoise runs it,
+   default). With ``refine_trend_sigma`` > 0 the range weight compares the
+   guidance with its local linear trend (curved regions filtered as flat
+   ones; off by default and in every zoo entry: it flattens organic detail,
+   ``docs/error_classes.md``). :func:`guided_refinement` is this stage as a denoise runs it,
    for scripts that run the network iterations themselves
    (:meth:`LearnedDenoiser.network_steps`); :func:`refine` is its steps alone.
 

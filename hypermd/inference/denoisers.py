@@ -218,6 +218,7 @@ def refine(
         schedule.refine_vertex_iterations,
         strength,
         callback,
+        schedule.refine_trend_sigma,
     )
 
 

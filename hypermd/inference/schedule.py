@@ -117,6 +117,18 @@ class Schedule:
     refine_light_iterations
         Refinement steps below ``refine_light_ratio`` (>= 0; at most
         ``refine_iterations`` are run).
+    refine_trend_sigma
+        In [0, 2]; 0 (the default) is the plain range kernel on
+        ``|g_i - g_j|``. Above 0 the range weight compares each neighbour's
+        guidance normal with the guidance's local linear trend about the facet,
+        fitted with a range width of this value
+        (:func:`~hypermd.baselines.bilateral_normal.first_order_joint_bilateral_normals`):
+        smoothly curved regions are filtered as flat ones are, creases and
+        fine detail still stand apart. Off in every zoo entry: on the
+        default's held-out training cases it helps the filleted CAD part
+        (1.62 -> 1.28 degrees at 0.5 with ``refine_sigma_r`` 0.2) and hurts
+        every organic mesh (dragon +0.4 to +2.9 degrees; mean 5.46-6.07
+        against 5.39 over the settings tried, ``benchmarks/refine_trend.py``).
     network_light_ratio
         0 (the default) turns it off. Above 0, the network stops after
         ``network_light_iterations`` iterations (when ``iterations`` asks for
@@ -196,6 +208,7 @@ class Schedule:
     refine_flat_angle: float = 0.0
     refine_light_ratio: float = 0.0
     refine_light_iterations: int = 2
+    refine_trend_sigma: float = 0.0
     network_light_ratio: float = 0.0
     network_light_iterations: int = 1
     network_facet_angle: float = 0.0
@@ -215,6 +228,8 @@ class Schedule:
             raise ValueError(f"refine_radius must lie in (0, 100] mean adjacent-centroid distances, got {self.refine_radius!r}")
         if not 0.0 <= float(self.refine_flat_angle) < REFINE_SHARP_ANGLE:
             raise ValueError(f"refine_flat_angle must lie in [0, {REFINE_SHARP_ANGLE:g}) degrees, got {self.refine_flat_angle!r}")
+        if not 0.0 <= float(self.refine_trend_sigma) <= 2.0:
+            raise ValueError(f"refine_trend_sigma must lie in [0, 2] (0: the plain range kernel), got {self.refine_trend_sigma!r}")
         if not 0.0 <= float(self.refine_light_ratio) <= 100.0:
             raise ValueError(f"refine_light_ratio must lie in [0, 100] (0: off), got {self.refine_light_ratio!r}")
         if not 0.0 <= float(self.network_light_ratio) <= 100.0:
