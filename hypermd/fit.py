@@ -443,8 +443,12 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             _interrupted(cfg, run_dir, stage, stages, previous, summary)
         try:
             fit_stage(trainer, module, data, last, resume)
-        except SIGTERMException:
-            _interrupted(cfg, run_dir, stage, stages, previous, summary)
+        except BaseException as exc:
+            if isinstance(data, FreshNoiseData):
+                data.stop()  # its builders of the next epoch would keep the process from exiting until they finish
+            if isinstance(exc, SIGTERMException):
+                _interrupted(cfg, run_dir, stage, stages, previous, summary)
+            raise
         trainer.save_checkpoint(final, weights_only=False)
         seconds = time.perf_counter() - start
         val = trainer.callback_metrics.get("val/angle")

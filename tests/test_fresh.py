@@ -186,3 +186,70 @@ def test_a_loader_asked_for_after_the_last_epoch_builds_no_chunk(meshes, tmp_pat
     assert len(loader) == len(fresh.base.train_dataloader()) and next(iter(loader))["target"].shape[0] == 32
     assert fresh.record["epochs"] == {} and not fresh.root.exists()
     fresh.teardown()
+
+
+def _worker_pid() -> int:
+    import os
+
+    return os.getpid()
+
+
+def test_builders_leave_the_group_stop_signals_to_the_training_process():
+    """A scheduler's SIGTERM or a Ctrl-C reaches every process of the group: the builders carry on (the training
+    process stops them itself), so their pool does not break under it."""
+    import multiprocessing
+    import os
+    import signal
+    from concurrent.futures import ProcessPoolExecutor
+
+    from hypermd.data.fresh import _builder_init
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_builder_init) as pool:
+        pid = pool.submit(_worker_pid).result()
+        os.kill(pid, signal.SIGTERM)
+        os.kill(pid, signal.SIGINT)
+        assert pool.submit(_worker_pid).result(timeout=60) == pid
+
+
+def test_a_dead_builder_is_a_clear_error_and_stops_the_others(meshes, tmp_path):
+    import os
+    import signal
+
+    fresh = FreshNoiseData(datamodule(meshes, tmp_path / "cache", workers=2))
+    fresh._submit(0)
+    for worker in list(fresh._pool._processes.values())[:1]:  # killed while it still imports (spawn): nothing built
+        os.kill(worker.pid, signal.SIGKILL)
+    with pytest.raises(RuntimeError, match="fresh noise of epoch 0: a builder process died .* data.fresh.workers=2.*run_dir="):
+        fresh.chunk(0)
+    assert fresh._pool is None and not fresh.root.exists()
+
+
+def test_a_sigterm_in_stage_1_stops_the_builders_and_ends_as_an_interruption(meshes, tmp_path, monkeypatch, capsys):
+    """The next epoch's noise is being built when the signal comes: the run stops at once, as an interrupted run
+    (exit 143, the resume hint), with no builder left running and the chunks removed."""
+    import multiprocessing
+    import os
+    import signal
+
+    import hypermd.fit as fit
+    from lightning.pytorch.callbacks import Callback
+
+    class Terminate(Callback):
+        def on_train_batch_end(self, trainer, *args):
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    made = fit._trainer
+
+    def with_terminate(*args, **kwargs):
+        trainer = made(*args, **kwargs)
+        trainer.callbacks.append(Terminate())
+        return trainer
+
+    monkeypatch.setattr(fit, "_trainer", with_terminate)
+    cfg = fresh_cfg(tmp_path, meshes, "data.fresh.patches_per_mesh=48", "stages.stage1.epochs=3", "trainer.max_epochs=3", "reuse_stage1=false")
+    with pytest.raises(SystemExit) as stopped:
+        fit.train(cfg)
+    assert stopped.value.code == 143
+    assert "stopped by SIGTERM in stage 1" in capsys.readouterr().err
+    assert multiprocessing.active_children() == []
+    assert not list((tmp_path / "cache").glob(".fresh-*"))

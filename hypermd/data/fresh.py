@@ -49,10 +49,12 @@ import logging
 import multiprocessing
 import os
 import shutil
+import signal
 import time
 import zlib
 from collections.abc import Mapping
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -153,6 +155,19 @@ def fresh_mesh_patches(
     return {"index": index, "patches": count, "cpu_seconds": time.process_time() - cpu}
 
 
+def _builder_init() -> None:
+    """Initializer of the noise builders: one torch thread, and SIGTERM and SIGINT left to the training process.
+
+    A scheduler's stop or a Ctrl-C reaches the whole process group. Builders that died of it would break the pool
+    under the training process, which then failed on the next epoch's chunk instead of stopping as an interrupted
+    run does (its last checkpoint, the resume hint); the training process stops the builders itself
+    (:meth:`FreshNoiseData.stop`).
+    """
+    _worker_init()
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class FreshNoiseData(L.LightningDataModule):
     """Stage 1's data with fresh noise: a new chunk of training patches every epoch, the base's validation.
 
@@ -203,7 +218,7 @@ class FreshNoiseData(L.LightningDataModule):
         if self._pool is None:
             remove_dead_folders(self.base.cache_dir, ".fresh-*")  # chunks of runs that died
             context = multiprocessing.get_context("spawn")  # forking a process that ran torch threads can deadlock
-            self._pool = ProcessPoolExecutor(max_workers=int(self.fresh.workers), mp_context=context, initializer=_worker_init)
+            self._pool = ProcessPoolExecutor(max_workers=int(self.fresh.workers), mp_context=context, initializer=_builder_init)
         parts = self._folder(epoch) / "parts"
         shutil.rmtree(parts.parent, ignore_errors=True)
         parts.mkdir(parents=True)
@@ -225,7 +240,15 @@ class FreshNoiseData(L.LightningDataModule):
             return self._built[1]
         self._submit(epoch)
         started = time.perf_counter()
-        results = [future.result() for future in self._pending.pop(epoch)]
+        try:
+            results = [future.result() for future in self._pending.pop(epoch)]
+        except BrokenProcessPool:
+            self.stop()
+            raise RuntimeError(
+                f"fresh noise of epoch {epoch}: a builder process died before its meshes were built (killed from "
+                f"outside, or out of memory with data.fresh.workers={self.fresh.workers}?); the stage's last "
+                "checkpoint is kept: rerun the same command with its run_dir= to resume"
+            ) from None
         waited = time.perf_counter() - started
         folder = self._folder(epoch)
         total = _join_parts(folder, self.base.settings.nodes)
@@ -290,6 +313,30 @@ class FreshNoiseData(L.LightningDataModule):
         self.record["epochs"] = {**earlier.get("epochs", {}), **self.record["epochs"]}
         if self.record["epochs"]:
             self._resumed_in = max(int(epoch) for epoch in self.record["epochs"])
+
+    def stop(self) -> None:
+        """Stop building now, for a run that is being interrupted: pending chunks are cancelled, running builders
+        terminated, the chunk folder removed.
+
+        Without it a SIGTERM or an error in a stage-1 epoch left the builders of the next epoch's noise running,
+        and the process could not exit before they had built every mesh (minutes, on a full training set): the
+        interpreter joins a live process pool at exit.
+        """
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            kill = getattr(pool, "kill_workers", None)  # Python >= 3.14; the builders ignore SIGTERM (_builder_init)
+            if kill is not None:
+                kill()
+            else:
+                workers = list((getattr(pool, "_processes", None) or {}).values())
+                pool.shutdown(wait=False, cancel_futures=True)
+                for worker in workers:
+                    worker.kill()
+                for worker in workers:
+                    worker.join(timeout=10)
+        self._pending.clear()
+        self._built = None
+        shutil.rmtree(self.root, ignore_errors=True)
 
     def teardown(self, stage: str | None = None) -> None:
         if self._pool is not None:
