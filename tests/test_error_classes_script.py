@@ -2,24 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
+from conftest import load_benchmark
 
 from hypermd.geometry import add_gaussian_noise, face_normals, normal_angles, save_mesh
-
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "error_classes.py"
 
 
 @pytest.fixture(scope="module")
 def ec():
-    spec = importlib.util.spec_from_file_location("error_classes_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("error_classes")
 
 
 def box(subdivisions: int = 2) -> tuple[np.ndarray, np.ndarray]:

@@ -2,27 +2,20 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
+from conftest import load_benchmark
 
 from hypermd import zoo
 from hypermd.geometry import add_gaussian_noise, face_normals
 from hypermd.inference import guided_refinement
 from hypermd.metrics import angular_error
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "refine_trend.py"
-
 
 @pytest.fixture(scope="module")
 def rt():
-    spec = importlib.util.spec_from_file_location("refine_trend_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("refine_trend")
 
 
 def test_measure_resumes_and_table_reads_it(rt, tmp_path, capsys) -> None:
