@@ -133,3 +133,10 @@ def test_out_of_range_trend_sigma_is_refused() -> None:
     v, f = np.asarray(trimesh.creation.box().vertices), np.asarray(trimesh.creation.box().faces)
     with pytest.raises(ValueError, match="trend_sigma must be >= 0"):
         GuidedFiltering(f, len(v))(v, lambda n, x: n, 0.1, 1, 1, trend_sigma=-1.0)
+
+
+def test_blocks_of_rows_change_nothing(noisy_sphere) -> None:
+    v, f, clean = noisy_sphere
+    args = step_inputs(v, f, face_normals(clean, f))
+    whole = first_order_joint_bilateral_normals(*args, 0.1, 0.3, block=len(f))
+    np.testing.assert_array_equal(first_order_joint_bilateral_normals(*args, 0.1, 0.3, block=97), whole)
