@@ -445,7 +445,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             fit_stage(trainer, module, data, last, resume)
         except BaseException as exc:
             if isinstance(data, FreshNoiseData):
-                data.stop()  # its builders of the next epoch would keep the process from exiting until they finish
+                data.stop()  # its builders of the next epoch stop now, not at the interpreter's exit
             if isinstance(exc, SIGTERMException):
                 _interrupted(cfg, run_dir, stage, stages, previous, summary)
             raise

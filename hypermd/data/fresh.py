@@ -318,9 +318,9 @@ class FreshNoiseData(L.LightningDataModule):
         """Stop building now, for a run that is being interrupted: pending chunks are cancelled, running builders
         terminated, the chunk folder removed.
 
-        Without it a SIGTERM or an error in a stage-1 epoch left the builders of the next epoch's noise running,
-        and the process could not exit before they had built every mesh (minutes, on a full training set): the
-        interpreter joins a live process pool at exit.
+        Without it a SIGTERM or an error inside a stage-1 epoch left the builders of the next epoch's noise alive
+        (and their chunk folder on disk) until the interpreter's own exit handlers reached the pool
+        (``tests/test_fresh.py``: child processes still running after the interrupted run returned).
         """
         pool, self._pool = self._pool, None
         if pool is not None:
