@@ -370,7 +370,19 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
     L.seed_everything(cfg.seed, workers=True)
 
     datamodule = hydra.utils.instantiate(cfg.data)
-    datamodule.setup("fit")
+    try:
+        datamodule.setup("fit")
+    except Exception:
+        if not watch.received:
+            raise
+        # A stop sent to the whole process group (a scheduler, Ctrl-C) ends the cache's builder processes too, and the
+        # build fails of it: that is the interruption, not an error of the data.
+        print(
+            "error: fit stopped by SIGTERM while the patch cache was being built (nothing trained yet; an unfinished "
+            f"cache is built again)\nresume with: {resume_hint(run_dir)}",
+            file=sys.stderr,
+        )
+        raise SystemExit(EXIT_INTERRUPTED) from None
     summary: dict[str, Any] = {"model": cfg.model.name, "kwargs": _container(cfg.model.kwargs), "stages": {}}
     earlier = json.loads((run_dir / "summary.json").read_text())["stages"] if (run_dir / "summary.json").exists() else {}
     previous = start_from

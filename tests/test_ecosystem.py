@@ -504,6 +504,34 @@ def test_sigterm_outside_the_training_loop_still_stops_the_run(tmp_path, mesh_fo
     assert load_model(tmp_path / "run" / "model.pt")[1]["meta"]["interrupted"]["from"].endswith("stage2/final.ckpt")
 
 
+def test_sigterm_that_breaks_the_cache_build_is_an_interruption(tmp_path, mesh_folder, monkeypatch, capsys):
+    """A stop sent to the process group kills the cache's builder processes too: the build's failure is reported as
+    the interruption it is (exit 143, how to resume), not as an error of the data. Without the signal the same failure
+    is the error it is."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    import hypermd.fit as fit
+    from hypermd.data.datamodule import PatchDataModule
+
+    def broken_by_the_stop(self, stage=None):
+        os.kill(os.getpid(), signal.SIGTERM)  # the group's signal reaches the training process...
+        raise BrokenProcessPool("A process in the process pool was terminated abruptly")  # ...and kills the builders
+
+    monkeypatch.setattr(PatchDataModule, "setup", broken_by_the_stop)
+    with pytest.raises(SystemExit) as stopped:
+        fit.train(fit_cfg(tmp_path, mesh_folder, "reuse_stage1=false"))
+    assert stopped.value.code == fit.EXIT_INTERRUPTED
+    err = capsys.readouterr().err
+    assert "fit stopped by SIGTERM while the patch cache was being built" in err and f"run_dir={tmp_path / 'run'}" in err
+
+    def broken(self, stage=None):
+        raise BrokenProcessPool("A process in the process pool was terminated abruptly")
+
+    monkeypatch.setattr(PatchDataModule, "setup", broken)
+    with pytest.raises(BrokenProcessPool):
+        fit.train(fit_cfg(tmp_path, mesh_folder, "reuse_stage1=false"))
+
+
 def test_denoise_and_score_do_not_import_lightning():
     # Lightning costs seconds of import; only fit (and the checkpoint plugin it asks for) needs it
     code = "import sys, hypermd.denoise, hypermd.score, hypermd.evaluation.jobs; print('lightning' in sys.modules)"
