@@ -8,7 +8,8 @@ evaluate run saved, ``METHOD.ply``, face for face with the clean mesh of the sam
 classes by the clean surface's :func:`~hypermd.inference.network.ring_spread` (the largest angle between a facet's
 clean normal and that of a facet sharing a vertex with it): flat (under 5 degrees), curved (5-20), strongly curved
 or small detail (20-60) and creases (60 and more). Prints each class's share of the facets and each method's mean
-angle (degrees) in every class and overall (the overall mean is E_a).
+angle (degrees) in every class and overall (the overall mean is E_a). ``--shares DIR ...`` prints instead how the
+facets of the clean meshes in those folders fall into the classes (``--shares ../shared/meshes/train``).
 """
 
 from __future__ import annotations
@@ -43,12 +44,34 @@ def class_means(vertices: np.ndarray, clean_normals: np.ndarray, faces: np.ndarr
     return means + [float(angles.mean())]
 
 
+def print_shares(folders: list[Path]) -> int:
+    """The share of each class among the facets of every mesh in ``folders``, and over all of them together."""
+    total, count = np.zeros(len(CLASSES)), 0
+    print("mesh".ljust(40) + "faces".rjust(9) + "".join(name.rjust(13) for name in NAMES))
+    for path in sorted(p for folder in folders for p in folder.iterdir() if p.suffix.lower() in (".obj", ".off", ".ply", ".stl")):
+        vertices, faces = load_mesh(path)
+        histogram = np.bincount(classes_of(vertices, faces), minlength=len(CLASSES))
+        total, count = total + histogram, count + len(faces)
+        print(f"{path.parent.name}/{path.name}".ljust(40) + f"{len(faces):9d}" + "".join(f"{x:13.2f}" for x in histogram / len(faces)))
+    if not count:
+        print(f"no meshes in {[str(f) for f in folders]}", file=sys.stderr)
+        return 2
+    print("all facets".ljust(40) + f"{count:9d}" + "".join(f"{x:13.3f}" for x in total / count))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--outputs", type=Path, default=Path("runs/evaluate/wide/meshes/published"))
     parser.add_argument("--clean", type=Path, default=None, help="clean meshes (default: $HYPERMD_MESHES/test/clean, HYPERMD_MESHES defaulting to ../shared/meshes)")
     parser.add_argument("--methods", nargs="*", help="method files to show (default: every one in the folder)")
+    parser.add_argument(
+        "--shares", nargs="+", type=Path, metavar="MESH_DIR",
+        help="instead: print the class shares of every clean mesh in these folders (e.g. the training meshes), and overall",
+    )
     args = parser.parse_args(argv)
+    if args.shares:
+        return print_shares(args.shares)
     meshes = Path(os.environ.get("HYPERMD_MESHES", Path(__file__).resolve().parents[1] / ".." / "shared" / "meshes"))
     clean_dir = args.clean or meshes / "test" / "clean"
     folders = sorted(p for p in args.outputs.iterdir() if p.is_dir()) if args.outputs.is_dir() else []

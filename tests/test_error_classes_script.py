@@ -60,3 +60,17 @@ def test_table_of_saved_outputs(ec, tmp_path, capsys) -> None:
     assert float(rows["exact"][-1]) == pytest.approx(0.0, abs=1e-3) and float(rows["noisy"][-1]) > 5.0
     assert "other_faces.ply: faces differ" in err
     assert ec.main(["--outputs", str(tmp_path / "nothing"), "--clean", str(clean)]) == 2
+
+
+def test_shares_of_clean_meshes(ec, tmp_path, capsys) -> None:
+    v, f = box()
+    save_mesh(tmp_path / "cube.obj", v, f)
+    assert ec.main(["--shares", str(tmp_path)]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()[1:]]
+    labels = ec.classes_of(v, f)
+    expected = [np.mean(labels == k) for k in range(4)]
+    assert rows[0][0].endswith("cube.obj") and [float(x) for x in rows[0][2:]] == pytest.approx(expected, abs=0.005)
+    assert rows[-1][:2] == ["all", "facets"] and int(rows[-1][2]) == len(f)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert ec.main(["--shares", str(empty)]) == 2
