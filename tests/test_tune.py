@@ -69,21 +69,22 @@ def test_schedule_search_tries_views_as_denoise_runs_them(box):
     }
 
 
-def test_schedule_search_tries_the_flat_angle_as_denoise_runs_it(box):
+@pytest.mark.parametrize("field, values", [("refine_flat_angle", (0.0, 5.0)), ("refine_trend_sigma", (0.0, 0.3))])
+def test_schedule_search_tries_a_refinement_field_as_denoise_runs_it(box, field, values):
     v, f = box
     torch.manual_seed(0)
     net = create_model("hyper_md").eval()
     net.denoise_defaults = {"iterations": 1, "vertex_iterations": 5}
-    grid = {"refine_iterations": (2,), "refine_sigma_r": (0.2,), "refine_flat_angle": (0.0, 5.0)}
+    grid = {"refine_iterations": (2,), "refine_sigma_r": (0.2,), field: values}
     search = schedule_search(net, [("box", v, f)], iterations=(1,), grid=grid, noise=[("gaussian", 0.3)])
-    rows = {r["schedule"]["refine_flat_angle"]: r for r in search["settings"]}
-    assert sorted(rows) == [0.0, 5.0]
+    rows = {r["schedule"][field]: r for r in search["settings"]}
+    assert sorted(rows) == list(values)
     (case,) = noisy_cases([("box", v, f)], [("gaussian", 0.3)])
     runner = zoo.resolve(net)
-    for angle, row in rows.items():
-        out, _ = runner.run(case["noisy"], f, iterations=1, refine_iterations=2, refine_sigma_r=0.2, refine_flat_angle=angle)
+    for value, row in rows.items():
+        out, _ = runner.run(case["noisy"], f, iterations=1, refine_iterations=2, refine_sigma_r=0.2, **{field: value})
         assert row["mean_E_a"] == pytest.approx(angular_error(out, f, case["clean"]), abs=2e-3)
-    assert "refine_flat_angle" in choose_schedule(search)  # what publish --retune stores in the entry's denoise defaults
+    assert field in choose_schedule(search)  # what publish --retune stores in the entry's denoise defaults
 
 
 def test_schedule_search_gates_the_light_ratio_as_denoise_runs_it(sphere):
