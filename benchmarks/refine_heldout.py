@@ -56,7 +56,7 @@ def network_outputs(
     ``extra``: more clean meshes ``(name, vertices, faces)`` the model never trained on, after the held-out ones.
     """
     runner = zoo.resolve(model)
-    schedule = Schedule.from_mapping(runner.defaults, iterations=iterations)
+    schedule = Schedule.from_mapping(runner.defaults, iterations=iterations, network_light_ratio=0.0)  # every iteration runs
     meshes = [m for m in validation_meshes(zoo.entries()[model].config) if only is None or m[0] in only] + list(extra)
     cache.mkdir(parents=True, exist_ok=True)
     out = []

@@ -26,8 +26,7 @@ import numpy as np
 
 from hypermd import zoo
 from hypermd.baselines.guided_normal import GuidedFiltering
-from hypermd.geometry import face_normals
-from hypermd.inference import guided_refinement, noise_ratio
+from hypermd.inference import guided_refinement
 from hypermd.metrics import angular_error
 from hypermd.publish import validation_meshes
 from hypermd.tune import TUNING_NOISE, noisy_cases
@@ -52,14 +51,11 @@ def cache(directory: Path, meshes: list[str], model: str = MODEL) -> None:
     held_out = [m for m in validation_meshes(zoo.entries()[model].config) if m[0] in meshes]
     for case in noisy_cases(held_out, TUNING_NOISE):
         faces, noisy = case["faces"], case["noisy"]
-        input_normals = face_normals(noisy, faces)
-        steps = runner.network_steps(noisy, faces, schedule)
+        steps = runner.network_steps(noisy, faces, schedule)  # as denoise runs it, its early stop included
         for ran, (vertices, guidance, _) in enumerate(steps, start=1):
-            at_stop = ran == schedule.network_light_iterations
-            if at_stop and schedule.network_stops(noise_ratio(input_normals, guidance, steps.context.vertex_rings)):
-                break
+            pass
         name = f"{case['mesh']}__{case['kind']}_{case['level']:g}"
-        np.savez(directory / f"{name}.npz", vertices=vertices, guidance=guidance, input_normals=input_normals,
+        np.savez(directory / f"{name}.npz", vertices=vertices, guidance=guidance, input_normals=steps.input_normals,
                  clean=case["clean"], faces=faces, passes=ran)
         print(name, "network passes", ran, flush=True)
 

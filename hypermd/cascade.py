@@ -163,7 +163,9 @@ class FirstPassSource:
         else:
             noisy = self.noise.apply(sample.name, clean, sample.faces)
         runner = self.runner()
-        schedule = Schedule.from_mapping(runner.defaults, iterations=self.iterations, refine_iterations=0, cascade=False)
+        schedule = Schedule.from_mapping(
+            runner.defaults, iterations=self.iterations, refine_iterations=0, cascade=False, network_light_ratio=0.0
+        )
         outputs = []
         for k in spread_copies(len(noisy), self.copies_per_mesh, index):
             label, work = noisy[k]

@@ -197,14 +197,16 @@ def schedule_search(
         firsts: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # per views count: iteration 1, the same for every gate angle
         for views, angle in network_runs:
             network = {"views": views, "network_facet_angle": angle}
+            # every count runs: the early stop is measured on the way (below) rather than applied by the iteration
             steps = runner.network_steps(
-                case["noisy"], faces, dataclasses.replace(base, **network), context=context, first=firsts.get(views)
+                case["noisy"], faces, dataclasses.replace(base, **network, network_light_ratio=0.0), context=context,
+                first=firsts.get(views),
             )
             context = steps.context
-            # per light count and setting: E_a per refinement target at that count; per light count and radius: the
-            # noise ratio there (the early stop's gate)
+            # per light count and setting: E_a per refinement target at that count; per light count: the noise ratio
+            # there (the early stop's gate)
             at_light: dict[int, dict[int, dict[int, float]]] = {k: {} for k in light_counts}
-            light_ratio: dict[int, dict[float, float]] = {k: {} for k in light_counts}
+            light_ratio: dict[int, float] = {}
             for count, (vertices, guidance, _) in enumerate(steps, start=1):
                 if count == 1:
                     firsts.setdefault(views, (vertices, guidance))
@@ -220,17 +222,17 @@ def schedule_search(
                         )
                     return refiners[radius]
 
-                # The case's noise ratio at this count, measured once when a setting gates on it: it reads the refiner's
-                # patches (the facets sharing a vertex), which are the same for every refine_radius.
+                # The case's noise ratio at this count, measured once when a setting gates on it (over the facets sharing
+                # a vertex: the same for every refine_radius).
                 ratio = None
                 for n_setting, setting in enumerate(settings):
                     schedule = Schedule.from_mapping(
                         base.asdict(), **{**setting, "iterations": count, **network, "refine_iterations": 0}
                     )
                     if (schedule.refine_light_ratio or is_light) and ratio is None:
-                        ratio = noise_ratio(input_normals, guidance, refiner_of(schedule.refine_radius).patches)
+                        ratio = noise_ratio(input_normals, guidance, steps.context.vertex_rings)
                     if is_light:
-                        light_ratio[count].setdefault(schedule.refine_radius, ratio)
+                        light_ratio[count] = ratio
                     # The steps each wanted count runs on this case (fewer below a light ratio), each run once, nested.
                     taken = {t: dataclasses.replace(schedule, refine_iterations=t).refine_steps(ratio) for t in steps_wanted}
                     results = {0: vertices}  # the mesh after every step, from one run of the longest count
@@ -247,7 +249,7 @@ def schedule_search(
                         if not gate and light != own_light:
                             continue  # without the early stop the light count changes nothing: one row
                         gated = dataclasses.replace(schedule, network_light_ratio=gate, network_light_iterations=light)
-                        stops = gated.network_gated and gated.network_stops(light_ratio[light][schedule.refine_radius])
+                        stops = gated.network_gated and gated.network_stops(light_ratio[light])
                         ran = steps.report.network_facets[: light if stops else count]
                         for target in steps_wanted:
                             record(

@@ -531,9 +531,11 @@ def test_cli_facet_gate_reaches_the_schedule_and_prints_the_share(tmp_path, sphe
     assert "error: --network-facet-angle must lie in [0, 180) degrees (0: off), got -1.0" in capsys.readouterr().err
 
 
-def test_readme_step_by_step_denoise_is_denoise(tmp_path, sphere, one_thread):
-    # The README's "step by step" block, run on a model file with a gated, refining schedule: it must give denoise's
-    # output exactly, as the README says.
+@pytest.mark.parametrize("stop", [0.0, 100.0])
+def test_readme_step_by_step_denoise_is_denoise(tmp_path, sphere, one_thread, stop):
+    # The README's "step by step" block, run on a model file with a gated, refining schedule, with and without the
+    # network's early stop (100: it stops after 2 of 3 passes on the untrained net's output): it must give denoise's output exactly,
+    # as the README says.
     import re
     from pathlib import Path
 
@@ -542,7 +544,10 @@ def test_readme_step_by_step_denoise_is_denoise(tmp_path, sphere, one_thread):
     v, f = sphere
     save_mesh(tmp_path / "noisy.obj", add_gaussian_noise(v, f, 0.3, seed=5), f)
     net = untrained("hyper_md")
-    defaults = {**net.denoise_defaults, "refine_iterations": 3, "refine_light_ratio": 50.0, "network_facet_angle": 4.0, "cascade": False}
+    defaults = {
+        **net.denoise_defaults, "iterations": 3, "refine_iterations": 3, "refine_light_ratio": 50.0, "network_facet_angle": 4.0,
+        "cascade": False, "network_light_ratio": stop, "network_light_iterations": 2,
+    }
     save_model(tmp_path / "model.pt", net, "hyper_md", {}, defaults)
     code = re.sub(r'zoo\.resolve\("[^"]+"\)', f"zoo.resolve({str(tmp_path / 'model.pt')!r})", block)
     code = code.replace('load_mesh("noisy.obj")', f"load_mesh({str(tmp_path / 'noisy.obj')!r})")
@@ -552,3 +557,4 @@ def test_readme_step_by_step_denoise_is_denoise(tmp_path, sphere, one_thread):
     expected, _ = denoise(load_mesh(tmp_path / "noisy.obj"), str(tmp_path / "model.pt"))
     np.testing.assert_array_equal(scope["v_out"], expected)
     assert scope["steps"] in (scope["schedule"].refine_light_iterations, 3) and scope["ratio"] is not None
+    assert len(scope["report"].network_facets) == (2 if stop else 3)

@@ -339,8 +339,7 @@ class FreshNoiseData(L.LightningDataModule):
         shutil.rmtree(self.root, ignore_errors=True)
 
     def teardown(self, stage: str | None = None) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
-        self._pending.clear()
-        shutil.rmtree(self.root, ignore_errors=True)
+        pool, self._pool = self._pool, None
+        if pool is not None:  # a stage's own end: its last chunk is built and nothing is pending; the pool ends in turn
+            pool.shutdown(wait=True, cancel_futures=True)
+        self.stop()  # no builder left to stop: the pending record and the chunk folder go

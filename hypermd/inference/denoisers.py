@@ -15,9 +15,9 @@ from ..baselines import Baseline
 from ..baselines.guided_normal import GuidedFiltering
 from ..baselines.neighbourhood import rows_of
 from ..data.facets import FacetContext, PatchSettings
-from ..geometry import face_normals, normal_angles, normalize_scale
+from ..geometry import normalize_scale
 from ..models import HyperMD
-from .network import NetworkSteps, torch_threads
+from .network import NetworkSteps, noise_ratio, torch_threads  # noise_ratio: also importable from here, as before
 from .schedule import REFINE_SHARP_ANGLE, DenoiseReport, Schedule, pick_device
 
 Callback = Callable[[int, np.ndarray], None]
@@ -126,21 +126,11 @@ class LearnedDenoiser:
         faces = np.asarray(faces, dtype=np.int64)
         start = time.perf_counter()
         work, normalization = normalize_scale(vertices)
-        gated = schedule.network_gated
-        wants_ratio = gated or (schedule.refine_light_ratio and schedule.refine_iterations)
-        input_normals = face_normals(work, faces) if wants_ratio else None
-        steps = self.network_steps(work, faces, schedule, device, batch_size)
-        report, guidance, ran, stopped = steps.report, None, 0, False
+        steps = self.network_steps(work, faces, schedule, device, batch_size)  # the early stop is the iteration's own
+        report, guidance, ran = steps.report, None, 0
         for ran, (work, guidance, _) in enumerate(steps, start=1):
             if callback is not None:
                 callback(ran, normalization.invert(work))
-            if gated and ran == schedule.network_light_iterations:
-                t0 = time.perf_counter()
-                report.noise_ratio = noise_ratio(input_normals, guidance, steps.context.vertex_rings)
-                report.add("gate", time.perf_counter() - t0)
-                stopped = schedule.network_stops(report.noise_ratio)
-                if stopped:
-                    break
         report.iterations = report.schedule["iterations"] = ran  # what ran (the light count below network_light_ratio)
         if schedule.refine_iterations:
             t0 = time.perf_counter()
@@ -154,8 +144,9 @@ class LearnedDenoiser:
             after = None if callback is None else (lambda j, v: callback(ran + j, normalization.invert(v)))
             # The ratio of the guidance the refinement follows: measured by the network's early stop when it stopped (the
             # same guidance), else measured here when the refinement gates on it (without that gate, kept as reported).
-            known = None if schedule.refine_light_ratio and not stopped else report.noise_ratio
-            work, taken, report.noise_ratio = guided_refinement(work, faces, guidance, schedule, refiner, input_normals, known, after)
+            known = None if schedule.refine_light_ratio and not steps.stopped else report.noise_ratio
+            inputs = steps.input_normals if schedule.refine_light_ratio else None
+            work, taken, report.noise_ratio = guided_refinement(work, faces, guidance, schedule, refiner, inputs, known, after)
             report.schedule["refine_iterations"] = taken  # what ran (the light count below refine_light_ratio)
             report.add("refinement", time.perf_counter() - t0)
         report.seconds = time.perf_counter() - start
@@ -174,8 +165,11 @@ class LearnedDenoiser:
         """The network iterations of ``schedule`` on a (normalized) mesh, one at a time.
 
         Iterating the result yields ``(vertices, predicted normals, report)``
-        after each iteration; schedule tuning (:mod:`hypermd.tune`) uses it to
-        try every refinement setting on the output of every iteration count.
+        after each iteration that denoise runs: the schedule's early stop
+        (``network_light_ratio``) ends the iteration itself
+        (:class:`~hypermd.inference.network.NetworkSteps`); schedule tuning
+        (:mod:`hypermd.tune`) turns it off to try every refinement setting on
+        the output of every iteration count.
         ``schedule.cascade`` runs the second network from iteration 2 on.
         ``context``: the facet pipeline of an earlier call on the same faces
         (connectivity only), reused instead of built again. ``first``: the
@@ -257,67 +251,6 @@ def guided_refinement(
     if taken:
         vertices = refine(vertices, faces, guidance, dataclasses.replace(schedule, refine_iterations=taken), refiner, callback)
     return vertices, taken, ratio
-
-
-def noise_ratio(input_normals: np.ndarray, guidance: np.ndarray, patches: sp.csr_matrix) -> float:
-    """How much noise the network removed, against how much the surface bends: the gate of ``refine_light_ratio``.
-
-    The median angle between the input's facet normals and the network's
-    predicted ones (``guidance``), over the median angle between the
-    predicted normals of two facets sharing a vertex (``patches``, the
-    refinement's :attr:`GuidedFiltering.patches`; a facet with itself not
-    counted). Both are in degrees and need no ground truth. A perfectly flat
-    prediction (median bend 0, e.g. a cube) gives ``inf``: refine fully.
-
-    Why (``benchmarks/refine_adaptive.py`` on the held-out *training* meshes
-    of ``hyper_md.wide_mid_long_cascade``, never the test set: cad, dragon,
-    mechanical2, organic_blob_000007_s0, cad_flange_000012_s0 x Gaussian
-    0.1/0.2/0.3/0.5/0.7 and impulsive 0.1/0.3/0.5 of the mean edge length,
-    40 cases from the network's 2-iteration output; nefertiti, 100k faces,
-    left out for time; run record
-    ``runs/refine_adaptive/hyper_md.wide_mid_long_cascade.json``): the
-    model's refinement (16 steps, sigma_r 0.1, flat 5) helps every CAD-like
-    case and hurts the organic ones at low noise (dragon Gaussian 0.1: 14.73
-    -> 15.34; organic_blob impulsive 0.1: 0.48 -> 1.31). Where the network
-    turned the normals by little more than its prediction bends between
-    neighbouring facets (dragon up to Gaussian 0.3, organic_blob impulsive
-    0.1-0.3, the impulsive 0.1 cases of the CAD parts), a short refinement
-    keeps the detail and loses little on CAD. Rules "below a threshold of one
-    measure run A steps, else B", chosen on 4 meshes and measured on the 5th
-    (mean over meshes of each mesh's mean E_a): one fixed setting 5.731, this
-    ratio 5.642 (thresholds 2.7-3.5 in the five folds, 16 steps above and 2
-    below, 4 in one fold; better on 4 of the 5 meshes, cad_flange 2.207 vs
-    2.194); the median normal change alone 5.693, the piecewise-flat share or
-    the median bend alone 5.767. Fitted on all 5 meshes: threshold 2.75 with
-    2 light steps, 5.597 against 5.685 for 16 steps everywhere (every threshold
-    in 2.75-3.45 within 0.015 of it). Per-facet gates tried and dropped: a
-    stricter flat angle (1.5 or 2.5 degrees: 5.59 / 5.54 against 5.52 for 5
-    on the 4 tuning levels), blending towards a smoothed normal instead of
-    the current one (dragon Gaussian 0.1: 14.73 -> 18.0-22.2), and a strength
-    from each facet's guidance Laplacian over its bend (organic_blob Gaussian
-    0.1 still 0.98 -> 1.22-1.38, the CAD parts slightly worse).
-
-    Checked again on ``hyper_md.wide_mid_long2_cascade`` with 14 held-out
-    meshes (the five above, nefertiti, and 8 procedural shapes of generator
-    seed 1, which no zoo run trained on; 112 cases, records
-    ``runs/refine_adaptive/hyper_md.wide_mid_long2_cascade*.json``): leave one
-    mesh out, one fixed setting (12 steps) 3.689, this ratio 3.573 (fitted on all:
-    threshold 2.78, 1 light step; the per-case oracle 3.493). A second,
-    surface-type threshold (the ratio gated higher where the prediction's
-    mean over median 1-ring bend is low, i.e. on smooth surfaces) fits better
-    but holds out no better (3.590): the smooth meshes disagree (a procedural
-    knot wants no steps at any noise, nefertiti 16 from Gaussian 0.2 on).
-    A learned per-facet strength (``benchmarks/refine_facet_gate.py``: an
-    MLP on facet measures, trained on fresh procedural shapes) holds out no
-    better either: 5.860 against this gate's 5.843 on the 6 held-out meshes.
-    """
-    rows = rows_of(patches)
-    other = rows != patches.indices
-    if not other.any():
-        return float("inf")
-    bend = np.median(normal_angles(guidance[rows[other]], guidance[patches.indices[other]]))
-    moved = np.median(normal_angles(input_normals, guidance))
-    return float(moved / bend) if bend > 0 else float("inf")
 
 
 def flat_share(guidance: np.ndarray, patches: sp.csr_matrix, flat_angle: float, sharp_angle: float = REFINE_SHARP_ANGLE) -> np.ndarray:

@@ -15,7 +15,7 @@ import torch
 from ..baselines.neighbourhood import rows_of
 from ..data.facets import FacetContext, PatchSettings, alpha_tensor
 from ..data.patches import spin_about_normal, spin_features
-from ..geometry import face_normals
+from ..geometry import face_normals, normal_angles
 from ..models import HyperMD, decode_normal
 from .schedule import DenoiseReport, Schedule, default_batch_size
 
@@ -73,6 +73,67 @@ def ring_spread(normals: np.ndarray, rings: sp.csr_matrix) -> np.ndarray:
     dots = np.einsum("ij,ij->i", normals[rows_of(rings)], normals[rings.indices])
     lowest = np.minimum.reduceat(dots, rings.indptr[:-1]) if len(dots) else np.zeros(0)
     return np.degrees(np.arccos(np.clip(lowest, -1.0, 1.0)))
+
+
+def noise_ratio(input_normals: np.ndarray, guidance: np.ndarray, patches: sp.csr_matrix) -> float:
+    """How much noise the network removed, against how much the surface bends: the gate of ``refine_light_ratio``.
+
+    The median angle between the input's facet normals and the network's
+    predicted ones (``guidance``), over the median angle between the
+    predicted normals of two facets sharing a vertex (``patches``, the
+    refinement's :attr:`GuidedFiltering.patches`; a facet with itself not
+    counted). Both are in degrees and need no ground truth. A perfectly flat
+    prediction (median bend 0, e.g. a cube) gives ``inf``: refine fully.
+
+    Why (``benchmarks/refine_adaptive.py`` on the held-out *training* meshes
+    of ``hyper_md.wide_mid_long_cascade``, never the test set: cad, dragon,
+    mechanical2, organic_blob_000007_s0, cad_flange_000012_s0 x Gaussian
+    0.1/0.2/0.3/0.5/0.7 and impulsive 0.1/0.3/0.5 of the mean edge length,
+    40 cases from the network's 2-iteration output; nefertiti, 100k faces,
+    left out for time; run record
+    ``runs/refine_adaptive/hyper_md.wide_mid_long_cascade.json``): the
+    model's refinement (16 steps, sigma_r 0.1, flat 5) helps every CAD-like
+    case and hurts the organic ones at low noise (dragon Gaussian 0.1: 14.73
+    -> 15.34; organic_blob impulsive 0.1: 0.48 -> 1.31). Where the network
+    turned the normals by little more than its prediction bends between
+    neighbouring facets (dragon up to Gaussian 0.3, organic_blob impulsive
+    0.1-0.3, the impulsive 0.1 cases of the CAD parts), a short refinement
+    keeps the detail and loses little on CAD. Rules "below a threshold of one
+    measure run A steps, else B", chosen on 4 meshes and measured on the 5th
+    (mean over meshes of each mesh's mean E_a): one fixed setting 5.731, this
+    ratio 5.642 (thresholds 2.7-3.5 in the five folds, 16 steps above and 2
+    below, 4 in one fold; better on 4 of the 5 meshes, cad_flange 2.207 vs
+    2.194); the median normal change alone 5.693, the piecewise-flat share or
+    the median bend alone 5.767. Fitted on all 5 meshes: threshold 2.75 with
+    2 light steps, 5.597 against 5.685 for 16 steps everywhere (every threshold
+    in 2.75-3.45 within 0.015 of it). Per-facet gates tried and dropped: a
+    stricter flat angle (1.5 or 2.5 degrees: 5.59 / 5.54 against 5.52 for 5
+    on the 4 tuning levels), blending towards a smoothed normal instead of
+    the current one (dragon Gaussian 0.1: 14.73 -> 18.0-22.2), and a strength
+    from each facet's guidance Laplacian over its bend (organic_blob Gaussian
+    0.1 still 0.98 -> 1.22-1.38, the CAD parts slightly worse).
+
+    Checked again on ``hyper_md.wide_mid_long2_cascade`` with 14 held-out
+    meshes (the five above, nefertiti, and 8 procedural shapes of generator
+    seed 1, which no zoo run trained on; 112 cases, records
+    ``runs/refine_adaptive/hyper_md.wide_mid_long2_cascade*.json``): leave one
+    mesh out, one fixed setting (12 steps) 3.689, this ratio 3.573 (fitted on all:
+    threshold 2.78, 1 light step; the per-case oracle 3.493). A second,
+    surface-type threshold (the ratio gated higher where the prediction's
+    mean over median 1-ring bend is low, i.e. on smooth surfaces) fits better
+    but holds out no better (3.590): the smooth meshes disagree (a procedural
+    knot wants no steps at any noise, nefertiti 16 from Gaussian 0.2 on).
+    A learned per-facet strength (``benchmarks/refine_facet_gate.py``: an
+    MLP on facet measures, trained on fresh procedural shapes) holds out no
+    better either: 5.860 against this gate's 5.843 on the 6 held-out meshes.
+    """
+    rows = rows_of(patches)
+    other = rows != patches.indices
+    if not other.any():
+        return float("inf")
+    bend = np.median(normal_angles(guidance[rows[other]], guidance[patches.indices[other]]))
+    moved = np.median(normal_angles(input_normals, guidance))
+    return float(moved / bend) if bend > 0 else float("inf")
 
 
 class NetworkNormals:
@@ -204,7 +265,13 @@ class NetworkSteps:
 
     With ``schedule.cascade`` the first iteration runs ``net`` and every
     later one ``second`` (the cascade's second network), on the same facet
-    pipeline.
+    pipeline. With the schedule's early stop (:attr:`Schedule.network_gated`)
+    the iteration ends after ``network_light_iterations`` on an input whose
+    :func:`noise_ratio` there lies below ``network_light_ratio``: the
+    iterations yielded are the ones denoise runs (``report.noise_ratio``
+    holds the measured ratio, :attr:`stopped` says whether it stopped). A
+    caller that wants every iteration whatever the ratio gives a schedule
+    without the stop (``network_light_ratio=0``).
 
     Attributes
     ----------
@@ -214,6 +281,8 @@ class NetworkSteps:
         The second net bound to this mesh, when the schedule runs the cascade.
     report : DenoiseReport
         Filled in as the iterations run.
+    stopped : bool
+        Whether the early stop ended the iterations (after they ran).
     """
 
     def __init__(
@@ -245,6 +314,15 @@ class NetworkSteps:
         self.network = NetworkNormals(net, self.context, device, batch_size, schedule.views)
         self.second = NetworkNormals(second, self.context, device, batch_size, schedule.views) if schedule.cascade else None
         self.report.add("setup", time.perf_counter() - t0)
+        self.stopped = False
+        self._input_normals: np.ndarray | None = None
+
+    @property
+    def input_normals(self) -> np.ndarray:
+        """(F, 3) facet normals of the input geometry: the early stop's and the refinement gate's reference (computed once)."""
+        if self._input_normals is None:
+            self._input_normals = face_normals(self.vertices, self.context.faces)
+        return self._input_normals
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, np.ndarray, DenoiseReport]]:
         work, predicted, angle = self.vertices, None, float(self.schedule.network_facet_angle)
@@ -253,16 +331,22 @@ class NetworkSteps:
             if i == 0 and self.first is not None:  # an earlier run's iteration 1 (see LearnedDenoiser.network_steps)
                 work, predicted = self.first
                 self.report.network_facets.append(len(predicted))
-                yield work, predicted, self.report
-                continue
-            if predicted is not None and angle > 0.0:  # Schedule.network_facet_angle: the settled facets keep theirs
+            elif predicted is not None and angle > 0.0:  # Schedule.network_facet_angle: the settled facets keep theirs
                 t0 = time.perf_counter()
                 through = np.flatnonzero(ring_spread(predicted, self.context.vertex_rings) > angle)
                 self.report.add("gate", time.perf_counter() - t0)
                 predicted = network(work, self.report, through, predicted)
             else:
                 predicted = network(work, self.report)
-            t0 = time.perf_counter()
-            work = self.context.updater(work, predicted, self.schedule.vertex_iterations)
-            self.report.add("vertex update", time.perf_counter() - t0)
+            if not (i == 0 and self.first is not None):
+                t0 = time.perf_counter()
+                work = self.context.updater(work, predicted, self.schedule.vertex_iterations)
+                self.report.add("vertex update", time.perf_counter() - t0)
             yield work, predicted, self.report
+            if self.schedule.network_gated and i + 1 == self.schedule.network_light_iterations:
+                t0 = time.perf_counter()
+                self.report.noise_ratio = noise_ratio(self.input_normals, predicted, self.context.vertex_rings)
+                self.report.add("gate", time.perf_counter() - t0)
+                if self.schedule.network_stops(self.report.noise_ratio):
+                    self.stopped = True
+                    return
