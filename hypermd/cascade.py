@@ -262,6 +262,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
             patch=patch,
             denoise=runner.defaults,
             compiled=bool(cfg.get("compile", False)),
+            loss=str(settings.get("loss", "mse")),
         )
         module.net.load_state_dict(runner.net.state_dict())  # the second network starts as the first
         trainer = make_trainer(cfg, run_dir, CASCADE_STAGE, int(settings.epochs))

@@ -38,8 +38,8 @@ EXIT_INTERRUPTED = 143
 TAG_DESCRIPTIONS = {
     "val/angle": "mean E_a of the validation patches, degrees: angle between predicted and ground-truth facet normal",
     "val/angle/catNN": "the same for the validation patches of Table 1 category NN (1..12)",
-    "val/loss": "mean squared error of the validation patches' predicted normals (mapped to [0, 1]), the training loss",
-    "train/loss": "mean squared error of the training batch (per step) and of the epoch (train/loss_epoch)",
+    "val/loss": "the training loss (stages.stageK.loss) of the validation patches' predicted normals (mapped to [0, 1])",
+    "train/loss": "the stage's loss (stages.stageK.loss: mean squared error, the paper's, or the per-patch distance) of the training batch (per step) and of the epoch (train/loss_epoch)",
     "train/angle": "mean E_a of the epoch's training patches, degrees",
     "train/patches_per_s": "training throughput of the epoch, patches per second",
     "lr-Adam": "learning rate (cosine schedule over the stage), per step",

@@ -329,3 +329,19 @@ def test_a_wider_stage_1_grows_from_a_narrower_one_with_init_widen(tmp_path, mes
     for key in ("static.0.linear.weight", "dynamic.2.linear.weight", "fusion.weight", "head.linears.3.weight", "head.norms.1.weight"):
         assert torch.equal(trained[f"net.denoiser.{key}"], expected[key]), key
     assert trained["net.denoiser.fusion.weight"].shape == (64, 6 * 32)
+
+
+def test_stage1_key_keeps_earlier_store_entries_under_the_paper_loss(tmp_path, mesh_folder):
+    from omegaconf import open_dict
+
+    cfg = fit_cfg(tmp_path, mesh_folder)
+    assert cfg.stages.stage1.loss == "mse"
+    with open_dict(cfg):
+        del cfg.stages.stage1["loss"]  # a configuration from before the loss option
+    assert stage1_key(fit_cfg(tmp_path, mesh_folder)) == stage1_key(cfg)
+    assert stage1_key(fit_cfg(tmp_path, mesh_folder, "stages.stage1.loss=distance")) != stage1_key(cfg)
+
+
+def test_an_unknown_loss_is_refused_in_one_line(tmp_path, mesh_folder):
+    with pytest.raises(ValueError, match=r"stages.stage1.loss=l1: loss must be one of \['distance', 'mse'\], got 'l1'"):
+        train(fit_cfg(tmp_path, mesh_folder, "model=gcn_denoiser", "stages.stage1.loss=l1"))

@@ -6,7 +6,14 @@ its net in ``__init__`` and calls ``save_hyperparameters()``, so
 constructing networks.
 
 Loss (section 3.1): MSE between the net's output and the ground-truth normal
-mapped from (-1, 1) to (0, 1). Logged: ``{train,val}/loss``, ``{train,val}/angle``
+mapped from (-1, 1) to (0, 1) (``loss="mse"``, the paper's). ``loss="distance"``
+(our option, not the paper's) is the mean per-patch Euclidean distance between
+the two instead, smoothed at zero (``sqrt(d^2 + eps^2) - eps``, eps = 1e-3): for
+unit vectors the distance in (0, 1) space is ``sin(theta / 2)``, about half the
+angle, so its mean follows the metric the method is judged by (E_a, the mean
+angle), where the mean of squares weighs each patch by its angle again and lets
+the few crease and outlier patches with large errors dominate the gradient.
+Both keep the output's hard range constraint the paper prefers MSE for. Logged: ``{train,val}/loss``, ``{train,val}/angle``
 (mean angular error of the decoded prediction in degrees) and
 ``val/angle/catNN`` per Table 1 category, the learning rate (LR monitor
 callback), ``train/patches_per_s`` and ``train/cpu_minutes`` (CPU time of the
@@ -37,6 +44,20 @@ log = logging.getLogger(__name__)
 _LIGHTNING_RESTART_WARNING = "You're resuming from a checkpoint that ended before the epoch ended"
 
 
+#: Smoothing of the distance loss at zero, in (0, 1)-space units (about 0.1 degrees).
+DISTANCE_EPS = 1e-3
+
+
+def distance_loss(out: Tensor, target: Tensor) -> Tensor:
+    """Mean over the batch of ``sqrt(|out - target|^2 + eps^2) - eps`` (per-row Euclidean distance, smooth at 0)."""
+    squared = (out - target).square().sum(dim=-1)
+    return (torch.sqrt(squared + DISTANCE_EPS**2) - DISTANCE_EPS).mean()
+
+
+#: The training losses by name (``stages.stageK.loss``).
+LOSSES = {"mse": F.mse_loss, "distance": distance_loss}
+
+
 class StageModule(L.LightningModule):
     """Shared training logic; subclasses set :attr:`stage` and define :meth:`predict`.
 
@@ -60,6 +81,8 @@ class StageModule(L.LightningModule):
         (:func:`hypermd.models.compile.compile_training`; eager with a warning if
         compiling fails). Only stage 1 trains EdgeConvs; validation and the
         exported net stay eager.
+    loss
+        ``"mse"`` (the paper's) or ``"distance"`` (see the module docstring).
     """
 
     def __init__(
@@ -72,8 +95,11 @@ class StageModule(L.LightningModule):
         patch: Mapping[str, int] | None = None,
         denoise: Mapping[str, Any] | None = None,
         compiled: bool = False,
+        loss: str = "mse",
     ) -> None:
         super().__init__()
+        if loss not in LOSSES:
+            raise ValueError(f"loss must be one of {sorted(LOSSES)}, got {loss!r}")
         self.save_hyperparameters()
         self.net = create_model(model, **dict(model_kwargs or {}))
         if self.net_stage() is not None and self.stage not in self.net.needs_stages:
@@ -175,7 +201,7 @@ class StageModule(L.LightningModule):
 
     def _step(self, batch: Mapping[str, Tensor], stage: str) -> Tensor:
         out = self.predict(batch)
-        loss = F.mse_loss(out, (batch["target"] + 1.0) / 2.0)
+        loss = LOSSES[self.hparams.get("loss", "mse")](out, (batch["target"] + 1.0) / 2.0)
         metric = self.train_angle if stage == "train" else self.val_angle
         metric.update(decode_normal(out.detach()), batch["target"], batch["category"])
         self.log(f"{stage}/loss", loss, prog_bar=True, on_step=stage == "train", on_epoch=True, batch_size=len(out))

@@ -7,7 +7,7 @@ masked max + mean pooling. M_NI: fully connected layers (linear, BatchNorm,
 LeakyReLU, dropout), then a linear layer to a 3-vector.
 
 Output space: M_NI's output is trained against ``(target + 1) / 2`` (MSE, as in
-the paper), so it lives in (0, 1) space; the last layer is linear without a
+the paper, or the per-patch distance: :mod:`hypermd.lit.base`), so it lives in (0, 1) space; the last layer is linear without a
 sigmoid, since a sigmoid would flatten the gradient of nearly axis-aligned
 normals whose components sit at 0 or 1. :func:`decode_normal` maps back.
 """
