@@ -263,6 +263,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
             denoise=runner.defaults,
             compiled=bool(cfg.get("compile", False)),
             loss=str(settings.get("loss", "mse")),
+            loss_power=float(settings.get("loss_power", 1.0)),
         )
         module.net.load_state_dict(runner.net.state_dict())  # the second network starts as the first
         trainer = make_trainer(cfg, run_dir, CASCADE_STAGE, int(settings.epochs))

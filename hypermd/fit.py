@@ -83,7 +83,7 @@ from .data.fresh import FreshNoise, FreshNoiseData
 from .export import load_net_weights, save_model
 from .inference import default_batch_size
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
-from .lit.base import LOSSES
+from .lit.base import check_loss
 from .models import create_model
 from .run_folder import EXIT_INTERRUPTED, SigtermWatch, copy_verified, describe_tags, fit_stage, read_torch_stage, remove_if_empty, resume_hint, usable
 from .zoo import entries as zoo_entries
@@ -124,6 +124,9 @@ def stage1_key(cfg: DictConfig) -> str:
     stage1 = dict(_container(cfg.stages.stage1))
     if stage1.get("loss", "mse") == "mse":  # the paper's loss leaves the key of every earlier store entry as it was
         stage1.pop("loss", None)
+        stage1.pop("loss_power", None)
+    elif float(stage1.get("loss_power", 1.0)) == 1.0:  # and the plain distance that of the runs before the power
+        stage1.pop("loss_power", None)
     what = {"kwargs": _container(cfg.model.kwargs), "data": data, "stage1": stage1, "trainer": trainer, "seed": cfg.seed}
     if cfg.get("init_from") is not None:
         what["init_from"] = sha256_of(Path(cfg.init_from))
@@ -263,6 +266,7 @@ def _module(cfg: DictConfig, stage: int) -> StageModule:
         denoise=_container(cfg.model.denoise),
         compiled=bool(cfg.get("compile", False)),
         loss=str(settings.get("loss", "mse")),
+        loss_power=float(settings.get("loss_power", 1.0)),
     )
 
 
@@ -282,9 +286,12 @@ def preflight(cfg: DictConfig) -> None:
                 where = "data.source" if index == 0 else f"data.source.sources[{index - 1}]"
                 raise ValueError(f"{where}.{key}={value}: no such folder")
     for name, settings in (cfg.get("stages") or {}).items():
-        loss = settings.get("loss", "mse") if hasattr(settings, "get") else "mse"
-        if loss not in LOSSES:
-            raise ValueError(f"stages.{name}.loss={loss}: loss must be one of {sorted(LOSSES)}, got {loss!r}")
+        if hasattr(settings, "get"):
+            loss, power = settings.get("loss", "mse"), settings.get("loss_power", 1.0)
+            try:
+                check_loss(str(loss), float(power))
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"stages.{name}: {error}") from None
     fresh = FreshNoise.from_mapping(OmegaConf.to_container(cfg.data.get("fresh") or {}, resolve=True))  # refuses bad values
     if fresh.enabled and is_cascade(cfg.stage):
         raise ValueError("data.fresh is for stage 1 (the N_D); the cascade trains on its first network's output: drop data.fresh")

@@ -339,9 +339,15 @@ def test_stage1_key_keeps_earlier_store_entries_under_the_paper_loss(tmp_path, m
     with open_dict(cfg):
         del cfg.stages.stage1["loss"]  # a configuration from before the loss option
     assert stage1_key(fit_cfg(tmp_path, mesh_folder)) == stage1_key(cfg)
-    assert stage1_key(fit_cfg(tmp_path, mesh_folder, "stages.stage1.loss=distance")) != stage1_key(cfg)
+    distance = stage1_key(fit_cfg(tmp_path, mesh_folder, "stages.stage1.loss=distance"))
+    assert distance != stage1_key(cfg)
+    assert stage1_key(fit_cfg(tmp_path, mesh_folder, "stages.stage1.loss=distance", "stages.stage1.loss_power=1.0")) == distance
+    assert stage1_key(fit_cfg(tmp_path, mesh_folder, "stages.stage1.loss=distance", "stages.stage1.loss_power=1.5")) != distance
+    assert stage1_key(fit_cfg(tmp_path, mesh_folder, "stages.stage1.loss_power=1.5")) == stage1_key(cfg)  # ignored by MSE
 
 
 def test_an_unknown_loss_is_refused_in_one_line(tmp_path, mesh_folder):
-    with pytest.raises(ValueError, match=r"stages.stage1.loss=l1: loss must be one of \['distance', 'mse'\], got 'l1'"):
+    with pytest.raises(ValueError, match=r"stages.stage1: loss must be one of \['distance', 'mse'\], got 'l1'"):
         train(fit_cfg(tmp_path, mesh_folder, "model=gcn_denoiser", "stages.stage1.loss=l1"))
+    with pytest.raises(ValueError, match=r"stages.stage2: loss_power must lie in \[1, 2\]"):
+        train(fit_cfg(tmp_path, mesh_folder, "model=hyper_md", "stages.stage2.loss_power=0.5"))

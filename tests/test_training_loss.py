@@ -34,7 +34,19 @@ def test_distance_loss_of_unit_normals_is_sin_half_angle_and_linear_in_it():
     out, target = (n + 1) / 2, (m + 1) / 2
     expected = (torch.sqrt(torch.sin(theta / 2) ** 2 + DISTANCE_EPS**2) - DISTANCE_EPS).mean()
     assert distance_loss(out, target).item() == pytest.approx(expected.item(), rel=1e-10)
-    assert LOSSES["mse"](out, target).item() == pytest.approx((torch.sin(theta / 2) ** 2).mean().item() / 3, rel=1e-10)
+    assert LOSSES["mse"](out, target, 1.0).item() == pytest.approx((torch.sin(theta / 2) ** 2).mean().item() / 3, rel=1e-10)
+
+
+@pytest.mark.parametrize("power", [1.0, 1.5, 2.0])
+def test_distance_loss_power_matches_a_loop_and_two_is_mse_up_to_its_factor(power):
+    out, target = torch.rand(11, 3, dtype=torch.float64), torch.rand(11, 3, dtype=torch.float64)
+    rows = []
+    for o, t in zip(out.tolist(), target.tolist()):
+        d2 = sum((a - b) ** 2 for a, b in zip(o, t))
+        rows.append((d2 + DISTANCE_EPS**2) ** (power / 2) - DISTANCE_EPS**power)
+    assert distance_loss(out, target, power).item() == pytest.approx(sum(rows) / len(rows), rel=1e-12)
+    if power == 2.0:
+        assert distance_loss(out, target, 2.0).item() == pytest.approx(3 * F.mse_loss(out, target).item(), rel=1e-12)
 
 
 def test_distance_loss_is_zero_and_has_a_finite_gradient_at_a_perfect_prediction():
@@ -65,6 +77,8 @@ def test_a_stage_trains_with_the_loss_it_was_given_and_keeps_it_in_its_hyperpara
     assert torch.isfinite(decode_normal(out)).all()
 
 
-def test_a_stage_refuses_an_unknown_loss():
+def test_a_stage_refuses_an_unknown_loss_or_power():
     with pytest.raises(ValueError, match="loss must be one of"):
         DenoiserStage(model="gcn_denoiser", model_kwargs={"preset": "cpu"}, loss="cosine")
+    with pytest.raises(ValueError, match=r"loss_power must lie in \[1, 2\].*got 3"):
+        DenoiserStage(model="gcn_denoiser", model_kwargs={"preset": "cpu"}, loss="distance", loss_power=3)

@@ -13,6 +13,9 @@ unit vectors the distance in (0, 1) space is ``sin(theta / 2)``, about half the
 angle, so its mean follows the metric the method is judged by (E_a, the mean
 angle), where the mean of squares weighs each patch by its angle again and lets
 the few crease and outlier patches with large errors dominate the gradient.
+``loss_power=p`` (1 to 2, default 1) raises the smoothed distance to the power p
+(``(d^2 + eps^2)^(p/2) - eps^p``): between the two, p = 2 being MSE up to a
+factor 3. ``docs/loss.md`` has the A/B that measured them.
 Both keep the output's hard range constraint the paper prefers MSE for. Logged: ``{train,val}/loss``, ``{train,val}/angle``
 (mean angular error of the decoded prediction in degrees) and
 ``val/angle/catNN`` per Table 1 category, the learning rate (LR monitor
@@ -48,14 +51,28 @@ _LIGHTNING_RESTART_WARNING = "You're resuming from a checkpoint that ended befor
 DISTANCE_EPS = 1e-3
 
 
-def distance_loss(out: Tensor, target: Tensor) -> Tensor:
-    """Mean over the batch of ``sqrt(|out - target|^2 + eps^2) - eps`` (per-row Euclidean distance, smooth at 0)."""
+def distance_loss(out: Tensor, target: Tensor, power: float = 1.0) -> Tensor:
+    """Mean over the batch of ``(|out - target|^2 + eps^2)^(p/2) - eps^p``: the per-row Euclidean distance, smooth at 0,
+    to the power p (1: the distance itself)."""
     squared = (out - target).square().sum(dim=-1)
-    return (torch.sqrt(squared + DISTANCE_EPS**2) - DISTANCE_EPS).mean()
+    return ((squared + DISTANCE_EPS**2) ** (0.5 * power) - DISTANCE_EPS**power).mean()
 
 
-#: The training losses by name (``stages.stageK.loss``).
-LOSSES = {"mse": F.mse_loss, "distance": distance_loss}
+def mse_loss(out: Tensor, target: Tensor, power: float = 1.0) -> Tensor:
+    """The paper's loss (``power`` is the distance loss's and ignored)."""
+    return F.mse_loss(out, target)
+
+
+#: The training losses by name (``stages.stageK.loss``), each ``(out, target, power)``.
+LOSSES = {"mse": mse_loss, "distance": distance_loss}
+
+
+def check_loss(loss: str, power: float) -> None:
+    """Refuse an unknown loss or a power outside [1, 2] in one line."""
+    if loss not in LOSSES:
+        raise ValueError(f"loss must be one of {sorted(LOSSES)}, got {loss!r}")
+    if not 1.0 <= float(power) <= 2.0:
+        raise ValueError(f"loss_power must lie in [1, 2] (1: the distance, 2: MSE up to a factor), got {power}")
 
 
 class StageModule(L.LightningModule):
@@ -83,6 +100,8 @@ class StageModule(L.LightningModule):
         exported net stay eager.
     loss
         ``"mse"`` (the paper's) or ``"distance"`` (see the module docstring).
+    loss_power
+        The distance loss's power p.
     """
 
     def __init__(
@@ -96,10 +115,10 @@ class StageModule(L.LightningModule):
         denoise: Mapping[str, Any] | None = None,
         compiled: bool = False,
         loss: str = "mse",
+        loss_power: float = 1.0,
     ) -> None:
         super().__init__()
-        if loss not in LOSSES:
-            raise ValueError(f"loss must be one of {sorted(LOSSES)}, got {loss!r}")
+        check_loss(loss, loss_power)
         self.save_hyperparameters()
         self.net = create_model(model, **dict(model_kwargs or {}))
         if self.net_stage() is not None and self.stage not in self.net.needs_stages:
@@ -201,7 +220,7 @@ class StageModule(L.LightningModule):
 
     def _step(self, batch: Mapping[str, Tensor], stage: str) -> Tensor:
         out = self.predict(batch)
-        loss = LOSSES[self.hparams.get("loss", "mse")](out, (batch["target"] + 1.0) / 2.0)
+        loss = LOSSES[self.hparams.get("loss", "mse")](out, (batch["target"] + 1.0) / 2.0, self.hparams.get("loss_power", 1.0))
         metric = self.train_angle if stage == "train" else self.val_angle
         metric.update(decode_normal(out.detach()), batch["target"], batch["category"])
         self.log(f"{stage}/loss", loss, prog_bar=True, on_step=stage == "train", on_epoch=True, batch_size=len(out))
