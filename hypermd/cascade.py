@@ -228,6 +228,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
     from .export import save_model
     from .inference import Schedule
     from .lit import CascadeStage
+    from .lit.base import loss_record
     from .run_folder import EXIT_INTERRUPTED, fit_stage, resume_hint, usable
 
     run_dir = Path(cfg.run_dir)
@@ -283,6 +284,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
             "cpu_minutes": module.cpu_seconds() / 60.0,  # training only; the cache is built before the module exists
             "first_pass_cpu_minutes": cache_cpu / 60.0,  # building the first-pass cache (the cache's record of it)
             "settings": OmegaConf.to_container(settings, resolve=True),
+            "loss": loss_record(module.hparams.loss, module.hparams.loss_power),
         }
     if watch.received:
         log.warning("SIGTERM received at the end of the cascade stage; exporting the finished run")

@@ -446,6 +446,18 @@ def _noise_text(noise: str) -> str:
     return f"Gaussian {min(g):g}-{max(g):g}, impulsive {min(i) * 100:g}-{max(i) * 100:g} %{more}"
 
 
+def loss_text(training: dict[str, Any]) -> str:
+    """What the zoo table says of an entry's training losses: nothing for the paper's MSE everywhere, else e.g.
+    ``Loss: distance^1.25 (stage1, stage2, stage3).`` (stage records without a ``loss`` predate the option: MSE)."""
+    losses = {stage: record.get("loss", "mse") for stage, record in training.items() if isinstance(record, dict)}
+    other = {stage: loss for stage, loss in losses.items() if loss != "mse"}
+    if not other:
+        return ""
+    kinds = sorted(set(other.values()))
+    parts = [f"{kind} ({', '.join(s for s, l in other.items() if l == kind)})" for kind in kinds]
+    return " Loss: " + "; ".join(parts) + ("; the rest MSE." if len(other) < len(losses) else ".")
+
+
 def zoo_table(root: Path | None = None) -> str:
     """The Markdown table of the zoo, from ``zoo/index.json`` alone (the README's copy is made by this)."""
     from .models import model_info
@@ -459,7 +471,8 @@ def zoo_table(root: Path | None = None) -> str:
         cpu = e.metrics.get("training", {}).get("cpu_minutes_total")
         mean = e.metrics.get("mean_E_a")
         lines.append(
-            f"| `{e.name}`{' (default)' if e.default else ''} | {model_info(e.arch).summary.replace('``', '`')} | "
+            f"| `{e.name}`{' (default)' if e.default else ''} | {model_info(e.arch).summary.replace('``', '`')}"
+            f"{loss_text(e.metrics.get('training', {}))} | "
             f"{e.data.split(' ')[0]}, {_noise_text(e.noise)} | {_schedule_text(e.denoise)} | "
             f"{'-' if cpu is None else f'{cpu:.1f}'} | {'-' if mean is None else f'{mean:.2f}°'} |"
         )

@@ -173,14 +173,21 @@ def test_single_stage_needs_init_from(tmp_path, mesh_folder):
 
 
 def test_single_stage_from_checkpoint(tmp_path, mesh_folder):
-    train(fit_cfg(tmp_path / "a", mesh_folder, "model=gcn_denoiser", "reuse_stage1=false"))
+    from hypermd.publish import loss_text
+
+    loss = ("stages.stage1.loss=distance", "stages.stage1.loss_power=1.25")
+    first = train(fit_cfg(tmp_path / "a", mesh_folder, "model=gcn_denoiser", "reuse_stage1=false", *loss))
+    assert first["stages"]["stage1"]["loss"] == "distance^1.25"
     ckpt = tmp_path / "a" / "run" / "stage1" / "final.ckpt"
     summary = train(fit_cfg(tmp_path / "b", mesh_folder, "model=hyper_md_no_fine", "stage=2", f"init_from={ckpt}"))
     assert list(summary["stages"]) == ["stage1", "stage2"]
-    # the stage 1 the head was trained on is recorded with its own CPU time, so the zoo's total counts it
+    # the stage 1 the head was trained on is recorded with its own CPU time, so the zoo's total counts it, and with
+    # the loss it was trained on (read from its checkpoint: this run's stages.stage1 says nothing of it)
     own = load_torch(ckpt, allow_unsealed=True)["hypermd_cpu_seconds"] / 60.0
-    assert summary["stages"]["stage1"] == {"from": str(ckpt), "cpu_minutes": pytest.approx(own)}
-    assert summary["stages"]["stage2"]["seconds"] > 0
+    assert summary["stages"]["stage1"] == {"from": str(ckpt), "cpu_minutes": pytest.approx(own), "loss": "distance^1.25"}
+    assert summary["stages"]["stage2"]["seconds"] > 0 and summary["stages"]["stage2"]["loss"] == "mse"
+    assert loss_text(summary["stages"]) == " Loss: distance^1.25 (stage1); the rest MSE."
+    assert loss_text({"stage1": {"cpu_minutes": 1.0}, "stage2": {"loss": "mse"}}) == ""  # records from before the option
 
 
 def test_a_list_of_stages_from_a_stage1_checkpoint(tmp_path, mesh_folder, monkeypatch):

@@ -67,6 +67,13 @@ def mse_loss(out: Tensor, target: Tensor, power: float = 1.0) -> Tensor:
 LOSSES = {"mse": mse_loss, "distance": distance_loss}
 
 
+def loss_record(loss: Any, power: Any) -> str:
+    """How a stage's loss is recorded in ``summary.json`` and the zoo: ``mse``, ``distance`` or ``distance^p``."""
+    if str(loss) == "mse":
+        return "mse"
+    return "distance" if float(power) == 1.0 else f"distance^{float(power):g}"
+
+
 def check_loss(loss: str, power: float) -> None:
     """Refuse an unknown loss or a power outside [1, 2] in one line."""
     if loss not in LOSSES:

@@ -1,0 +1,9 @@
+- experiment=learning_curve
+- model.kwargs.preset=mid
+- data.noise.copies=3
+- init_from=runs/curve/mid_cont7_fresh/stage1/final.ckpt
+- stages.stage1.epochs=10
+- stages.stage1.lr=1e-4
+- data.samples_per_epoch=200000
+- threads=1
+- stages.stage1.loss=distance

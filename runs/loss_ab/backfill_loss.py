@@ -1,0 +1,42 @@
+"""Record the training loss of zoo entries whose runs predate fit's per-stage ``loss`` record (2026-12-24).
+
+    python runs/loss_ab/backfill_loss.py NAME...
+
+For each stage record of each named entry's ``metrics.training`` without a ``loss``: a stage 1 taken from a checkpoint
+(``reused`` store entry or ``from``) gets the loss saved in that checkpoint's hyperparameters; a stage the run trained
+gets the loss of the run's own config (``config.stages.stageK``), which is what fit built its module with. A stage 1
+whose checkpoint is not on this machine is left without one and reported. Rewrites zoo/index.json in place.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+from hypermd.atomic import load_torch
+from hypermd.lit.base import loss_record
+
+index = Path("zoo/index.json")
+entries = json.loads(index.read_text())
+names = set(sys.argv[1:])
+for entry in entries:
+    if entry["name"] not in names:
+        continue
+    training = entry["metrics"].get("training", {})
+    stages = (entry.get("config") or {}).get("stages", {})
+    for stage, record in training.items():
+        if not isinstance(record, dict) or "loss" in record:
+            continue
+        path = record.get("reused") or record.get("from")
+        if stage == "stage1" and path:
+            if not Path(path).exists():
+                print(f"{entry['name']}: {stage} checkpoint {path} is not here; left without a loss")
+                continue
+            hparams = load_torch(Path(path), allow_unsealed=True).get("hyper_parameters") or {}
+            record["loss"] = loss_record(hparams.get("loss", "mse"), hparams.get("loss_power", 1.0))
+        elif stage in stages:
+            settings = stages[stage]
+            record["loss"] = loss_record(settings.get("loss", "mse"), settings.get("loss_power", 1.0))
+        else:
+            continue
+        print(f"{entry['name']}: {stage} loss {record['loss']}")
+index.write_text(json.dumps(entries, indent=2) + "\n")
