@@ -400,8 +400,8 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         # A stop sent to the whole process group (a scheduler, Ctrl-C) ends the cache's builder processes too, and the
         # build fails of it: that is the interruption, not an error of the data.
         print(
-            "error: fit stopped by SIGTERM while the patch cache was being built (nothing trained yet; an unfinished "
-            f"cache is built again)\nresume with: {resume_hint(run_dir)}",
+            "error: fit stopped by SIGTERM while the patch cache was being built (nothing trained yet; the meshes the "
+            f"cache has finished are kept, and the build goes on from them)\nresume with: {resume_hint(run_dir)}",
             file=sys.stderr,
         )
         raise SystemExit(EXIT_INTERRUPTED) from None

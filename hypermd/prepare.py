@@ -52,6 +52,8 @@ def _report(summary: dict, arrays: PatchArrays) -> None:
     print(f"{state} {summary['path']} in {summary['seconds']:.1f} s")
     if summary["reused"]:
         print(f"(built in {arrays.meta['build_seconds']:.1f} s)")
+    elif arrays.meta.get("resumed_meshes"):
+        print(f"({arrays.meta['resumed_meshes']} of its meshes were built by an earlier, interrupted build)")
     for problem in arrays.meta["skipped"]:
         print(f"skipped: {problem}")
     meshes = arrays.meta["meshes"]

@@ -90,31 +90,82 @@ def test_key_changes_with_mesh_content_and_config(tmp_path):
     assert not reused and rebuilt != path
 
 
-def test_interrupted_build_leaves_no_loadable_cache(tmp_path, monkeypatch):
-    source = FolderSource(_write_meshes(tmp_path / "meshes"))
-    root = tmp_path / "cache"
+def _three_meshes(folder: Path) -> Path:
+    _write_meshes(folder)
+    cylinder = trimesh.creation.cylinder(radius=0.5, height=1.0, sections=24)
+    save_mesh(folder / "cylinder.obj", cylinder.vertices, cylinder.faces)
+    return folder
+
+
+def _counting(monkeypatch, fail_at: int | None = None) -> list[int]:
+    """Count (and optionally interrupt at the n-th call) the meshes build_cache builds."""
     real = cache_module.build_mesh_patches
-    calls = []
+    calls: list[int] = []
 
-    def interrupted(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 2:
+    def build(source, index, *args, **kwargs):
+        calls.append(index)
+        if fail_at is not None and len(calls) == fail_at:
             raise KeyboardInterrupt
-        return real(*args, **kwargs)
+        return real(source, index, *args, **kwargs)
 
-    monkeypatch.setattr(cache_module, "build_mesh_patches", interrupted)
+    monkeypatch.setattr(cache_module, "build_mesh_patches", build)
+    return calls
+
+
+def test_interrupted_build_leaves_no_loadable_cache_and_resumes_from_its_finished_meshes(tmp_path, monkeypatch):
+    source = FolderSource(_three_meshes(tmp_path / "meshes"))
+    root = tmp_path / "cache"
+    name = f"patches-{cache_key(source, _settings())[:16]}"
+    _counting(monkeypatch, fail_at=3)
     with pytest.raises(KeyboardInterrupt):
         build_cache(source, _settings(), root, workers=1, progress=False)
-    assert list(root.iterdir()) == []  # neither a final nor a temporary directory
+    # no final directory, no private one: only the build folder, with the two finished meshes marked
+    assert sorted(p.name for p in root.iterdir()) == [f".{name}.partial"]
+    partial = root / f".{name}.partial"
+    assert sorted(p.name for p in (partial / "done").iterdir()) == ["00000.json", "00001.json"]
+    # a mesh cut off halfway left parts without a marker: the next build deletes them and builds that mesh again
+    stray = np.zeros(3, dtype=np.uint8)
+    np.save(partial / "parts" / "00002-0000.category.npy", stray)
 
-    # A build killed outright leaves its temporary directory; the next build removes it.
+    calls = _counting(monkeypatch)
+    path, reused = build_cache(source, _settings(), root, workers=1, progress=False)
+    assert not reused and path.name == name and calls == [2]  # only the mesh not finished before
+    assert sorted(p.name for p in root.iterdir()) == [name]
+    resumed = PatchArrays.open(path)
+    assert resumed.meta["resumed_meshes"] == 2 and not (path / "done").exists() and not (path / "lock").exists()
+
+    # the resumed cache is the one an uninterrupted build makes, field for field
+    monkeypatch.undo()
+    whole = PatchArrays.open(build_cache(source, _settings(), tmp_path / "other", workers=1, progress=False)[0])
+    for field in whole.fields:
+        assert np.array_equal(whole.fields[field], resumed.fields[field]), field
+    assert resumed.meta["meshes"] == whole.meta["meshes"]
+    assert resumed.meta["build_cpu_seconds"] > 0
+
+
+def test_a_dead_builds_private_folder_is_removed_and_a_held_build_folder_is_left_alone(tmp_path, monkeypatch):
+    import fcntl
+
+    source = FolderSource(_write_meshes(tmp_path / "meshes"))
+    root = tmp_path / "cache"
     name = f"patches-{cache_key(source, _settings())[:16]}"
+    # A private build folder of a process that is gone: the next build removes it.
     dead = root / f".{name}.tmp-{2**22 + 12345}"
     (dead / "junk").mkdir(parents=True)
-    monkeypatch.setattr(cache_module, "build_mesh_patches", real)
-    path, reused = build_cache(source, _settings(), root, workers=1, progress=False)
-    assert not reused and path.name == name and not dead.exists()
-    assert sorted(p.name for p in root.iterdir()) == [name]
+    # Another build of the same configuration holds the resumable folder: this one builds in a private folder
+    # and leaves the other's folder and marks as they are.
+    partial = root / f".{name}.partial"
+    (partial / "done").mkdir(parents=True)
+    (partial / "parts").mkdir()
+    (partial / "done" / "00000.json").write_text("{}")
+    with open(partial / "lock", "a") as held:
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        calls = _counting(monkeypatch)
+        path, reused = build_cache(source, _settings(), root, workers=1, progress=False)
+    assert not reused and path.name == name and sorted(calls) == [0, 1] and not dead.exists()
+    assert sorted(p.name for p in root.iterdir()) == [f".{name}.partial", name]
+    assert (partial / "done" / "00000.json").read_text() == "{}"
+    assert PatchArrays.open(path).meta["resumed_meshes"] == 0
 
 
 def test_bad_meshes_are_skipped_with_a_warning(tmp_path):

@@ -6,11 +6,23 @@ settings, the extractor's constants and the source's fingerprint (mesh file
 contents, or the synthetic generator's parameters and version), so any change
 builds a new cache and an unchanged configuration reuses the old one.
 
-Building is atomic: meshes are processed in parallel worker processes, each
-writing its patches into a temporary directory next to the cache; the parts
-are then joined and the directory is renamed into place. A build that is
-interrupted (an exception, Ctrl-C, a killed process) never leaves a directory
-under the final name; leftovers of dead builds are removed by the next build.
+Building is atomic and resumable: meshes are processed in parallel worker
+processes, each writing its patches into the build folder
+``<root>/.patches-<key>.partial`` next to the cache; the parent marks each
+finished mesh (``done/<index>.json``, its summary, written after all its parts);
+the parts are then joined and the folder is renamed into place. A build that is
+interrupted (an exception, Ctrl-C, a SIGTERM, a killed process) never leaves a
+directory under the final name, and keeps its build folder: the next build of
+the same configuration (the same key, hence the same meshes and settings) takes
+the marked meshes as they are, deletes the parts of unmarked ones (a mesh cut
+off halfway) and builds only the rest. The build folder is held by an advisory
+lock (``fcntl.flock``, released by the OS when its process dies): a second
+build of the same configuration running at the same time builds in a private
+folder ``.patches-<key>.tmp-<pid>`` instead (removed at its end, or by a later
+build once its process is gone), and so does a platform without ``fcntl``. A
+build folder belongs to one configuration; one whose configuration is never
+built again stays until deleted by hand (``.patches-*.partial`` folders are
+safe to delete while no build runs).
 
 What a cache holds and how it is read is :mod:`hypermd.data.cache_format`.
 """
@@ -25,7 +37,9 @@ import time
 import warnings
 import zlib
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -138,6 +152,51 @@ def remove_dead_folders(root: Path, pattern: str) -> None:
             shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _claim_build_folder(root: Path, name: str) -> tuple[Path, IO[str]] | None:
+    """The resumable build folder of cache ``name`` with its lock held (keep the handle open while building), or None
+    when another live build holds it, or the platform has no ``fcntl``."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover (not on Linux or macOS)
+        return None
+    folder = root / f".{name}.partial"
+    try:
+        (folder / "parts").mkdir(parents=True, exist_ok=True)
+        (folder / "done").mkdir(exist_ok=True)
+        handle = open(folder / "lock", "a")
+    except OSError:  # renamed away by a build that finished just now
+        return None
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        return None
+    return folder, handle
+
+
+def _finished_meshes(folder: Path) -> dict[int, dict]:
+    """The summaries of the meshes an earlier build of ``folder`` finished; the parts of every other mesh are deleted."""
+    finished: dict[int, dict] = {}
+    for marker in (folder / "done").glob("*.json"):
+        try:
+            finished[int(marker.stem)] = json.loads(marker.read_text())
+        except (ValueError, OSError):  # a marker cut off while written is not a finished mesh
+            marker.unlink(missing_ok=True)
+    for part in (folder / "parts").glob("*.npy"):
+        index = part.name.split("-", 1)[0]
+        if not index.isdigit() or int(index) not in finished:
+            part.unlink()
+    return finished
+
+
+def _mark_finished(folder: Path, summary: dict) -> None:
+    """Record one finished mesh (written whole, then renamed: a marker is never half there)."""
+    marker = folder / "done" / f"{summary['index']:05d}.json"
+    staged = marker.with_suffix(".json.tmp")
+    staged.write_text(json.dumps(summary))
+    os.replace(staged, marker)
+
+
 def _join_parts(tmp: Path, nodes: int) -> int:
     """Concatenate the per-copy parts into one file per field (streamed, never all in RAM)."""
     parts = tmp / "parts"
@@ -197,19 +256,37 @@ def build_cache(
         return final, True
     root.mkdir(parents=True, exist_ok=True)
     remove_dead_folders(root, f".{name}.tmp-*")
-    tmp = root / f".{name}.tmp-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    (tmp / "parts").mkdir(parents=True)
+    claimed = _claim_build_folder(root, name)
+    if claimed is not None and (final / "meta.json").is_file():  # a concurrent build finished while we claimed
+        claimed[1].close()
+        shutil.rmtree(claimed[0], ignore_errors=True)
+        return final, True
+    if claimed is None:  # another build of this configuration is running (or no fcntl): a private folder
+        folder, lock = root / f".{name}.tmp-{os.getpid()}", None
+        shutil.rmtree(folder, ignore_errors=True)
+        (folder / "parts").mkdir(parents=True)
+        (folder / "done").mkdir()
+        finished: dict[int, dict] = {}
+    else:
+        folder, lock = claimed
+        finished = _finished_meshes(folder)
+    staging = root / f".{name}.tmp-{os.getpid()}"
     started = time.perf_counter()
     try:
-        summaries = _run_workers(source, settings, tmp / "parts", workers, progress)
+        todo = [i for i in range(len(source)) if i not in finished]
+        new = _run_workers(source, settings, folder / "parts", workers, progress, todo, lambda s: _mark_finished(folder, s), len(finished))
+        summaries = sorted([*finished.values(), *new], key=lambda s: s["index"])
         for s in summaries:
             if "skipped" in s:
                 warnings.warn(f"skipping mesh {s['skipped']}", stacklevel=2)
         used = [s for s in summaries if "skipped" not in s]
         if not used or sum(s["patches"] for s in used) == 0:
             raise ValueError(f"no usable meshes in {source!r}: every mesh was skipped ({len(summaries)} tried)")
-        total = _join_parts(tmp, settings.nodes)
+        if folder != staging:  # out of the resumable name first: a build claiming it now starts a new folder
+            os.replace(folder, staging)
+        (staging / "lock").unlink(missing_ok=True)
+        shutil.rmtree(staging / "done")
+        total = _join_parts(staging, settings.nodes)
         cpu_seconds = sum(s.pop("cpu_seconds", 0.0) for s in summaries)  # (kept out of the per-mesh records)
         meta = {
             "key": key,
@@ -218,40 +295,58 @@ def build_cache(
             "meshes": used,
             "skipped": [s["skipped"] for s in summaries if "skipped" in s],
             "patches": total,
-            "build_seconds": time.perf_counter() - started,
-            # CPU time over the meshes, in whichever processes built them (what a reuse of the cache saves)
+            "build_seconds": time.perf_counter() - started,  # this session's (a resumed build's earlier ones are not here)
+            # CPU time over the meshes, in whichever processes built them (what a reuse of the cache saves), earlier
+            # sessions of a resumed build included
             "build_cpu_seconds": cpu_seconds,
+            "resumed_meshes": len(finished),
         }
         # meta.json last: a directory without it is never loaded.
-        (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+        (staging / "meta.json").write_text(json.dumps(meta, indent=1))
         try:
-            tmp.rename(final)
+            staging.rename(final)
         except OSError:
             if not (final / "meta.json").is_file():  # not a concurrent build that finished first
                 raise
             return final, True
         return final, False
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        # the private folder goes whatever happened; the resumable one stays for the next build unless it was used
+        shutil.rmtree(staging, ignore_errors=True)
+        if lock is not None:
+            lock.close()
 
 
-def _run_workers(source: object, settings: CacheSettings, part_dir: Path, workers: int, progress: bool) -> list[dict]:
-    n = len(source)
-    bar = tqdm(total=n, desc="building patch cache", unit="mesh", disable=not progress)
+def _run_workers(
+    source: object,
+    settings: CacheSettings,
+    part_dir: Path,
+    workers: int,
+    progress: bool,
+    indices: Sequence[int],
+    finished: Callable[[dict], None],
+    already: int = 0,
+) -> list[dict]:
+    """Build the meshes ``indices``, calling ``finished`` with each one's summary (in this process) as it completes."""
+    n = len(indices)
+    bar = tqdm(total=already + n, initial=already, desc="building patch cache", unit="mesh", disable=not progress)
     try:
-        if workers <= 1 or n == 1:
-            out = []
-            for i in range(n):
+        out = []
+        if workers <= 1 or n <= 1:
+            for i in indices:
                 out.append(build_mesh_patches(source, i, settings, part_dir))
+                finished(out[-1])
                 bar.update()
             return out
         ctx = multiprocessing.get_context("spawn")  # forking a process that ran torch threads can deadlock
         pool = ProcessPoolExecutor(max_workers=min(workers, n), mp_context=ctx, initializer=_worker_init)
         try:
-            futures = [pool.submit(build_mesh_patches, source, i, settings, part_dir) for i in range(n)]
-            for _ in as_completed(futures):
+            futures = [pool.submit(build_mesh_patches, source, i, settings, part_dir) for i in indices]
+            for future in as_completed(futures):
+                out.append(future.result())
+                finished(out[-1])
                 bar.update()
-            return [f.result() for f in futures]
+            return out
         finally:
             # On an error or Ctrl-C do not wait for the meshes still queued.
             pool.shutdown(wait=True, cancel_futures=True)
