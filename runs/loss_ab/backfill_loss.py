@@ -4,7 +4,8 @@
 
 For each stage record of each named entry's ``metrics.training`` without a ``loss``: a stage 1 taken from a checkpoint
 (``reused`` store entry or ``from``) gets the loss saved in that checkpoint's hyperparameters; a stage the run trained
-gets the loss of the run's own config (``config.stages.stageK``), which is what fit built its module with. A stage 1
+gets the loss of the run's own config (``config.stages.stageK``), which is what fit built its module with; the first
+network's stages of a cascade entry (its config is the cascade fit's) get the first entry's records' losses. A stage 1
 whose checkpoint is not on this machine is left without one and reported. Rewrites zoo/index.json in place.
 """
 
@@ -18,13 +19,19 @@ from hypermd.lit.base import loss_record
 index = Path("zoo/index.json")
 entries = json.loads(index.read_text())
 names = set(sys.argv[1:])
-for entry in entries:
-    if entry["name"] not in names:
-        continue
+by_name = {entry["name"]: entry for entry in entries}
+for entry in sorted((e for e in entries if e["name"] in names), key=lambda e: "cascade" in e["metrics"].get("training", {})):
     training = entry["metrics"].get("training", {})
     stages = (entry.get("config") or {}).get("stages", {})
+    first = by_name.get((training.get("cascade") or {}).get("first", ""))
     for stage, record in training.items():
         if not isinstance(record, dict) or "loss" in record:
+            continue
+        if first is not None and stage != "cascade":  # the first network's stage, recorded by the first's own entry
+            loss = first["metrics"]["training"].get(stage, {}).get("loss")
+            if loss is not None:
+                record["loss"] = loss
+                print(f"{entry['name']}: {stage} loss {loss} (from {first['name']})")
             continue
         path = record.get("reused") or record.get("from")
         if stage == "stage1" and path:
