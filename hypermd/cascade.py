@@ -228,7 +228,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
     from .export import save_model
     from .inference import Schedule
     from .lit import CascadeStage
-    from .lit.base import loss_record
+    from .lit.base import stage_loss
     from .run_folder import EXIT_INTERRUPTED, fit_stage, resume_hint, usable
 
     run_dir = Path(cfg.run_dir)
@@ -255,6 +255,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
         cache_cpu = float(datamodule.arrays.meta.get("build_cpu_seconds", time.process_time() - cpu))
         log.info("cascade: %d training patches of the first pass of %s, held out: %s",
                  len(datamodule.train_dataset), model, datamodule.val_dataset.meshes)
+        loss, loss_power = stage_loss(settings)
         module = CascadeStage(
             model=runner.net.arch,
             model_kwargs=runner.net.model_kwargs,
@@ -263,8 +264,8 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
             patch=patch,
             denoise=runner.defaults,
             compiled=bool(cfg.get("compile", False)),
-            loss=str(settings.get("loss", "mse")),
-            loss_power=float(settings.get("loss_power", 1.0)),
+            loss=loss,
+            loss_power=loss_power,
         )
         module.net.load_state_dict(runner.net.state_dict())  # the second network starts as the first
         trainer = make_trainer(cfg, run_dir, CASCADE_STAGE, int(settings.epochs))
@@ -284,7 +285,7 @@ def train_cascade(cfg: DictConfig, watch: Any, make_trainer: Callable[..., Any])
             "cpu_minutes": module.cpu_seconds() / 60.0,  # training only; the cache is built before the module exists
             "first_pass_cpu_minutes": cache_cpu / 60.0,  # building the first-pass cache (the cache's record of it)
             "settings": OmegaConf.to_container(settings, resolve=True),
-            "loss": loss_record(module.hparams.loss, module.hparams.loss_power),
+            "loss": module.loss_name,
         }
     if watch.received:
         log.warning("SIGTERM received at the end of the cascade stage; exporting the finished run")

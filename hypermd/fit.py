@@ -83,7 +83,7 @@ from .data.fresh import FreshNoise, FreshNoiseData
 from .export import load_net_weights, save_model
 from .inference import default_batch_size
 from .lit import STAGES, FeatureDataModule, StageModule, extract_features, patch_batches
-from .lit.base import check_loss, loss_record
+from .lit.base import check_loss, checkpoint_loss, stage_loss
 from .models import create_model
 from .run_folder import EXIT_INTERRUPTED, SigtermWatch, copy_verified, describe_tags, fit_stage, read_torch_stage, remove_if_empty, resume_hint, usable
 from .zoo import entries as zoo_entries
@@ -206,19 +206,13 @@ def _stage1_from(init_from: Path) -> dict[str, Any] | None:
     if int(checkpoint.get("hypermd_stage", 3)) != 1:
         return None
     own, start = _checkpoint_cpu(checkpoint)
-    record: dict[str, Any] = {"from": str(init_from), "cpu_minutes": None if own is None else own / 60.0, "loss": _checkpoint_loss(checkpoint)}
+    record: dict[str, Any] = {"from": str(init_from), "cpu_minutes": None if own is None else own / 60.0, "loss": checkpoint_loss(checkpoint)}
     if start:  # 0.0 in a stage 1 trained from scratch
         record.update(start="(recorded in the checkpoint)", start_cpu_minutes=start / 60.0, start_runs=_runs_behind(checkpoint))
     fresh = (checkpoint.get("FreshNoiseData") or {}).get("record")  # Lightning saves the data module's state by its name
     if fresh:  # that stage 1 trained on new noise every epoch (data.fresh): its chunk record, as a trained one keeps it
         record["fresh"] = fresh
     return record
-
-
-def _checkpoint_loss(checkpoint: dict[str, Any]) -> str:
-    """The loss a stage checkpoint was trained with (checkpoints from before the option: the paper's MSE)."""
-    hparams = checkpoint.get("hyper_parameters") or {}
-    return loss_record(hparams.get("loss", "mse"), hparams.get("loss_power", 1.0))
 
 
 def _checkpoint_cpu(checkpoint: dict[str, Any]) -> tuple[float | None, float]:
@@ -263,6 +257,7 @@ def _start_cpu(init_from: Path) -> dict[str, Any]:
 
 def _module(cfg: DictConfig, stage: int) -> StageModule:
     settings = cfg.stages[f"stage{stage}"]
+    loss, loss_power = stage_loss(settings)
     return STAGES[stage](
         model=cfg.model.name,
         model_kwargs=_container(cfg.model.kwargs),
@@ -271,8 +266,8 @@ def _module(cfg: DictConfig, stage: int) -> StageModule:
         patch={"nodes": int(cfg.data.nodes), "ring": int(cfg.data.ring)},
         denoise=_container(cfg.model.denoise),
         compiled=bool(cfg.get("compile", False)),
-        loss=str(settings.get("loss", "mse")),
-        loss_power=float(settings.get("loss_power", 1.0)),
+        loss=loss,
+        loss_power=loss_power,
     )
 
 
@@ -293,9 +288,8 @@ def preflight(cfg: DictConfig) -> None:
                 raise ValueError(f"{where}.{key}={value}: no such folder")
     for name, settings in (cfg.get("stages") or {}).items():
         if hasattr(settings, "get"):
-            loss, power = settings.get("loss", "mse"), settings.get("loss_power", 1.0)
             try:
-                check_loss(str(loss), float(power))
+                check_loss(*stage_loss(settings))
             except (TypeError, ValueError) as error:
                 raise ValueError(f"stages.{name}: {error}") from None
     fresh = FreshNoise.from_mapping(OmegaConf.to_container(cfg.data.get("fresh") or {}, resolve=True))  # refuses bad values
@@ -434,7 +428,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             log.info("stage 1: reusing %s (same N_D, data and settings)", stored)
             checkpoint = load_torch(stored, allow_unsealed=True)
             cpu = checkpoint.get("hypermd_cpu_seconds")  # absent in checkpoints older than the CPU record
-            summary["stages"]["stage1"] = {"reused": str(stored), **({} if cpu is None else {"cpu_minutes": cpu / 60.0}), "loss": _checkpoint_loss(checkpoint)}
+            summary["stages"]["stage1"] = {"reused": str(stored), **({} if cpu is None else {"cpu_minutes": cpu / 60.0}), "loss": checkpoint_loss(checkpoint)}
             done = True
         if stage == 1 and cfg.init_from is not None and f"stage{stage}" in summary["stages"]:
             summary["stages"]["stage1"].update(_start_cpu(Path(cfg.init_from)))
@@ -492,7 +486,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
             "val_angle": None if val is None else float(val),
             "train_patches": len(data.train_set) if stage > 1 else len(datamodule.train_dataset),
             "cpu_minutes": module.cpu_seconds() / 60.0,  # every session of a resumed stage, feature extraction included
-            "loss": loss_record(module.hparams.loss, module.hparams.loss_power),
+            "loss": module.loss_name,
         }
         if isinstance(data, FreshNoiseData):  # every chunk of the stage: a resumed one restores the earlier from its checkpoint
             summary["stages"]["stage1"]["fresh"] = data.record

@@ -210,8 +210,11 @@ def test_fit_cascade_stage_trains_exports_and_denoises(tmp_path, box, one_thread
     train(cascade_cfg(tmp_path))
     run = tmp_path / "run"
     first = zoo.resolve(str(run / "model.pt"))
-    summary = train(cascade_cfg(tmp_path, "stage=cascade"))  # on the run's own model.pt
+    # on the run's own model.pt, with its own training loss
+    summary = train(cascade_cfg(tmp_path, "stage=cascade", "stages.cascade.loss=distance", "stages.cascade.loss_power=1.5"))
     assert (run / "stage4" / "final.ckpt").exists() and list((run / "tensorboard" / "stage4").glob("events.out.tfevents.*"))
+    assert summary["stages"]["cascade"]["loss"] == "distance^1.5" and summary["stages"]["stage1"]["loss"] == "mse"
+    assert torch.load(run / "stage4" / "final.ckpt", weights_only=False)["hyper_parameters"]["loss_power"] == 1.5
     assert summary["stages"]["cascade"]["cpu_minutes"] > 0 and "stage1" in summary["stages"]
     built = summary["stages"]["cascade"]["first_pass_cpu_minutes"]
     assert built > 0

@@ -8,7 +8,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from hypermd.lit.base import DISTANCE_EPS, LOSSES, distance_loss
+from hypermd.lit.base import DISTANCE_EPS, distance_loss, loss_function
 from hypermd.lit.stages import DenoiserStage
 from hypermd.models import decode_normal
 
@@ -34,7 +34,8 @@ def test_distance_loss_of_unit_normals_is_sin_half_angle_and_linear_in_it():
     out, target = (n + 1) / 2, (m + 1) / 2
     expected = (torch.sqrt(torch.sin(theta / 2) ** 2 + DISTANCE_EPS**2) - DISTANCE_EPS).mean()
     assert distance_loss(out, target).item() == pytest.approx(expected.item(), rel=1e-10)
-    assert LOSSES["mse"](out, target, 1.0).item() == pytest.approx((torch.sin(theta / 2) ** 2).mean().item() / 3, rel=1e-10)
+    assert loss_function("distance", 1.0)(out, target).item() == distance_loss(out, target).item()
+    assert loss_function("mse")(out, target).item() == pytest.approx((torch.sin(theta / 2) ** 2).mean().item() / 3, rel=1e-10)
 
 
 @pytest.mark.parametrize("power", [1.0, 1.5, 2.0])

@@ -261,16 +261,18 @@ def build_cache(
         claimed[1].close()
         shutil.rmtree(claimed[0], ignore_errors=True)
         return final, True
-    if claimed is None:  # another build of this configuration is running (or no fcntl): a private folder
-        folder, lock = root / f".{name}.tmp-{os.getpid()}", None
-        shutil.rmtree(folder, ignore_errors=True)
+    # the private folder: where a claimed build folder goes to be joined, or, when another build of this configuration
+    # is running (or there is no fcntl), where this build is made from scratch
+    staging = root / f".{name}.tmp-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    if claimed is None:
+        folder, lock = staging, None
         (folder / "parts").mkdir(parents=True)
         (folder / "done").mkdir()
         finished: dict[int, dict] = {}
     else:
         folder, lock = claimed
         finished = _finished_meshes(folder)
-    staging = root / f".{name}.tmp-{os.getpid()}"
     started = time.perf_counter()
     try:
         todo = [i for i in range(len(source)) if i not in finished]

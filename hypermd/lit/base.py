@@ -26,11 +26,12 @@ stage so far, all sessions of a resumed run: the x axis of the learning curves,
 
 from __future__ import annotations
 
+import functools
 import logging
 import re
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import lightning as L
@@ -58,13 +59,13 @@ def distance_loss(out: Tensor, target: Tensor, power: float = 1.0) -> Tensor:
     return ((squared + DISTANCE_EPS**2) ** (0.5 * power) - DISTANCE_EPS**power).mean()
 
 
-def mse_loss(out: Tensor, target: Tensor, power: float = 1.0) -> Tensor:
-    """The paper's loss (``power`` is the distance loss's and ignored)."""
-    return F.mse_loss(out, target)
+#: The training losses (``stages.stageK.loss``).
+LOSSES = ("distance", "mse")
 
 
-#: The training losses by name (``stages.stageK.loss``), each ``(out, target, power)``.
-LOSSES = {"mse": mse_loss, "distance": distance_loss}
+def stage_loss(settings: Mapping[str, Any]) -> tuple[str, float]:
+    """``(loss, power)`` of a stage's settings or a checkpoint's hyperparameters; absent keys: the paper's MSE."""
+    return str(settings.get("loss", "mse")), float(settings.get("loss_power", 1.0))
 
 
 def loss_record(loss: Any, power: Any) -> str:
@@ -74,12 +75,23 @@ def loss_record(loss: Any, power: Any) -> str:
     return "distance" if float(power) == 1.0 else f"distance^{float(power):g}"
 
 
+def checkpoint_loss(checkpoint: Mapping[str, Any]) -> str:
+    """The :func:`loss_record` of a stage checkpoint (one from before the option: the paper's MSE)."""
+    return loss_record(*stage_loss(checkpoint.get("hyper_parameters") or {}))
+
+
 def check_loss(loss: str, power: float) -> None:
     """Refuse an unknown loss or a power outside [1, 2] in one line."""
     if loss not in LOSSES:
         raise ValueError(f"loss must be one of {sorted(LOSSES)}, got {loss!r}")
     if not 1.0 <= float(power) <= 2.0:
         raise ValueError(f"loss_power must lie in [1, 2] (1: the distance, 2: MSE up to a factor), got {power}")
+
+
+def loss_function(loss: str, power: float = 1.0) -> Callable[[Tensor, Tensor], Tensor]:
+    """The training loss ``(out, target) -> scalar`` of a name and power (checked)."""
+    check_loss(loss, power)
+    return F.mse_loss if loss == "mse" else functools.partial(distance_loss, power=float(power))
 
 
 class StageModule(L.LightningModule):
@@ -125,7 +137,9 @@ class StageModule(L.LightningModule):
         loss_power: float = 1.0,
     ) -> None:
         super().__init__()
-        check_loss(loss, loss_power)
+        self._loss = loss_function(loss, loss_power)
+        #: The loss as summary.json and the zoo record it (:func:`loss_record`).
+        self.loss_name = loss_record(loss, loss_power)
         self.save_hyperparameters()
         self.net = create_model(model, **dict(model_kwargs or {}))
         if self.net_stage() is not None and self.stage not in self.net.needs_stages:
@@ -227,7 +241,7 @@ class StageModule(L.LightningModule):
 
     def _step(self, batch: Mapping[str, Tensor], stage: str) -> Tensor:
         out = self.predict(batch)
-        loss = LOSSES[self.hparams.get("loss", "mse")](out, (batch["target"] + 1.0) / 2.0, self.hparams.get("loss_power", 1.0))
+        loss = self._loss(out, (batch["target"] + 1.0) / 2.0)
         metric = self.train_angle if stage == "train" else self.val_angle
         metric.update(decode_normal(out.detach()), batch["target"], batch["category"])
         self.log(f"{stage}/loss", loss, prog_bar=True, on_step=stage == "train", on_epoch=True, batch_size=len(out))

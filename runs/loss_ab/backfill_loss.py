@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from hypermd.atomic import load_torch
-from hypermd.lit.base import loss_record
+from hypermd.lit.base import checkpoint_loss, loss_record, stage_loss
 
 index = Path("zoo/index.json")
 entries = json.loads(index.read_text())
@@ -38,11 +38,9 @@ for entry in sorted((e for e in entries if e["name"] in names), key=lambda e: "c
             if not Path(path).exists():
                 print(f"{entry['name']}: {stage} checkpoint {path} is not here; left without a loss")
                 continue
-            hparams = load_torch(Path(path), allow_unsealed=True).get("hyper_parameters") or {}
-            record["loss"] = loss_record(hparams.get("loss", "mse"), hparams.get("loss_power", 1.0))
+            record["loss"] = checkpoint_loss(load_torch(Path(path), allow_unsealed=True))
         elif stage in stages:
-            settings = stages[stage]
-            record["loss"] = loss_record(settings.get("loss", "mse"), settings.get("loss_power", 1.0))
+            record["loss"] = loss_record(*stage_loss(stages[stage]))
         else:
             continue
         print(f"{entry['name']}: {stage} loss {record['loss']}")
