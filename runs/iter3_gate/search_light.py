@@ -9,8 +9,11 @@ Run (two processes, one thread each, from the repository root):
   OMP_NUM_THREADS=1 python runs/iter3_gate/search_light.py OUT.json MESH [MESH ...]
   OMP_NUM_THREADS=1 python runs/iter3_gate/search_light.py OUT.json fresh FIRST LAST   (the check on unseen shapes)
   python runs/iter3_gate/search.py --merge OUT.json PART.json [PART.json ...]
+MODEL=NAME in the environment searches another zoo model (default: hyper_md.wide_mid_fresh7_cascade, the first
+search's; 2026-12-24: MODEL=hyper_md.wide_mid_p125_cascade into runs/iter3_gate/p125_*.json).
 """
 import json
+import os
 import sys
 
 from hypermd import zoo
@@ -18,7 +21,7 @@ from hypermd.inference import LearnedDenoiser
 from hypermd.publish import validation_meshes
 from hypermd.tune import schedule_search
 
-MODEL = "hyper_md.wide_mid_fresh7_cascade"
+MODEL = os.environ.get("MODEL", "hyper_md.wide_mid_fresh7_cascade")
 GRID = {
     "refine_iterations": (0, 8, 16),
     "refine_sigma_r": (0.1,),
