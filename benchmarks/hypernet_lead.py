@@ -65,11 +65,23 @@ GROUPS: list[tuple[str, str, str, str | None, str | None]] = [
      None, "hyper_md_no_hypernet.wide_mid_fresh_cont6"),
     ("mid, new noise for 24 epochs more (wide_mid_fresh7)", "3.83M (all, 3 copies)", "hyper_md.wide_mid_fresh7",
      None, "hyper_md_no_hypernet.wide_mid_fresh7"),
+    ("mid, distance^1.25 loss (wide_mid_p125; the default's N_D)", "3.83M (all, 3 copies)", "hyper_md.wide_mid_p125",
+     None, "hyper_md_no_hypernet.wide_mid_cont8_p125"),
+    ("mid, distance^1.25 loss (wide_mid_p125_300k, Table 3)", "300k", "hyper_md.wide_mid_p125_300k",
+     "gcn_denoiser_head_retrained.wide_mid_p125_300k", "hyper_md_no_hypernet.wide_mid_cont8_p125"),
 ]
 
 #: More rows of a group, by its hyper_md: (role, zoo name).
 EXTRA: dict[str, list[tuple[str, str]]] = {
     "hyper_md.wide_mid_copies2": [("control, seed 1", "gcn_denoiser_head_retrained.wide_mid_copies2_seed1")],
+    # Table 3's head ablations on the default's N_D (zoo/train_zoo_wide_mid_p125_ablation.sh): N_M without one of
+    # its angles, the candidates without one of their two levels of grouping.
+    "hyper_md.wide_mid_p125_300k": [
+        ("w/o alpha^n", "hyper_md_no_alpha_n.wide_mid_p125_300k"),
+        ("w/o alpha^g", "hyper_md_no_alpha_g.wide_mid_p125_300k"),
+        ("w/o coarse", "hyper_md_no_coarse.wide_mid_p125_300k"),
+        ("w/o fine", "hyper_md_no_fine.wide_mid_p125_300k"),
+    ],
 }
 
 
