@@ -14,11 +14,17 @@
 # From the repository root:  bash zoo/train_zoo_wide_mid_p125_ablation.sh [MODEL ...]   (default: all six, in order;
 # logs in runs/zoo_wide_mid_p125/ablation/; a model already in the zoo is skipped, an interrupted fit resumes by
 # running its line again).
+# FULL=1 trains over every cached patch instead (3.83M, as hyper_md.wide_mid_p125 itself: tag wide_mid_p125, logs in
+# runs/zoo_wide_mid_p125/ablation_full/), e.g. the control at full data:
+#   FULL=1 bash zoo/train_zoo_wide_mid_p125_ablation.sh gcn_denoiser_head_retrained
 set -euo pipefail
 export OMP_NUM_THREADS=1
 T=${HYPERMD_MESHES:-../shared/meshes}/test
-L=runs/zoo_wide_mid_p125/ablation
-TAG=wide_mid_p125_300k
+if [ "${FULL:-0}" = 1 ]; then
+  L=runs/zoo_wide_mid_p125/ablation_full TAG=wide_mid_p125 PATCHES=null
+else
+  L=runs/zoo_wide_mid_p125/ablation TAG=wide_mid_p125_300k PATCHES=300000
+fi
 LOSS="stages.stage2.loss=distance stages.stage2.loss_power=1.25 stages.stage3.loss=distance stages.stage3.loss_power=1.25"
 MODELS=("$@")
 [ ${#MODELS[@]} -gt 0 ] || MODELS=(hyper_md hyper_md_no_coarse hyper_md_no_fine hyper_md_no_alpha_n hyper_md_no_alpha_g
@@ -40,7 +46,7 @@ for m in "${MODELS[@]}"; do
   date
   # shellcheck disable=SC2086  # the stage and loss settings are several override words
   python -m hypermd.fit experiment=zoo_wide_mid model=$m data.noise.copies=3 $STAGES \
-    init_from=runs/curve/mid_cont8_p125/stage1/final.ckpt features.max_patches=300000 threads=1 $LOSS \
+    init_from=runs/curve/mid_cont8_p125/stage1/final.ckpt features.max_patches=$PATCHES threads=1 $LOSS \
     hydra.run.dir=$L/$m >> $L/$m.log 2>&1
   python -m hypermd.publish $L/$m --tag $TAG --no-tune >> $L/publish_$m.log 2>&1
   python -m hypermd.publish --retune $m.$TAG --schedule-from hyper_md.wide_mid_p125 --test "$T" >> $L/publish_$m.log 2>&1
