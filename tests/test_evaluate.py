@@ -208,10 +208,14 @@ def test_grid_edges_flag_choices_at_an_axis_extreme(run):
 def test_long_panel_titles_break_before_the_tag():
     assert wrap_title("hyper_md_no_hypernet.shared_cpu\nE_a 5.61") == "hyper_md_no_hypernet\n.shared_cpu\nE_a 5.61"
     assert wrap_title("bnf†") == "bnf†" and wrap_title("checkpoint-without-a-dot-or-underscore") == "checkpoint-without-a-dot-or-underscore"
-    assert wrap_title("my_checkpoint_without_a_dot_in_it") == "my_checkpoint_without\n_a_dot_in_it"
+    assert wrap_title("my_checkpoint_without_a_dot_in_it") == "my_checkpoint\n_without_a_dot_in_it"
     assert wrap_title("gcn_denoiser_head_retrained.wide_mid_long2_head4x\nE_a 5.65") == (
-        "gcn_denoiser_head\n_retrained\n.wide_mid_long2_head4x\nE_a 5.65")
+        "gcn_denoiser_head\n_retrained\n.wide_mid_long2\n_head4x\nE_a 5.65")
     assert wrap_title("hyper_md.wide_mid_long2_cascade") == "hyper_md\n.wide_mid_long2\n_cascade"
+    # 22 characters do not fit a panel: the tag goes to its own line
+    assert wrap_title("hyper_md.wide_mid_p125\nE_a 5.49") == "hyper_md\n.wide_mid_p125\nE_a 5.49"
+    assert wrap_title("hyper_md.wide_mid_p125_cascade") == "hyper_md\n.wide_mid_p125\n_cascade"
+    assert all(len(line) <= 20 for line in wrap_title("hyper_md_no_hypernet.wide_mid_cont8_p125").split("\n"))
 
 
 def test_pictures_and_report(run):

@@ -49,10 +49,12 @@ def _stack(rows: Sequence[Path], path: Path) -> None:
     plt.imsave(path, np.vstack([np.pad(i, ((0, 0), (0, width - i.shape[1]), (0, 0)), constant_values=1.0) for i in images]))
 
 
-def wrap_title(title: str, width: int = 22) -> str:
+def wrap_title(title: str, width: int = 20) -> str:
     """Panel title lines of at most ``width`` characters where names allow: a longer line breaks before its last dot
     (``hyper_md.shared_cpu`` -> two lines), and a part still longer before its last underscore within ``width``
-    (``gcn_denoiser_head_retrained`` -> ``gcn_denoiser_head`` / ``_retrained``), so neighbouring titles do not overlap."""
+    (``gcn_denoiser_head_retrained`` -> ``gcn_denoiser_head`` / ``_retrained``), so neighbouring titles do not overlap
+    (20 characters: what a panel of :func:`render_panels` holds at its title font; a 22-character tag such as
+    ``hyper_md.wide_mid_p125`` ran into the next panel's)."""
     lines = []
     for line in title.split("\n"):
         cut = line.rfind(".")
