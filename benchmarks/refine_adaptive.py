@@ -82,11 +82,11 @@ def measures(noisy: np.ndarray, vertices: np.ndarray, faces: np.ndarray, guidanc
 
 
 def fresh_synthetic(seed: int, count: int, max_faces: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """Procedural shapes 0 .. count - 1 of generator ``seed``: with a seed no zoo run trained on, meshes it never saw."""
-    from hypermd.data.sources import SyntheticSource
+    """Procedural shapes 0 .. count - 1 of generator ``seed``: with a seed no zoo run trained on, meshes it never saw
+    (:func:`hypermd.publish.procedural_shapes`, which ``publish --retune --unseen`` uses)."""
+    from hypermd.publish import procedural_shapes
 
-    source = SyntheticSource(count, seed, max_faces=max_faces)
-    return [(s.name, s.vertices, s.faces) for s in map(source.load, range(len(source)))]
+    return procedural_shapes(seed, count, max_faces)
 
 
 def collect(

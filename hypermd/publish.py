@@ -108,6 +108,61 @@ def validation_meshes(config: Any) -> list[tuple[str, Any, Any]]:
     return held_out_meshes(source, float(data.val_fraction), int(data.seed))
 
 
+def procedural_shapes(seed: int, count: int, max_faces: int = 15000) -> list[tuple[str, Any, Any]]:
+    """Clean procedural shapes ``0 .. count - 1`` of the synthetic generator ``seed``: (name, vertices, faces), of at
+    most ``max_faces`` (>= 2500) faces each; at least 5000 where ``max_faces`` allows (the generator's default)."""
+    from hypermd.data.sources import SyntheticSource
+
+    source = SyntheticSource(count, seed, min_faces=min(5000, int(max_faces / 1.25)), max_faces=max_faces)
+    return [(shape.name, shape.vertices, shape.faces) for shape in map(source.load, range(len(source)))]
+
+
+def _synthetic_seeds(node: Any) -> set[int]:
+    """The generator seeds of every ``SyntheticSource`` in a plain data-source config."""
+    seeds: set[int] = set()
+    if isinstance(node, dict):
+        if str(node.get("_target_", "")).endswith("SyntheticSource"):
+            seeds.add(int(node.get("seed", 0)))
+        for value in node.values():
+            seeds |= _synthetic_seeds(value)
+    elif isinstance(node, list):
+        for value in node:
+            seeds |= _synthetic_seeds(value)
+    return seeds
+
+
+def unseen_shapes(config: Any, count: int, seed: int = 1, max_faces: int = 15000) -> list[tuple[str, Any, Any]]:
+    """``count`` procedural shapes the run described by ``config`` never trained on: generator ``seed``'s.
+
+    The held-out training meshes of :func:`validation_meshes` are the run's own
+    data split, so a schedule chosen on them alone follows whatever dominates
+    them (the zoo's: a 25k-face dragon holds half of the mean E_a); shapes of
+    a generator seed the run did not use widen that set without touching the
+    test set (``publish --retune NAME --unseen N``).
+
+    Raises
+    ------
+    ValueError
+        The run's data drew its synthetic shapes from ``seed`` (they would not be unseen), or ``count`` < 1.
+    """
+    check_unseen(config, count, seed)
+    return procedural_shapes(seed, count, max_faces)
+
+
+def check_unseen(config: Any, count: int, seed: int = 1) -> None:
+    """Raise ValueError where :func:`unseen_shapes` would (before any shape is built)."""
+    from omegaconf import OmegaConf
+
+    if count < 1:
+        raise ValueError(f"unseen shapes: the count must be >= 1, got {count}")
+    source = OmegaConf.select(OmegaConf.create(config or {}), "data.source")
+    if source is None:
+        raise ValueError("unseen shapes: the entry records no data source (config data.source), so the generator seeds its training used are unknown")
+    used = _synthetic_seeds(OmegaConf.to_container(source, resolve=False))
+    if seed in used:
+        raise ValueError(f"unseen shapes: generator seed {seed} is one the model's training data used ({sorted(used)}); pick another")
+
+
 #: Folder of the zoo directory that holds each retuned entry's whole schedule search (``searches/NAME.json``).
 SEARCHES = "searches"
 
@@ -138,6 +193,7 @@ def retune(
     iterations: Sequence[int] | None = None,
     grid: dict[str, Sequence[Any]] | None = None,
     saved: Path | None = None,
+    unseen: int = 0,
 ) -> zoo.ZooEntry:
     """Choose the zoo model ``name``'s schedule (network iterations + guided refinement) on its held-out training meshes.
 
@@ -163,11 +219,18 @@ def retune(
     file (its ``sha256``) and hold every held-out mesh of the entry, and the
     choice reads those meshes' cases alone (:func:`restrict_search`), as a
     search run here would.
+
+    ``unseen``: also that many procedural shapes of a generator seed the
+    model's data did not use (:func:`unseen_shapes`: seed 1, up to 15k faces),
+    searched and chosen on together with the held-out meshes (a saved search
+    must hold them too); the record's ``meshes`` and ``how`` say so.
     """
     root = zoo_dir or zoo.ZOO_DIR
     net = zoo.load(name, root)
     entry = zoo.entries(root)[name]
     meshes = validation_meshes(entry.config)
+    if unseen:
+        meshes = [*meshes, *unseen_shapes(entry.config, unseen)]
     start = time.perf_counter()
     if schedule_from is not None:
         # The source's schedule (this model's own value where the source's record lacks a field, as
@@ -190,6 +253,8 @@ def retune(
         how = "hypermd.tune.schedule_search on the held-out training meshes"
         if grid is not None:
             how += f", grid {dict(grid)}"
+    if unseen:
+        how += f", with {unseen} procedural shapes of generator seed 1 the model's data did not use"
     cases = [{"mesh": m, "kind": k, "level": level} for m in search["meshes"] for k, level in search["noise"]]
 
     def row_of(schedule: dict[str, Any]) -> dict[str, Any] | None:
@@ -526,6 +591,10 @@ def main(argv: list[str] | None = None) -> int:
         "--from-search", metavar="FILE",
         help="with --retune NAME: choose from this saved search of the model (benchmarks/selection_criterion.py --out) instead of running one",
     )
+    parser.add_argument(
+        "--unseen", type=int, metavar="N",
+        help="with --retune: also N procedural shapes of a generator seed the model's data did not use (seed 1), chosen on with the held-out meshes",
+    )
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")
@@ -552,6 +621,8 @@ def main(argv: list[str] | None = None) -> int:
     test_dir = Path(args.test) if args.test else None
     if test_dir is not None and not (test_dir / "noisy").is_dir():
         fail(f"{test_dir}: no noisy/ folder")
+    if args.unseen is not None and not args.retune:
+        fail("--unseen adds shapes to a schedule search: it goes with --retune")
     if args.retune:
         if args.run_dir is not None:
             fail("--retune takes zoo names, not a run directory")
@@ -565,13 +636,19 @@ def main(argv: list[str] | None = None) -> int:
         if args.from_search and (args.grid or args.schedule_from or args.iterations or len(args.retune) > 1):
             fail("--from-search reads one model's saved search: give one --retune NAME, without --grid, --iterations or --schedule-from")
         grid = parse_grid(args.grid) if args.grid else None
+        if args.unseen is not None:
+            for name in args.retune:
+                try:
+                    check_unseen(zoo.entries()[name].config, args.unseen)
+                except ValueError as exc:
+                    fail(f"--unseen {args.unseen} for {name}: {exc}")
         if args.from_search and not Path(args.from_search).is_file():
             fail(f"--from-search {args.from_search}: no such file")
         for name in args.retune:
             try:
                 entry = retune(
                     name, schedule_from=args.schedule_from, iterations=args.iterations, grid=grid,
-                    saved=Path(args.from_search) if args.from_search else None,
+                    saved=Path(args.from_search) if args.from_search else None, unseen=args.unseen or 0,
                 )
             except ValueError as exc:  # a grid field that is not a refinement setting, or a value out of range
                 fail(str(exc) if args.from_search else f"--grid: {exc}")

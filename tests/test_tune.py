@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import zlib
 
@@ -410,3 +411,50 @@ def test_publish_retune_schedule_from_measures_the_taken_schedule_on_held_out_ca
     before = _stored_schedule(zoo.load("hyper_md.t", root))
     assert publish.main(["--retune", "hyper_md.t", "--schedule-from", "hyper_md.t"]) == 0
     assert zoo.entries(root)["hyper_md.t"].denoise == taken and _stored_schedule(zoo.load("hyper_md.t", root)) == before
+
+
+def test_unseen_shapes_are_of_a_seed_the_training_data_did_not_use():
+    from hypermd.publish import procedural_shapes, unseen_shapes
+
+    mixed = {"data": {"source": {"_target_": "hypermd.data.sources.MixedSource", "sources": [
+        {"_target_": "hypermd.data.sources.FolderSource", "path": "train"},
+        {"_target_": "hypermd.data.sources.SyntheticSource", "n_shapes": 16, "seed": 0},
+    ]}}}
+    with pytest.raises(ValueError, match=r"generator seed 0 is one the model's training data used \(\[0\]\)"):
+        unseen_shapes(mixed, 1, seed=0)
+    # a SyntheticSource without a seed draws from seed 0 (its default)
+    with pytest.raises(ValueError, match="seed 0 is one"):
+        unseen_shapes({"data": {"source": {"_target_": "hypermd.data.sources.SyntheticSource"}}}, 1, seed=0)
+    with pytest.raises(ValueError, match="the count must be >= 1, got 0"):
+        unseen_shapes(mixed, 0)
+    with pytest.raises(ValueError, match="records no data source"):
+        unseen_shapes({}, 1)
+    (name, v, f), = unseen_shapes(mixed, 1, max_faces=3000)
+    (same, v2, f2), = procedural_shapes(1, 1, max_faces=3000)
+    assert name == same and name.endswith("_s1") and np.array_equal(v, v2) and np.array_equal(f, f2)
+    assert 0 < len(f) <= 3000 and np.isfinite(v).all()
+
+
+def test_publish_retune_unseen_chooses_on_the_held_out_meshes_and_the_shapes(tmp_path, monkeypatch, box, sphere, capsys):
+    # `publish --retune NAME --unseen 1`: the search runs on the held-out mesh and one unseen procedural shape
+    import hypermd.publish as publish
+
+    root = tiny_zoo(tmp_path, monkeypatch, box, {"gcn_denoiser.t": ("gcn_denoiser", {"iterations": 1, "vertex_iterations": 3})})
+    small = {"refine_iterations": (0, 1), "refine_sigma_r": (0.2,), "refine_flat_angle": (0.0,)}
+    monkeypatch.setattr(publish, "schedule_search", lambda *a, **k: schedule_search(*a, **{"grid": small, "noise": [("gaussian", 0.3)], **k}))
+    # the tiny entry records no data source: which seeds its training used is unknown, so nothing is searched
+    with pytest.raises(SystemExit):
+        publish.main(["--retune", "gcn_denoiser.t", "--unseen", "1", "--iterations", "1"])
+    assert "--unseen 1 for gcn_denoiser.t: unseen shapes: the entry records no data source" in capsys.readouterr().err
+    config = {"data": {"source": {"_target_": "hypermd.data.sources.SyntheticSource", "n_shapes": 4, "seed": 0}}}
+    zoo.update_entry("gcn_denoiser.t", lambda now: dataclasses.replace(now, config=config), root)
+    shapes = []
+    monkeypatch.setattr(publish, "procedural_shapes", lambda seed, count, max_faces=15000: shapes.append((seed, count)) or [("shape_s1", *sphere)])
+    assert publish.main(["--retune", "gcn_denoiser.t", "--unseen", "1", "--iterations", "1"]) == 0
+    record = zoo.entries(root)["gcn_denoiser.t"].metrics["schedule_validation"]
+    assert shapes == [(1, 1)] and record["meshes"] == ["box", "shape_s1"]
+    assert record["how"].endswith("with 1 procedural shapes of generator seed 1 the model's data did not use")
+    assert [c["mesh"] for c in record["chosen_per_case"]] == ["box", "shape_s1"]
+    with pytest.raises(SystemExit):
+        publish.main(["--unseen", "2", "--remeasure", "gcn_denoiser.t"])
+    assert "--unseen adds shapes to a schedule search: it goes with --retune" in capsys.readouterr().err
