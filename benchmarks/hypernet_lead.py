@@ -66,7 +66,7 @@ GROUPS: list[tuple[str, str, str, str | None, str | None]] = [
     ("mid, new noise for 24 epochs more (wide_mid_fresh7)", "3.83M (all, 3 copies)", "hyper_md.wide_mid_fresh7",
      None, "hyper_md_no_hypernet.wide_mid_fresh7"),
     ("mid, distance^1.25 loss (wide_mid_p125; the default's N_D)", "3.83M (all, 3 copies)", "hyper_md.wide_mid_p125",
-     None, "hyper_md_no_hypernet.wide_mid_cont8_p125"),
+     "gcn_denoiser_head_retrained.wide_mid_p125", "hyper_md_no_hypernet.wide_mid_cont8_p125"),
     ("mid, distance^1.25 loss (wide_mid_p125_300k, Table 3)", "300k", "hyper_md.wide_mid_p125_300k",
      "gcn_denoiser_head_retrained.wide_mid_p125_300k", "hyper_md_no_hypernet.wide_mid_cont8_p125"),
 ]
