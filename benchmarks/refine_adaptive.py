@@ -54,6 +54,7 @@ from hypermd.geometry import face_normals, normal_angles  # noqa: E402
 from hypermd.inference import Schedule  # noqa: E402
 from hypermd.inference.denoisers import flat_share, noise_ratio  # noqa: E402
 from hypermd.metrics import angular_error  # noqa: E402
+from hypermd.publish import procedural_shapes  # noqa: E402
 
 NOISE = (
     ("gaussian", 0.1), ("gaussian", 0.2), ("gaussian", 0.3), ("gaussian", 0.5), ("gaussian", 0.7),
@@ -79,14 +80,6 @@ def measures(noisy: np.ndarray, vertices: np.ndarray, faces: np.ndarray, guidanc
         "flat_share": float(np.mean(flat_share(guidance, patches, 5.0))),
         "moved_over_bend": noise_ratio(face_normals(noisy, faces), guidance, patches),  # the shipped gate's measure
     }
-
-
-def fresh_synthetic(seed: int, count: int, max_faces: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """Procedural shapes 0 .. count - 1 of generator ``seed``: with a seed no zoo run trained on, meshes it never saw
-    (:func:`hypermd.publish.procedural_shapes`, which ``publish --retune --unseen`` uses)."""
-    from hypermd.publish import procedural_shapes
-
-    return procedural_shapes(seed, count, max_faces)
 
 
 def collect(
@@ -280,7 +273,7 @@ def main() -> None:
         analyse(with_crease([row for path in args.analyse for row in json.loads(path.read_text())]))
         return
     torch.set_num_threads(1)
-    extra = fresh_synthetic(args.fresh_seed, args.fresh, args.fresh_max_faces) if args.fresh else []
+    extra = procedural_shapes(args.fresh_seed, args.fresh, args.fresh_max_faces) if args.fresh else []
     rows = collect(args.model, args.iterations, args.cache, args.meshes, extra, tuple(args.multipliers))
     out = args.out or Path("runs/refine_adaptive") / f"{args.model}.json"
     out.parent.mkdir(parents=True, exist_ok=True)

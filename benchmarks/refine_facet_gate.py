@@ -16,7 +16,7 @@ ratio, crease ratio, median bend and median turn) to a strength ``p`` in
 the mean over facets of ``p e16 + (1 - p) e0`` (e0 / e16: the facet's error
 after the network / after 16 refinement steps), every case weighing the same,
 on procedural shapes of a generator seed no zoo run trained on
-(:func:`refine_adaptive.fresh_synthetic`, seed 1), and measured on the
+(:func:`hypermd.publish.procedural_shapes`, seed 1), and measured on the
 model's held-out *training* meshes (never the test set), both by that proxy
 (each facet keeps e0 or e16: optimistic, it ignores that the vertices couple
 facets) and by running the refinement with the learned strength.
@@ -55,7 +55,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from refine_adaptive import NOISE, fresh_synthetic  # noqa: E402
+from refine_adaptive import NOISE  # noqa: E402
 from refine_heldout import network_outputs  # noqa: E402
 
 from hypermd import zoo  # noqa: E402
@@ -64,6 +64,7 @@ from hypermd.baselines.neighbourhood import rows_of  # noqa: E402
 from hypermd.geometry import face_normals, normal_angles  # noqa: E402
 from hypermd.inference import Schedule  # noqa: E402
 from hypermd.inference.denoisers import flat_share, noise_ratio  # noqa: E402
+from hypermd.publish import procedural_shapes  # noqa: E402
 
 STEPS = 16
 #: Facets per training case (a random subset; every case weighs the same in the loss anyway).
@@ -165,7 +166,7 @@ def main() -> None:
     args = parser.parse_args()
     schedule = Schedule.from_mapping(zoo.resolve(args.model).defaults, iterations=args.iterations)
     rng = np.random.default_rng(0)
-    fresh = fresh_synthetic(args.train_seed, args.train_shapes, 15000)
+    fresh = procedural_shapes(args.train_seed, args.train_shapes, 15000)
     train = collect(schedule, network_outputs(args.model, args.iterations, args.cache, [], NOISE, fresh), TRAIN_FACETS, rng)
     held = collect(schedule, network_outputs(args.model, args.iterations, args.cache, None, NOISE), None, rng)
     gate = train_gate(train)

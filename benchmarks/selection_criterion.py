@@ -193,9 +193,9 @@ def main(argv: list[str] | None = None) -> int:
         entry = zoo.entries()[args.model]
         meshes = [m for m in validation_meshes(entry.config) if args.meshes is None or m[0] in args.meshes]
         if args.fresh:
-            from refine_adaptive import fresh_synthetic
+            from hypermd.publish import procedural_shapes
 
-            meshes += fresh_synthetic(args.fresh_seed, args.fresh, args.fresh_max_faces)
+            meshes += procedural_shapes(args.fresh_seed, args.fresh, args.fresh_max_faces)
         if not meshes:
             parser.error(f"--meshes {args.meshes}: none of them is held out for {args.model}")
         grid = {"grid": parse_grid(args.grid)} if args.grid else {}

@@ -131,7 +131,11 @@ def _synthetic_seeds(node: Any) -> set[int]:
     return seeds
 
 
-def unseen_shapes(config: Any, count: int, seed: int = 1, max_faces: int = 15000) -> list[tuple[str, Any, Any]]:
+#: The synthetic generator seed of ``publish --retune --unseen`` (the zoo's runs draw their shapes from seed 0).
+UNSEEN_SEED = 1
+
+
+def unseen_shapes(config: Any, count: int, seed: int = UNSEEN_SEED, max_faces: int = 15000) -> list[tuple[str, Any, Any]]:
     """``count`` procedural shapes the run described by ``config`` never trained on: generator ``seed``'s.
 
     The held-out training meshes of :func:`validation_meshes` are the run's own
@@ -149,7 +153,7 @@ def unseen_shapes(config: Any, count: int, seed: int = 1, max_faces: int = 15000
     return procedural_shapes(seed, count, max_faces)
 
 
-def check_unseen(config: Any, count: int, seed: int = 1) -> None:
+def check_unseen(config: Any, count: int, seed: int = UNSEEN_SEED) -> None:
     """Raise ValueError where :func:`unseen_shapes` would (before any shape is built)."""
     from omegaconf import OmegaConf
 
@@ -221,7 +225,7 @@ def retune(
     search run here would.
 
     ``unseen``: also that many procedural shapes of a generator seed the
-    model's data did not use (:func:`unseen_shapes`: seed 1, up to 15k faces),
+    model's data did not use (:func:`unseen_shapes`: :data:`UNSEEN_SEED`, up to 15k faces),
     searched and chosen on together with the held-out meshes (a saved search
     must hold them too); the record's ``meshes`` and ``how`` say so.
     """
@@ -254,7 +258,7 @@ def retune(
         if grid is not None:
             how += f", grid {dict(grid)}"
     if unseen:
-        how += f", with {unseen} procedural shapes of generator seed 1 the model's data did not use"
+        how += f", with {unseen} procedural shapes of generator seed {UNSEEN_SEED} the model's data did not use"
     cases = [{"mesh": m, "kind": k, "level": level} for m in search["meshes"] for k, level in search["noise"]]
 
     def row_of(schedule: dict[str, Any]) -> dict[str, Any] | None:

@@ -12,6 +12,7 @@ import torch
 from conftest import compose_fit
 
 from hypermd import zoo
+from hypermd.atomic import load_torch
 from hypermd.baselines.guided_normal import GuidedFiltering
 from hypermd.cascade import FirstPassSource, spread_copies
 from hypermd.data.facets import FacetContext, PatchSettings
@@ -24,6 +25,7 @@ from hypermd.geometry import add_gaussian_noise, face_normals, normalize_scale, 
 from hypermd.inference import LearnedDenoiser, NetworkNormals, Schedule, noise_ratio, refine
 from hypermd.inference.network import ring_spread
 from hypermd.lit import CascadeStage
+from hypermd.lit.base import checkpoint_loss
 from hypermd.lit.summary import describe_stage
 from hypermd.metrics import angular_error
 from hypermd.models import create_model
@@ -214,7 +216,8 @@ def test_fit_cascade_stage_trains_exports_and_denoises(tmp_path, box, one_thread
     summary = train(cascade_cfg(tmp_path, "stage=cascade", "stages.cascade.loss=distance", "stages.cascade.loss_power=1.5"))
     assert (run / "stage4" / "final.ckpt").exists() and list((run / "tensorboard" / "stage4").glob("events.out.tfevents.*"))
     assert summary["stages"]["cascade"]["loss"] == "distance^1.5" and summary["stages"]["stage1"]["loss"] == "mse"
-    assert torch.load(run / "stage4" / "final.ckpt", weights_only=False)["hyper_parameters"]["loss_power"] == 1.5
+    checkpoint = load_torch(run / "stage4" / "final.ckpt", allow_unsealed=True)  # weights_only, as fit reads one
+    assert checkpoint["hyper_parameters"]["loss_power"] == 1.5 and checkpoint_loss(checkpoint) == "distance^1.5"
     assert summary["stages"]["cascade"]["cpu_minutes"] > 0 and "stage1" in summary["stages"]
     built = summary["stages"]["cascade"]["first_pass_cpu_minutes"]
     assert built > 0

@@ -18,7 +18,7 @@ import sys
 
 from hypermd import zoo
 from hypermd.inference import LearnedDenoiser
-from hypermd.publish import validation_meshes
+from hypermd.publish import procedural_shapes, validation_meshes
 from hypermd.tune import schedule_search
 
 MODEL = os.environ.get("MODEL", "hyper_md.wide_mid_fresh7_cascade")
@@ -35,10 +35,7 @@ entry = zoo.entries()[MODEL]
 stored = zoo.resolve(MODEL)
 runner = LearnedDenoiser(stored.net, {**stored.defaults, "network_light_iterations": 2}, stored.label, stored.cascade)
 if sys.argv[2] == "fresh":  # procedural shapes FIRST..LAST-1 of generator seed 1 (no zoo run trained on it)
-    sys.path.insert(0, "benchmarks")
-    from refine_adaptive import fresh_synthetic
-
-    meshes = fresh_synthetic(1, 8, 15000)[int(sys.argv[3]) : int(sys.argv[4])]
+    meshes = procedural_shapes(1, 8, 15000)[int(sys.argv[3]) : int(sys.argv[4])]
 else:
     meshes = [m for m in validation_meshes(entry.config) if m[0] in sys.argv[2:]]
 search = schedule_search(runner, meshes, iterations=(2, 3), grid=GRID, progress=True)
