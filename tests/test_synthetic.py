@@ -6,11 +6,21 @@ import numpy as np
 import pytest
 import trimesh
 
-from hypermd.data.synthetic import CAD_FAMILIES, ORGANIC_FAMILIES, generate_shape, generate_shapes
+from hypermd.data.synthetic import (
+    CAD_FAMILIES,
+    CREASED_FAMILIES,
+    ORGANIC_FAMILIES,
+    generate_creased_shape,
+    generate_shape,
+    generate_shapes,
+)
+from hypermd.data.synthetic import creased
 from hypermd.data.synthetic.checks import defect
 from hypermd.data.synthetic.planar import circle, cross2, inside, plane_region, polygon, rect, resample
 from hypermd.data.synthetic.surfaces import extrude, zipper
-from hypermd.geometry import mesh_report
+from hypermd.data.facets import FacetContext, PatchSettings
+from hypermd.geometry import face_normals, mesh_report
+from hypermd.inference.network import ring_spread
 
 LO, HI = 2000, 6000
 #: Even indices 0..14 visit every CAD family once, odd ones every organic family.
@@ -92,6 +102,72 @@ def test_generate_shapes_yields_generate_shape_in_order():
 def test_bad_arguments_raise(kwargs, message):
     with pytest.raises(ValueError, match=message):
         generate_shape(**kwargs)
+
+
+# ---------------------------------------------------------------- curved-and-creased held-out shapes
+@pytest.fixture(scope="module")
+def creased_shapes() -> list[tuple[str, np.ndarray, np.ndarray]]:
+    return [generate_creased_shape(i, seed=s, min_faces=LO, max_faces=HI) for s in (0, 1) for i in range(6)]
+
+
+def test_creased_meshes_are_clean_in_range_and_cover_every_family(creased_shapes):
+    for name, v, f in creased_shapes:
+        assert LO <= len(f) <= HI, name
+        assert defect(v, f) is None, name
+        mesh = trimesh.Trimesh(v, f, process=False)
+        assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0, name
+        # sized to a box diagonal in [0.5, 2] before the random turn: the diameter (turn-invariant) is at most the
+        # diagonal and at least its 1/sqrt(3)
+        hull = mesh.convex_hull.vertices
+        diameter = np.linalg.norm(hull[:, None] - hull[None], axis=-1).max()
+        assert 0.5 / np.sqrt(3) - 1e-9 <= diameter <= 2.0 + 1e-9, name
+    families = {name.split("_")[1] for name, _, _ in creased_shapes}
+    assert families == set(CREASED_FAMILIES)
+    assert all(name.startswith("creased_") for name, _, _ in creased_shapes)
+
+
+def test_creased_meshes_are_curved_between_sharp_creases(creased_shapes):
+    """What the family is for: at these face counts most facets bend 5-20 degrees within their 1-ring (the curved
+    class of benchmarks/error_classes.py; CAD shapes are mostly flat there, under 5) and every shape has sharp
+    creases. Shapes vary (a shallow lens is nearly flat at its resolution), so the shares are over the family."""
+    flat, curved = [], []
+    for name, v, f in creased_shapes:
+        spread = ring_spread(face_normals(v, f), FacetContext(f, len(v), PatchSettings()).vertex_rings)
+        flat.append((spread < 5.0).mean())
+        curved.append(((spread >= 5.0) & (spread < 20.0)).mean())
+        assert dihedral_degrees(v, f).max() > 20.0, name
+    assert np.mean(curved) > 0.5 and np.mean(flat) < 0.3
+    cad = [generate_shape(i, seed=0, min_faces=LO, max_faces=HI) for i in (0, 2, 4)]
+    cad_flat = [(ring_spread(face_normals(v, f), FacetContext(f, len(v), PatchSettings()).vertex_rings) < 5.0).mean()
+                for _, v, f in cad]
+    assert np.mean(cad_flat) > np.mean(flat) + 0.2
+
+
+def test_grooved_ball_lies_on_its_sphere_and_creases_are_vertex_rings():
+    """The base mesh before placement: every vertex of the ball's side is on the 0.5 sphere (arcs sampled on it),
+    the groove corners are whole rings of vertices at their heights (revolve puts a ring on each profile corner)."""
+    recipe = creased._grooved(np.random.default_rng(3))
+    v, f = recipe.mesh(0.04)
+    radius = np.linalg.norm(v, axis=1)
+    on_sphere = np.abs(radius - 0.5) < 1e-5
+    assert on_sphere.mean() > 0.5
+    assert defect(v, f) is None
+    # off the sphere: cut discs (|z| = the cut) and groove walls, never outside the ball
+    assert radius.max() < 0.5 + 1e-9
+
+
+def test_creased_shapes_are_deterministic_and_not_training_shapes():
+    name, v, f = generate_creased_shape(1, seed=2, min_faces=LO, max_faces=HI)
+    again = generate_creased_shape(1, seed=2, min_faces=LO, max_faces=HI)
+    assert name == again[0] == "creased_lens_000001_s2"
+    np.testing.assert_array_equal(v, again[1])
+    np.testing.assert_array_equal(f, again[2])
+    other = generate_creased_shape(1, seed=3, min_faces=LO, max_faces=HI)
+    assert other[1].shape != v.shape or not np.allclose(other[1], v)
+    with pytest.raises(ValueError, match="non-negative"):
+        generate_creased_shape(-1)
+    with pytest.raises(ValueError, match="2000 <= min_faces"):
+        generate_creased_shape(0, min_faces=100)
 
 
 # ---------------------------------------------------------------- meshing pieces

@@ -16,19 +16,23 @@ Modules:
 * :mod:`.planar`: 2-D outlines and the triangulation of the regions they bound;
 * :mod:`.surfaces`: extrusions (walls and caps), revolutions and tubes at spacing ``h``;
 * :mod:`.cad`, :mod:`.organic`: the families, each a recipe drawn from a random generator;
+* :mod:`.creased`: curved-and-creased families for held-out checks only (never training shapes);
 * :mod:`.checks`: the validity check every mesh passes;
 * :mod:`.generate`: sizing to the face range, placement, and the entry points.
 """
 
 from .cad import CAD_FAMILIES
-from .generate import GENERATOR_VERSION, generate_shape, generate_shapes
+from .creased import CREASED_FAMILIES
+from .generate import GENERATOR_VERSION, generate_creased_shape, generate_shape, generate_shapes
 from .organic import ORGANIC_FAMILIES, ORGANIC_MAX_DIHEDRAL
 
 __all__ = [
     "CAD_FAMILIES",
+    "CREASED_FAMILIES",
     "GENERATOR_VERSION",
     "ORGANIC_FAMILIES",
     "ORGANIC_MAX_DIHEDRAL",
+    "generate_creased_shape",
     "generate_shape",
     "generate_shapes",
 ]
