@@ -1,0 +1,180 @@
+"""The default on curved-and-creased held-out shapes: its schedule, the alternatives and the oracle filters.
+
+Run (from the repository root; one thread each, the parts may run side by side):
+
+  OMP_NUM_THREADS=1 python benchmarks/creased_heldout.py search OUT.json [--range FIRST LAST]
+  OMP_NUM_THREADS=1 python benchmarks/creased_heldout.py filters OUT.json [--range FIRST LAST]
+  python benchmarks/creased_heldout.py table SEARCH.json FILTERS.json [--with SEARCH14.json]
+
+Why: the default loses three of the five published pairs, curved inputs with creases or fine detail among them
+(docs/error_classes.md); its schedule (three network passes where the noise ratio reaches 4, the cascade, 16
+refinement steps) was chosen on held-out training meshes that are either mostly flat between creases (CAD) or
+uncreased (organic). :mod:`hypermd.data.synthetic.creased` makes the missing kind, curved everywhere *and* creased
+(grooved balls, lenses, dimpled balls), from a generator no zoo run trains on; this benchmark asks, on those shapes
+only (the test set is never read):
+
+* ``search``: the default's E_a at every schedule of ``runs/iter3_gate/search_light.py``'s grid (the one its
+  third-pass gate was chosen on, so the rows merge with that search: ``--with``), on shapes FIRST..LAST-1 (default
+  0..6) of seed :data:`SEED` at :data:`FACES` faces x :data:`hypermd.tune.TUNING_NOISE`;
+* ``filters``: every classical filter's oracle E_a on the same cases (``benchmarks/heldout_filters.py``'s
+  :func:`run_filters`: each filter's whole grid, best by the clean mesh; an oracle no user has);
+* ``table``: per case the default's chosen schedule against the best filter; the chosen schedule against two
+  passes (no third pass) and an ungated third pass; and, with ``--with`` (the merged 14-mesh search the gate was
+  chosen on), what the zoo's rule (:func:`hypermd.tune.choose_schedule`) picks once these shapes join the held-out
+  set.
+
+Face counts: 2500-7500, where most of a ball's facets bend 5-20 degrees within their 1-ring (the "curved" class of
+``benchmarks/error_classes.py``); at 5000-15000 the same balls are mostly "flat" by that measure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from heldout_filters import FILTERS, compare, run_filters  # noqa: E402
+
+from hypermd import zoo  # noqa: E402
+from hypermd.data.synthetic import generate_creased_shape  # noqa: E402
+from hypermd.inference import LearnedDenoiser, Schedule  # noqa: E402
+from hypermd.tune import TUNING_NOISE, choose_schedule, schedule_search  # noqa: E402
+
+#: The creased shapes' generator seed and face range.
+SEED, FACES = 1, (2500, 7500)
+MODEL = "hyper_md.wide_mid_p125_cascade"
+#: runs/iter3_gate/search_light.py's grid (network_light_iterations 2, iterations 2 and 3).
+GRID = {
+    "refine_iterations": (0, 8, 16),
+    "refine_sigma_r": (0.1,),
+    "refine_flat_angle": (5.0,),
+    "refine_light_ratio": (0.0, 2.75),
+    "network_facet_angle": (6.0, 8.0, 12.0),
+    "network_light_ratio": (0.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0),
+}
+
+
+def creased_shapes(first: int = 0, last: int = 6) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    return [generate_creased_shape(i, SEED, *FACES) for i in range(first, last)]
+
+
+def search(model: str, out: Path, first: int, last: int) -> None:
+    stored = zoo.resolve(model)
+    runner = LearnedDenoiser(stored.net, {**stored.defaults, "network_light_iterations": 2}, stored.label, stored.cascade)
+    record = schedule_search(runner, creased_shapes(first, last), iterations=(2, 3), grid=GRID, progress=True)
+    record.update(model=model, sha256=zoo.entries()[model].sha256,
+                  how=f"benchmarks/creased_heldout.py search: creased shapes {first}..{last - 1} of seed {SEED}, "
+                      f"{FACES[0]}-{FACES[1]} faces, network_light_iterations 2, grid {GRID}, iterations (2, 3)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(record, indent=1))
+
+
+def _row(record: Mapping[str, Any], schedule: Mapping[str, Any]) -> Mapping[str, Any]:
+    wanted = Schedule.from_mapping(schedule)
+    rows = [r for r in record["settings"] if Schedule.from_mapping(r["schedule"]) == wanted]
+    if not rows:
+        raise SystemExit(f"no row of the search has the schedule {dict(schedule)}")
+    return rows[0]
+
+
+def _cases(record: Mapping[str, Any], row: Mapping[str, Any]) -> dict[tuple[str, str, float], float]:
+    keys = [(m, k, round(float(level), 6)) for m in record["meshes"] for k, level in record["noise"]]
+    return dict(zip(keys, (float(e) for e in row["per_case"])))
+
+
+def _geomean(values: Sequence[float]) -> float:
+    return float(np.exp(np.mean(np.log(values))))
+
+
+def table(model: str, record: Mapping[str, Any], filters: Mapping[str, Any], merged: Mapping[str, Any] | None) -> str:
+    chosen = dict(zoo.entries()[model].metrics["schedule_validation"]["chosen"])
+    variants = {
+        "chosen (3rd pass where ratio >= 4)": chosen,
+        "two passes": {**chosen, "iterations": 2},
+        "third pass ungated": {**chosen, "network_light_ratio": 0.0},
+        "third pass where ratio >= 1.5": {**chosen, "network_light_ratio": 1.5},
+        "chosen, no refinement": {**chosen, "refine_iterations": 0},
+    }
+    lines = [f"{model} on curved-and-creased held-out shapes (seed {SEED}, {FACES[0]}-{FACES[1]} faces), E_a in degrees", ""]
+    result = compare(_cases(record, _row(record, chosen)), filters)
+    lines += [f"{'mesh':<28} {'noise':<15} {'noisy':>6} {'model':>6} {'best filter':>14} {'margin':>7}"]
+    for r in result["rows"]:
+        lines.append(f"{r['mesh']:<28} {r['noise']:<15} {r['noisy']:>6.2f} {r['model']:>6.2f} "
+                     f"{r['best'] + chr(0x2020):>8} {r['best_E_a']:>5.2f} {r['margin']:>+7.2f}")
+    lines += ["", f"{'group':<40} {'cases':>5} {'model':>6} {'best filter':>11} {'model ahead':>11}"]
+    for name, g in result["groups"].items():
+        lines.append(f"{name:<40} {g['cases']:>5} {g['model']:>6.3f} {g['best_filter']:>11.3f} {g['ahead']:>6} of {g['cases']}")
+    per_filter = {f: [c["filters"][f]["E_a"] for c in filters["cases"] if f in c["filters"]] for f in FILTERS}
+    lines += ["", "oracle filters alone: " + ", ".join(f"{f}{chr(0x2020)} {np.mean(v):.3f}" for f, v in per_filter.items() if v)]
+    lines += ["", f"{'schedule':<40} {'mean':>7} {'geomean':>8} {'passes':>7}"]
+    for label, schedule in variants.items():
+        row = _row(record, schedule)
+        lines.append(f"{label:<40} {np.mean(row['per_case']):>7.3f} {_geomean(row['per_case']):>8.3f} "
+                     f"{row['network_passes']:>7.2f}")
+    best = min(record["settings"], key=lambda r: r["mean_E_a"])
+    lines.append(f"{'best of the grid here: ' + _describe(best['schedule']):<40} {best['mean_E_a']:>7.3f} "
+                 f"{_geomean(best['per_case']):>8.3f} {best['network_passes']:>7.2f}")
+    if merged is not None:
+        lines += ["", f"the zoo's rule on the {len(merged['meshes'])} meshes of --with and on them plus these "
+                      f"{len(record['meshes'])}:"]
+        own = _merge(merged, record)
+        for label, rec in ((f"{len(merged['meshes'])} meshes", merged), (f"{len(own['meshes'])} meshes", own)):
+            pick = _row(rec, choose_schedule(rec))
+            lines.append(f"  {label:<12} picks {_describe(pick['schedule'])} (mean {pick['mean_E_a']:.4f}, "
+                         f"{pick['network_passes']:.2f} passes)")
+    return "\n".join(lines)
+
+
+def _describe(schedule: Mapping[str, Any]) -> str:
+    s = Schedule.from_mapping(schedule)
+    gate = f", 3rd pass at ratio >= {s.network_light_ratio:g}" if s.iterations == 3 and s.network_light_ratio else ""
+    return f"{s.iterations} it{gate}, {s.refine_iterations} steps, facet gate {s.network_facet_angle:g}"
+
+
+def _merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    """Two searches of one grid over different meshes as one (rows both have; means and passes over all cases)."""
+    if [list(n) for n in a["noise"]] != [list(n) for n in b["noise"]]:
+        raise SystemExit("the two searches used different noise settings")
+    rows_b = {json.dumps(r["schedule"], sort_keys=True): r for r in b["settings"]}
+    settings = []
+    for r in a["settings"]:
+        other = rows_b.get(json.dumps(r["schedule"], sort_keys=True))
+        if other is None:
+            continue
+        per_case = list(r["per_case"]) + list(other["per_case"])
+        passes = (r["network_passes"] * len(r["per_case"]) + other["network_passes"] * len(other["per_case"])) / len(per_case)
+        settings.append({"schedule": r["schedule"], "mean_E_a": round(float(np.mean(per_case)), 4),
+                         "per_case": per_case, "network_passes": round(passes, 4)})
+    return {**a, "meshes": list(a["meshes"]) + list(b["meshes"]), "settings": sorted(settings, key=lambda r: r["mean_E_a"])}
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("what", choices=("search", "filters", "table"))
+    parser.add_argument("files", nargs="+", type=Path, help="search/filters: OUT.json; table: SEARCH.json FILTERS.json")
+    parser.add_argument("--range", nargs=2, type=int, default=(0, 6), metavar=("FIRST", "LAST"))
+    parser.add_argument("--model", default=MODEL)
+    parser.add_argument("--with", dest="merged", type=Path, default=None, help="table: a merged search to join")
+    args = parser.parse_args(argv)
+    if args.what == "search":
+        search(args.model, args.files[0], *args.range)
+    elif args.what == "filters":
+        run_filters(creased_shapes(*args.range), TUNING_NOISE, FILTERS, args.files[0])
+    else:
+        if len(args.files) != 2:
+            raise SystemExit("table needs SEARCH.json FILTERS.json")
+        record, filters = (json.loads(p.read_text()) for p in args.files)
+        merged = json.loads(args.merged.read_text()) if args.merged else None
+        print(table(args.model, record, filters, merged))
+
+
+if __name__ == "__main__":
+    main()
