@@ -42,6 +42,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from heldout_filters import FILTERS, compare, run_filters  # noqa: E402
+from selection_criterion import merge  # noqa: E402
 
 from hypermd import zoo  # noqa: E402
 from hypermd.data.synthetic import generate_creased_shape  # noqa: E402
@@ -125,7 +126,7 @@ def table(model: str, record: Mapping[str, Any], filters: Mapping[str, Any], mer
     if merged is not None:
         lines += ["", f"the zoo's rule on the {len(merged['meshes'])} meshes of --with and on them plus these "
                       f"{len(record['meshes'])}:"]
-        own = _merge(merged, record)
+        own = merge([dict(merged), dict(record)])
         for label, rec in ((f"{len(merged['meshes'])} meshes", merged), (f"{len(own['meshes'])} meshes", own)):
             pick = _row(rec, choose_schedule(rec))
             lines.append(f"  {label:<12} picks {_describe(pick['schedule'])} (mean {pick['mean_E_a']:.4f}, "
@@ -137,23 +138,6 @@ def _describe(schedule: Mapping[str, Any]) -> str:
     s = Schedule.from_mapping(schedule)
     gate = f", 3rd pass at ratio >= {s.network_light_ratio:g}" if s.iterations == 3 and s.network_light_ratio else ""
     return f"{s.iterations} it{gate}, {s.refine_iterations} steps, facet gate {s.network_facet_angle:g}"
-
-
-def _merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
-    """Two searches of one grid over different meshes as one (rows both have; means and passes over all cases)."""
-    if [list(n) for n in a["noise"]] != [list(n) for n in b["noise"]]:
-        raise SystemExit("the two searches used different noise settings")
-    rows_b = {json.dumps(r["schedule"], sort_keys=True): r for r in b["settings"]}
-    settings = []
-    for r in a["settings"]:
-        other = rows_b.get(json.dumps(r["schedule"], sort_keys=True))
-        if other is None:
-            continue
-        per_case = list(r["per_case"]) + list(other["per_case"])
-        passes = (r["network_passes"] * len(r["per_case"]) + other["network_passes"] * len(other["per_case"])) / len(per_case)
-        settings.append({"schedule": r["schedule"], "mean_E_a": round(float(np.mean(per_case)), 4),
-                         "per_case": per_case, "network_passes": round(passes, 4)})
-    return {**a, "meshes": list(a["meshes"]) + list(b["meshes"]), "settings": sorted(settings, key=lambda r: r["mean_E_a"])}
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -106,7 +106,8 @@ def where(search: dict[str, Any], items: Sequence[str]) -> dict[str, Any]:
 
 
 def merge(searches: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Searches of one grid and noise list over different meshes, as one search (per-case lists joined in order).
+    """Searches of one grid and noise list over different meshes, as one search (per-case lists joined in order;
+    a setting's network passes, where every search has them, their mean over all cases).
 
     Raises
     ------
@@ -129,7 +130,14 @@ def merge(searches: Sequence[dict[str, Any]]) -> dict[str, Any]:
     rows = []
     for key in common:
         per_case = [e for k in keyed for e in k[key]["per_case"]]
-        rows.append({"schedule": keyed[0][key]["schedule"], "mean_E_a": round(statistics.fmean(per_case), 4), "per_case": per_case})
+        row = {"schedule": keyed[0][key]["schedule"], "mean_E_a": round(statistics.fmean(per_case), 4), "per_case": per_case}
+        # the rule's cost: a row without its network passes would count iterations x views, and so choose among the
+        # facet-gated and early-stopped settings by refinement steps alone
+        if all("network_passes" in k[key] for k in keyed):
+            cases = [len(k[key]["per_case"]) for k in keyed]
+            passes = sum(k[key]["network_passes"] * n for k, n in zip(keyed, cases)) / sum(cases)
+            row["network_passes"] = round(passes, 4)
+        rows.append(row)
     return {**{k: v for k, v in first.items() if k != "seconds"}, "meshes": meshes, "settings": sorted(rows, key=lambda r: r["mean_E_a"])}
 
 

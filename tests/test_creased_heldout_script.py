@@ -51,19 +51,12 @@ def test_table_compares_the_chosen_schedule_with_filters_variants_and_the_merged
     assert "oracle filters alone: bnf\u2020 2.200, taubin\u2020 2.600" in text
     # the rule: on `other` alone the chosen schedule (1.6) wins; with the creased shapes two passes do
     assert "1 meshes     picks 3 it" in text
-    merged = ch._merge(other, record)
+    merged = ch.merge([other, record])
     assert merged["meshes"] == ["cad", "creased_a", "creased_b"]
     two = next(r for r in merged["settings"] if r["schedule"]["iterations"] == 2)
     assert two["mean_E_a"] == pytest.approx(1.8) and len(two["per_case"]) == 3 * len(TUNING_NOISE)
     assert choose_schedule(merged)["iterations"] == 2
     assert "3 meshes     picks 2 it" in text
-
-
-def test_merge_refuses_other_noise(ch):
-    a = {"meshes": ["a"], "noise": [["gaussian", 0.1]], "settings": []}
-    b = {"meshes": ["b"], "noise": [["gaussian", 0.2]], "settings": []}
-    with pytest.raises(SystemExit, match="different noise"):
-        ch._merge(a, b)
 
 
 def test_table_names_a_missing_schedule(ch):

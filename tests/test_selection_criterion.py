@@ -100,6 +100,11 @@ def test_merge_joins_searches_over_other_meshes(sel, tmp_path, capsys):
         sel.merge([parts[0], {**parts[1], "noise": [["gaussian", 0.5]]}])
     with pytest.raises(ValueError, match="different grids"):
         sel.merge([parts[0], {**parts[1], "settings": parts[1]["settings"][:1]}])
+    # network passes (the rule's cost) carry over as their mean over all cases: 4 cases at 2.0 and 2 at 3.5 give 2.5
+    with_passes = [{**part, "settings": [{**r, "network_passes": p} for r in part["settings"]]}
+                   for part, p in zip(parts, (2.0, 3.5))]
+    assert {r["network_passes"] for r in sel.merge(with_passes)["settings"]} == {2.5}
+    assert all("network_passes" not in r for r in sel.merge([with_passes[0], parts[1]])["settings"])
     paths = [tmp_path / "ab.json", tmp_path / "big.json"]
     for p, part in zip(paths, parts):
         p.write_text(json.dumps(part))
