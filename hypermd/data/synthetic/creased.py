@@ -118,7 +118,8 @@ def _grooved(rng: np.random.Generator) -> Recipe:
 
 
 def _cap(height: float, rim: float) -> tuple[float, float]:
-    """(radius, centre offset below the rim plane) of the spherical cap of ``height`` over a rim of radius ``rim``."""
+    """(sphere radius, distance from the rim plane to the sphere's centre on the side away from the bulge) of the
+    spherical cap of ``height`` over a rim of radius ``rim`` (the distance is >= 0 while ``height <= rim``)."""
     radius = (rim * rim + height * height) / (2 * height)
     return radius, radius - height
 
