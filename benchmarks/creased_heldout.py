@@ -42,7 +42,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from heldout_filters import FILTERS, compare, run_filters  # noqa: E402
-from selection_criterion import merge  # noqa: E402
+from selection_criterion import CREASED_FACES, merge  # noqa: E402
 
 from hypermd import zoo  # noqa: E402
 from hypermd.data.synthetic import generate_creased_shape  # noqa: E402
@@ -50,7 +50,7 @@ from hypermd.inference import LearnedDenoiser, Schedule  # noqa: E402
 from hypermd.tune import TUNING_NOISE, choose_schedule, schedule_search  # noqa: E402
 
 #: The creased shapes' generator seed and face range.
-SEED, FACES = 1, (2500, 7500)
+SEED, FACES = 1, CREASED_FACES
 MODEL = "hyper_md.wide_mid_p125_cascade"
 #: runs/iter3_gate/search_light.py's grid (network_light_iterations 2, iterations 2 and 3).
 GRID = {

@@ -24,7 +24,8 @@ The full search (every setting's per-case E_a) goes to ``--out``, so other rules
 Other grids and meshes: ``--grid FIELD=V1,V2 ...`` searches that grid instead (as ``publish --retune --grid``; e.g.
 ``network_light_ratio=0,1,1.5,2`` for the network's early stop), ``--meshes`` keeps some held-out meshes (e.g.
 nefertiti alone in a second process), ``--fresh N`` adds N procedural shapes of a generator seed no zoo run trained
-on, ``--merge A B ...`` analyses searches of the same grid over different meshes together, and ``--where
+on, ``--creased N`` N curved-and-creased shapes of that seed (``benchmarks/creased_heldout.py``'s: no training run
+draws them at all), ``--merge A B ...`` analyses searches of the same grid over different meshes together, and ``--where
 FIELD=VALUE`` analyses only the settings with that value (``network_light_ratio=0``: the same search without the
 early stop, for the comparison).
 """
@@ -47,6 +48,9 @@ from hypermd import zoo  # noqa: E402
 from hypermd.publish import parse_grid, validation_meshes  # noqa: E402
 from hypermd.inference import Schedule  # noqa: E402
 from hypermd.tune import choose_schedule, schedule_search, search_of_meshes  # noqa: E402
+
+#: The face range of ``--creased`` shapes (as benchmarks/creased_heldout.py's: most of their facets in the curved class).
+CREASED_FACES = (2500, 7500)
 
 
 def geometric(values: Sequence[float]) -> float:
@@ -178,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fresh", type=int, default=0, metavar="N", help="also N procedural shapes of generator seed --fresh-seed")
     parser.add_argument("--fresh-seed", type=int, default=1, help="a generator seed the model's data did not use")
     parser.add_argument("--fresh-max-faces", type=int, default=15000)
+    parser.add_argument("--creased", type=int, default=0, metavar="N",
+                        help="also N curved-and-creased shapes of generator seed --fresh-seed (2500-7500 faces)")
     parser.add_argument(
         "--where", nargs="+", metavar="FIELD=VALUE", default=[],
         help="analyse only the settings with these values (e.g. network_light_ratio=0: the search without the early stop)",
@@ -186,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if sum(x is not None for x in (args.model, args.search, args.merge)) != 1:
         parser.error("give a zoo MODEL to search, or --search FILE or --merge FILES to analyse")
-    searching = {"--iterations": args.iterations != parser.get_default("iterations"), "--grid": args.grid, "--meshes": args.meshes, "--fresh": args.fresh}
+    searching = {"--iterations": args.iterations != parser.get_default("iterations"), "--grid": args.grid, "--meshes": args.meshes, "--fresh": args.fresh,
+                 "--creased": args.creased}
     given = [k for k, v in searching.items() if v]
     if args.model is None and given:
         parser.error(f"{', '.join(given)} set what is searched; a saved search has its own")
@@ -204,6 +211,10 @@ def main(argv: list[str] | None = None) -> int:
             from hypermd.publish import procedural_shapes
 
             meshes += procedural_shapes(args.fresh_seed, args.fresh, args.fresh_max_faces)
+        if args.creased:
+            from hypermd.data.synthetic import generate_creased_shape
+
+            meshes += [generate_creased_shape(i, args.fresh_seed, *CREASED_FACES) for i in range(args.creased)]
         if not meshes:
             parser.error(f"--meshes {args.meshes}: none of them is held out for {args.model}")
         grid = {"grid": parse_grid(args.grid)} if args.grid else {}

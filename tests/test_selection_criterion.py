@@ -134,3 +134,14 @@ def test_where_keeps_the_settings_with_the_given_values(sel, tmp_path, capsys):
     with pytest.raises(SystemExit):
         sel.main(["--search", str(path), "--where", "network_light_ratio=2"])
     assert "no setting of the search has these values" in capsys.readouterr().err
+
+
+def test_creased_shapes_are_searched_not_analysed(sel, tmp_path, capsys):
+    """``--creased N`` adds shapes to a search it runs; with a saved search it is refused, as --fresh is."""
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(_search()))
+    with pytest.raises(SystemExit):
+        sel.main(["--search", str(path), "--creased", "2"])
+    assert "--creased set what is searched; a saved search has its own" in capsys.readouterr().err
+    assert sel.CREASED_FACES == (2500, 7500)
+
