@@ -76,6 +76,12 @@ EXTRA: dict[str, list[tuple[str, str]]] = {
     "hyper_md.wide_mid_copies2": [("control, seed 1", "gcn_denoiser_head_retrained.wide_mid_copies2_seed1")],
     # Table 3's head ablations on the default's N_D (zoo/train_zoo_wide_mid_p125_ablation.sh): N_M without one of
     # its angles, the candidates without one of their two levels of grouping.
+    # At the default's own head data (all 3.83M features; FULL=1 bash zoo/train_zoo_wide_mid_p125_ablation.sh): the two
+    # one-stage ablations (the candidates alone, N_M alone); the angle ablations are the 300k group's.
+    "hyper_md.wide_mid_p125": [
+        ("w/o coarse", "hyper_md_no_coarse.wide_mid_p125"),
+        ("w/o fine", "hyper_md_no_fine.wide_mid_p125"),
+    ],
     "hyper_md.wide_mid_p125_300k": [
         ("w/o alpha^n", "hyper_md_no_alpha_n.wide_mid_p125_300k"),
         ("w/o alpha^g", "hyper_md_no_alpha_g.wide_mid_p125_300k"),

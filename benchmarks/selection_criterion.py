@@ -88,6 +88,8 @@ def _short(schedule: dict[str, Any]) -> str:
         f"{schedule['iterations']} it, {schedule['refine_iterations']} steps, sigma_r {schedule['refine_sigma_r']:g}, "
         f"flat {schedule['refine_flat_angle']:g}, light {schedule['refine_light_ratio']:g}"
     )
+    if schedule.get("refine_light_ratio"):
+        text += f" ({schedule.get('refine_light_iterations', Schedule().refine_light_iterations)} steps)"
     if schedule.get("network_light_ratio"):
         text += f", network light {schedule['network_light_ratio']:g} after {schedule.get('network_light_iterations', 1)}"
     if schedule.get("network_facet_angle"):
