@@ -1,0 +1,11 @@
+- experiment=zoo_wide_mid
+- model=hyper_md_no_coarse
+- data.noise.copies=3
+- stage=[3]
+- init_from=runs/curve/mid_cont8_p125/stage1/final.ckpt
+- features.max_patches=null
+- threads=1
+- stages.stage2.loss=distance
+- stages.stage2.loss_power=1.25
+- stages.stage3.loss=distance
+- stages.stage3.loss_power=1.25
