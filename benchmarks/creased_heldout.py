@@ -42,25 +42,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from heldout_filters import FILTERS, compare, run_filters  # noqa: E402
+from heldout_filters import table as filter_table  # noqa: E402
 from selection_criterion import CREASED_FACES, merge  # noqa: E402
 
 from hypermd import zoo  # noqa: E402
 from hypermd.data.synthetic import generate_creased_shape  # noqa: E402
 from hypermd.inference import LearnedDenoiser, Schedule  # noqa: E402
-from hypermd.tune import TUNING_NOISE, choose_schedule, schedule_search  # noqa: E402
+from hypermd.tune import GATE_GRID, TUNING_NOISE, choose_schedule, schedule_search  # noqa: E402
 
 #: The creased shapes' generator seed and face range.
 SEED, FACES = 1, CREASED_FACES
 MODEL = "hyper_md.wide_mid_p125_cascade"
-#: runs/iter3_gate/search_light.py's grid (network_light_iterations 2, iterations 2 and 3).
-GRID = {
-    "refine_iterations": (0, 8, 16),
-    "refine_sigma_r": (0.1,),
-    "refine_flat_angle": (5.0,),
-    "refine_light_ratio": (0.0, 2.75),
-    "network_facet_angle": (6.0, 8.0, 12.0),
-    "network_light_ratio": (0.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0),
-}
+#: The grid the default's third-pass gate was searched on (network_light_iterations 2, iterations 2 and 3).
+GRID = GATE_GRID
 
 
 def creased_shapes(first: int = 0, last: int = 6) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -104,15 +98,8 @@ def table(model: str, record: Mapping[str, Any], filters: Mapping[str, Any], mer
         "third pass where ratio >= 1.5": {**chosen, "network_light_ratio": 1.5},
         "chosen, no refinement": {**chosen, "refine_iterations": 0},
     }
-    lines = [f"{model} on curved-and-creased held-out shapes (seed {SEED}, {FACES[0]}-{FACES[1]} faces), E_a in degrees", ""]
     result = compare(_cases(record, _row(record, chosen)), filters)
-    lines += [f"{'mesh':<28} {'noise':<15} {'noisy':>6} {'model':>6} {'best filter':>14} {'margin':>7}"]
-    for r in result["rows"]:
-        lines.append(f"{r['mesh']:<28} {r['noise']:<15} {r['noisy']:>6.2f} {r['model']:>6.2f} "
-                     f"{r['best'] + chr(0x2020):>8} {r['best_E_a']:>5.2f} {r['margin']:>+7.2f}")
-    lines += ["", f"{'group':<40} {'cases':>5} {'model':>6} {'best filter':>11} {'model ahead':>11}"]
-    for name, g in result["groups"].items():
-        lines.append(f"{name:<40} {g['cases']:>5} {g['model']:>6.3f} {g['best_filter']:>11.3f} {g['ahead']:>6} of {g['cases']}")
+    lines = [filter_table(result, model, f"curved-and-creased held-out shapes (seed {SEED}, {FACES[0]}-{FACES[1]} faces)")]
     per_filter = {f: [c["filters"][f]["E_a"] for c in filters["cases"] if f in c["filters"]] for f in FILTERS}
     lines += ["", "oracle filters alone: " + ", ".join(f"{f}{chr(0x2020)} {np.mean(v):.3f}" for f, v in per_filter.items() if v)]
     lines += ["", f"{'schedule':<40} {'mean':>7} {'geomean':>8} {'passes':>7}"]

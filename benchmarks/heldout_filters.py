@@ -150,15 +150,18 @@ def compare(model: Mapping[Case, float], record: Mapping[str, Any]) -> dict[str,
     return {"rows": rows, "groups": groups}
 
 
-def table(result: Mapping[str, Any], model: str) -> str:
-    lines = [f"{model} against the oracle-tuned filters (dagger) on the held-out training cases, E_a in degrees",
-             "", f"{'mesh':<24} {'shape':<8} {'noise':<15} {'noisy':>6} {'model':>6} {'best filter':>14} {'margin':>7}"]
+def table(result: Mapping[str, Any], model: str, where: str = "the held-out training cases") -> str:
+    """Per case the model against the best filter, then the groups; the mesh column fits the longest name."""
+    wide = max([24, *(len(r["mesh"]) for r in result["rows"])])
+    lines = [f"{model} against the oracle-tuned filters (dagger) on {where}, E_a in degrees",
+             "", f"{'mesh':<{wide}} {'shape':<8} {'noise':<15} {'noisy':>6} {'model':>6} {'best filter':>14} {'margin':>7}"]
     for r in result["rows"]:
-        lines.append(f"{r['mesh']:<24} {r['shape']:<8} {r['noise']:<15} {r['noisy']:>6.2f} {r['model']:>6.2f} "
+        lines.append(f"{r['mesh']:<{wide}} {r['shape']:<8} {r['noise']:<15} {r['noisy']:>6.2f} {r['model']:>6.2f} "
                      f"{r['best'] + chr(0x2020):>8} {r['best_E_a']:>5.2f} {r['margin']:>+7.2f}")
-    lines += ["", f"{'group':<34} {'cases':>5} {'model':>6} {'best filter':>11} {'model ahead':>11}"]
+    lines += ["", f"{'group':<{wide + 10}} {'cases':>5} {'model':>6} {'best filter':>11} {'model ahead':>11}"]
     for name, g in result["groups"].items():
-        lines.append(f"{name:<34} {g['cases']:>5} {g['model']:>6.3f} {g['best_filter']:>11.3f} {g['ahead']:>6} of {g['cases']}")
+        lines.append(f"{name:<{wide + 10}} {g['cases']:>5} {g['model']:>6.3f} {g['best_filter']:>11.3f} "
+                     f"{g['ahead']:>6} of {g['cases']}")
     return "\n".join(lines)
 
 

@@ -58,6 +58,19 @@ REFINE_GRID = {
     "refine_light_ratio": (0.0, 2.75),
 }
 
+#: The grid of the default's third-pass gate search (at iterations 2 and 3 with ``network_light_iterations`` 2:
+#: refinement steps x light gate x the facet gate of the later passes x the noise ratio from which the third pass runs;
+#: ``runs/iter3_gate/search_light.py``, ``benchmarks/creased_heldout.py``, docs/speed.md). Searches of it on different
+#: meshes merge (``benchmarks/selection_criterion.py --merge``).
+GATE_GRID = {
+    "refine_iterations": (0, 8, 16),
+    "refine_sigma_r": (0.1,),
+    "refine_flat_angle": (5.0,),
+    "refine_light_ratio": (0.0, 2.75),
+    "network_facet_angle": (6.0, 8.0, 12.0),
+    "network_light_ratio": (0.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0),
+}
+
 #: The schedule fields :func:`schedule_search` varies: the refinement settings and the network's early stop
 #: (``network_light_ratio``: a gated case takes the result at ``network_light_iterations``, the model's or the grid's),
 #: on one network run per case, and the patch views and the facet gate (``network_facet_angle``), on one network run per case,

@@ -19,17 +19,10 @@ import sys
 from hypermd import zoo
 from hypermd.inference import LearnedDenoiser
 from hypermd.publish import procedural_shapes, validation_meshes
-from hypermd.tune import schedule_search
+from hypermd.tune import GATE_GRID, schedule_search
 
 MODEL = os.environ.get("MODEL", "hyper_md.wide_mid_fresh7_cascade")
-GRID = {
-    "refine_iterations": (0, 8, 16),
-    "refine_sigma_r": (0.1,),
-    "refine_flat_angle": (5.0,),
-    "refine_light_ratio": (0.0, 2.75),
-    "network_facet_angle": (6.0, 8.0, 12.0),
-    "network_light_ratio": (0.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0),
-}
+GRID = GATE_GRID  # (0, 8, 16) steps x light 0 / 2.75 x facet gate 6 / 8 / 12 x third pass from ratio 0-6
 
 entry = zoo.entries()[MODEL]
 stored = zoo.resolve(MODEL)
