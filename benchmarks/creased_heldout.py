@@ -41,13 +41,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from heldout_filters import FILTERS, compare, run_filters  # noqa: E402
+from heldout_filters import FILTERS, compare, row_cases, run_filters, schedule_row  # noqa: E402
 from heldout_filters import table as filter_table  # noqa: E402
-from selection_criterion import CREASED_FACES, merge  # noqa: E402
+from selection_criterion import geometric, merge, short_name  # noqa: E402
 
 from hypermd import zoo  # noqa: E402
-from hypermd.data.synthetic import generate_creased_shape  # noqa: E402
-from hypermd.inference import LearnedDenoiser, Schedule  # noqa: E402
+from hypermd.inference import LearnedDenoiser  # noqa: E402
+from hypermd.publish import CREASED_FACES, creased_shapes  # noqa: E402
 from hypermd.tune import GATE_GRID, TUNING_NOISE, choose_schedule, schedule_search  # noqa: E402
 
 #: The creased shapes' generator seed and face range.
@@ -57,14 +57,10 @@ MODEL = "hyper_md.wide_mid_p125_cascade"
 GRID = GATE_GRID
 
 
-def creased_shapes(first: int = 0, last: int = 6) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    return [generate_creased_shape(i, SEED, *FACES) for i in range(first, last)]
-
-
 def search(model: str, out: Path, first: int, last: int) -> None:
     stored = zoo.resolve(model)
     runner = LearnedDenoiser(stored.net, {**stored.defaults, "network_light_iterations": 2}, stored.label, stored.cascade)
-    record = schedule_search(runner, creased_shapes(first, last), iterations=(2, 3), grid=GRID, progress=True)
+    record = schedule_search(runner, creased_shapes(SEED, last - first, first), iterations=(2, 3), grid=GRID, progress=True)
     record.update(model=model, sha256=zoo.entries()[model].sha256,
                   how=f"benchmarks/creased_heldout.py search: creased shapes {first}..{last - 1} of seed {SEED}, "
                       f"{FACES[0]}-{FACES[1]} faces, network_light_iterations 2, grid {GRID}, iterations (2, 3)")
@@ -73,58 +69,42 @@ def search(model: str, out: Path, first: int, last: int) -> None:
 
 
 def _row(record: Mapping[str, Any], schedule: Mapping[str, Any]) -> Mapping[str, Any]:
-    wanted = Schedule.from_mapping(schedule)
-    rows = [r for r in record["settings"] if Schedule.from_mapping(r["schedule"]) == wanted]
-    if not rows:
+    row = schedule_row(record, schedule)
+    if row is None:
         raise SystemExit(f"no row of the search has the schedule {dict(schedule)}")
-    return rows[0]
-
-
-def _cases(record: Mapping[str, Any], row: Mapping[str, Any]) -> dict[tuple[str, str, float], float]:
-    keys = [(m, k, round(float(level), 6)) for m in record["meshes"] for k, level in record["noise"]]
-    return dict(zip(keys, (float(e) for e in row["per_case"])))
-
-
-def _geomean(values: Sequence[float]) -> float:
-    return float(np.exp(np.mean(np.log(values))))
+    return row
 
 
 def table(model: str, record: Mapping[str, Any], filters: Mapping[str, Any], merged: Mapping[str, Any] | None) -> str:
     chosen = dict(zoo.entries()[model].metrics["schedule_validation"]["chosen"])
     variants = {
-        "chosen (3rd pass where ratio >= 4)": chosen,
+        "the stored schedule": chosen,
         "two passes": {**chosen, "iterations": 2},
         "third pass ungated": {**chosen, "network_light_ratio": 0.0},
         "third pass where ratio >= 1.5": {**chosen, "network_light_ratio": 1.5},
         "chosen, no refinement": {**chosen, "refine_iterations": 0},
     }
-    result = compare(_cases(record, _row(record, chosen)), filters)
+    result = compare(row_cases(record, _row(record, chosen)), filters)
     lines = [filter_table(result, model, f"curved-and-creased held-out shapes (seed {SEED}, {FACES[0]}-{FACES[1]} faces)")]
     per_filter = {f: [c["filters"][f]["E_a"] for c in filters["cases"] if f in c["filters"]] for f in FILTERS}
     lines += ["", "oracle filters alone: " + ", ".join(f"{f}{chr(0x2020)} {np.mean(v):.3f}" for f, v in per_filter.items() if v)]
-    lines += ["", f"{'schedule':<40} {'mean':>7} {'geomean':>8} {'passes':>7}"]
+    lines += ["", f"the stored schedule: {short_name(chosen)}", "", f"{'schedule':<40} {'mean':>7} {'geomean':>8} {'passes':>7}"]
     for label, schedule in variants.items():
         row = _row(record, schedule)
-        lines.append(f"{label:<40} {np.mean(row['per_case']):>7.3f} {_geomean(row['per_case']):>8.3f} "
+        lines.append(f"{label:<40} {np.mean(row['per_case']):>7.3f} {geometric(row['per_case']):>8.3f} "
                      f"{row['network_passes']:>7.2f}")
     best = min(record["settings"], key=lambda r: r["mean_E_a"])
-    lines.append(f"{'best of the grid here: ' + _describe(best['schedule']):<40} {best['mean_E_a']:>7.3f} "
-                 f"{_geomean(best['per_case']):>8.3f} {best['network_passes']:>7.2f}")
+    lines.append(f"{'best of the grid here':<40} {best['mean_E_a']:>7.3f} {geometric(best['per_case']):>8.3f} "
+                 f"{best['network_passes']:>7.2f}  ({short_name(best['schedule'])})")
     if merged is not None:
         lines += ["", f"the zoo's rule on the {len(merged['meshes'])} meshes of --with and on them plus these "
                       f"{len(record['meshes'])}:"]
         own = merge([dict(merged), dict(record)])
         for label, rec in ((f"{len(merged['meshes'])} meshes", merged), (f"{len(own['meshes'])} meshes", own)):
             pick = _row(rec, choose_schedule(rec))
-            lines.append(f"  {label:<12} picks {_describe(pick['schedule'])} (mean {pick['mean_E_a']:.4f}, "
+            lines.append(f"  {label:<12} picks {short_name(pick['schedule'])} (mean {pick['mean_E_a']:.4f}, "
                          f"{pick['network_passes']:.2f} passes)")
     return "\n".join(lines)
-
-
-def _describe(schedule: Mapping[str, Any]) -> str:
-    s = Schedule.from_mapping(schedule)
-    gate = f", 3rd pass at ratio >= {s.network_light_ratio:g}" if s.iterations == 3 and s.network_light_ratio else ""
-    return f"{s.iterations} it{gate}, {s.refine_iterations} steps, facet gate {s.network_facet_angle:g}"
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -138,7 +118,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.what == "search":
         search(args.model, args.files[0], *args.range)
     elif args.what == "filters":
-        run_filters(creased_shapes(*args.range), TUNING_NOISE, FILTERS, args.files[0])
+        run_filters(creased_shapes(SEED, args.range[1] - args.range[0], args.range[0]), TUNING_NOISE, FILTERS, args.files[0])
     else:
         if len(args.files) != 2:
             raise SystemExit("table needs SEARCH.json FILTERS.json")

@@ -67,19 +67,32 @@ def search_record(entry: zoo.ZooEntry, zoo_dir: Path | None = None) -> tuple[Pat
     return path, json.loads(path.read_text())
 
 
+def schedule_row(record: Mapping[str, Any], schedule: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The row of a schedule-search record with ``schedule`` (compared as :class:`Schedule`s: a field a row lacks
+    reads as the default), or None."""
+    wanted = Schedule.from_mapping(schedule)
+    return next((row for row in record["settings"] if Schedule.from_mapping(row["schedule"]) == wanted), None)
+
+
+def row_cases(record: Mapping[str, Any], row: Mapping[str, Any], where: object = "the search") -> dict[Case, float]:
+    """A row's E_a per case (mesh-major, as :func:`hypermd.tune.noisy_cases` builds them); ``where`` names the
+    record in the error of a row that does not fit it."""
+    cases = [_key(mesh, kind, level) for mesh in record["meshes"] for kind, level in record["noise"]]
+    per_case = row["per_case"]
+    if len(per_case) != len(cases):
+        raise SystemExit(f"{where}: {len(per_case)} per-case results for {len(cases)} cases")
+    return dict(zip(cases, (float(e) for e in per_case)))
+
+
 def model_cases(entry: zoo.ZooEntry, zoo_dir: Path | None = None, search: tuple[Path, dict[str, Any]] | None = None) -> dict[Case, float]:
     """The model's E_a per held-out case under its chosen schedule, from its schedule-search record (``search``:
     :func:`search_record`'s answer, when the caller has read it already)."""
     path, record = search or search_record(entry, zoo_dir)
-    chosen = Schedule.from_mapping(entry.metrics["schedule_validation"]["chosen"])
-    rows = [row for row in record["settings"] if Schedule.from_mapping(row["schedule"]) == chosen]
-    if not rows:
-        raise SystemExit(f"{path}: no row has {entry.name}'s chosen schedule {entry.metrics['schedule_validation']['chosen']}")
-    cases = [_key(mesh, kind, level) for mesh in record["meshes"] for kind, level in record["noise"]]
-    per_case = rows[0]["per_case"]
-    if len(per_case) != len(cases):
-        raise SystemExit(f"{path}: {len(per_case)} per-case results for {len(cases)} cases")
-    return dict(zip(cases, (float(e) for e in per_case)))
+    chosen = entry.metrics["schedule_validation"]["chosen"]
+    row = schedule_row(record, chosen)
+    if row is None:
+        raise SystemExit(f"{path}: no row has {entry.name}'s chosen schedule {chosen}")
+    return row_cases(record, row, path)
 
 
 def run_filters(

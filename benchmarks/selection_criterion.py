@@ -45,12 +45,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from hypermd import zoo  # noqa: E402
-from hypermd.publish import parse_grid, validation_meshes  # noqa: E402
+from hypermd.publish import creased_shapes, parse_grid, procedural_shapes, validation_meshes  # noqa: E402
 from hypermd.inference import Schedule  # noqa: E402
 from hypermd.tune import choose_schedule, schedule_search, search_of_meshes  # noqa: E402
-
-#: The face range of ``--creased`` shapes (as benchmarks/creased_heldout.py's: most of their facets in the curved class).
-CREASED_FACES = (2500, 7500)
 
 
 def geometric(values: Sequence[float]) -> float:
@@ -83,7 +80,9 @@ def leave_one_mesh_out(search: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _short(schedule: dict[str, Any]) -> str:
+def short_name(schedule: dict[str, Any]) -> str:
+    """One line naming a searched setting: network passes, refinement steps and its settings, the light gate (and its
+    step count where it is on), the network's early stop and the facet gate where they are on."""
     text = (
         f"{schedule['iterations']} it, {schedule['refine_iterations']} steps, sigma_r {schedule['refine_sigma_r']:g}, "
         f"flat {schedule['refine_flat_angle']:g}, light {schedule['refine_light_ratio']:g}"
@@ -153,7 +152,7 @@ def report(search: dict[str, Any]) -> str:
     for name, aggregate in CRITERIA.items():
         row = choose(rows, lambda r, f=aggregate: f(r["per_case"]))
         others = ", ".join(f"{o} {f(row['per_case']):.4f}" for o, f in CRITERIA.items())
-        lines.append(f"chosen by {name:8s}: {_short(row['schedule'])}  ({others})")
+        lines.append(f"chosen by {name:8s}: {short_name(row['schedule'])}  ({others})")
     lines.append("")
     lines.append("leave one held-out mesh out (setting chosen on the other meshes, E_a on the left-out one):")
     lomo = leave_one_mesh_out(search)
@@ -167,7 +166,7 @@ def report(search: dict[str, Any]) -> str:
     lines.append("")
     for name in CRITERIA:
         for mesh in search["meshes"]:
-            lines.append(f"{name} without {mesh}: {_short(lomo[name]['per_mesh'][mesh]['schedule'])}")
+            lines.append(f"{name} without {mesh}: {short_name(lomo[name]['per_mesh'][mesh]['schedule'])}")
     return "\n".join(lines)
 
 
@@ -210,13 +209,9 @@ def main(argv: list[str] | None = None) -> int:
         entry = zoo.entries()[args.model]
         meshes = [m for m in validation_meshes(entry.config) if args.meshes is None or m[0] in args.meshes]
         if args.fresh:
-            from hypermd.publish import procedural_shapes
-
             meshes += procedural_shapes(args.fresh_seed, args.fresh, args.fresh_max_faces)
         if args.creased:
-            from hypermd.data.synthetic import generate_creased_shape
-
-            meshes += [generate_creased_shape(i, args.fresh_seed, *CREASED_FACES) for i in range(args.creased)]
+            meshes += creased_shapes(args.fresh_seed, args.creased)
         if not meshes:
             parser.error(f"--meshes {args.meshes}: none of them is held out for {args.model}")
         grid = {"grid": parse_grid(args.grid)} if args.grid else {}
@@ -229,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     text = None
     if len(search["meshes"]) < 2:  # a part of a search, merged later (--merge): nothing to leave out
         best = search["settings"][0]
-        print(f"{search['meshes'][0]}: mean E_a of the best setting {best['mean_E_a']:.4f} ({_short(best['schedule'])})")
+        print(f"{search['meshes'][0]}: mean E_a of the best setting {best['mean_E_a']:.4f} ({short_name(best['schedule'])})")
     else:
         if args.where:
             search = where(search, args.where)

@@ -117,6 +117,20 @@ def procedural_shapes(seed: int, count: int, max_faces: int = 15000) -> list[tup
     return [(shape.name, shape.vertices, shape.faces) for shape in map(source.load, range(len(source)))]
 
 
+#: The face range of :func:`creased_shapes`: most of a ball's facets bend 5-20 degrees within their 1-ring there (at
+#: 5000-15000 the same balls are mostly flat by that measure; benchmarks/error_classes.py's classes).
+CREASED_FACES = (2500, 7500)
+
+
+def creased_shapes(seed: int, count: int, first: int = 0) -> list[tuple[str, Any, Any]]:
+    """Curved-and-creased held-out shapes ``first .. first + count - 1`` of generator ``seed``
+    (:func:`hypermd.data.synthetic.generate_creased_shape`, :data:`CREASED_FACES` faces): (name, vertices, faces).
+    No training run draws these families at all."""
+    from hypermd.data.synthetic import generate_creased_shape
+
+    return [generate_creased_shape(i, seed, *CREASED_FACES) for i in range(first, first + count)]
+
+
 def _synthetic_seeds(node: Any) -> set[int]:
     """The generator seeds of every ``SyntheticSource`` in a plain data-source config."""
     seeds: set[int] = set()

@@ -47,7 +47,7 @@ def test_table_compares_the_chosen_schedule_with_filters_variants_and_the_merged
     assert "all" in text and "4 of 8" in text
     lines = {line.split("  ")[0].strip(): line for line in text.splitlines()}
     assert lines["two passes"].split()[-3:] == ["1.800", "1.800", "2.00"]
-    assert lines["chosen (3rd pass where ratio >= 4)"].split()[-3:] == ["2.000", "2.000", "2.50"]
+    assert lines["the stored schedule"].split()[-3:] == ["2.000", "2.000", "2.50"]
     assert "oracle filters alone: bnf\u2020 2.200, taubin\u2020 2.600" in text
     # the rule: on `other` alone the chosen schedule (1.6) wins; with the creased shapes two passes do
     assert "1 meshes     picks 3 it" in text
@@ -67,9 +67,10 @@ def test_table_names_a_missing_schedule(ch):
 
 def test_creased_shapes_are_the_generators(ch):
     from hypermd.data.synthetic import generate_creased_shape
+    from hypermd.publish import CREASED_FACES, creased_shapes
 
-    shapes = ch.creased_shapes(1, 2)
-    name, v, f = generate_creased_shape(1, ch.SEED, *ch.FACES)
+    shapes = creased_shapes(ch.SEED, 1, first=1)
+    name, v, f = generate_creased_shape(1, ch.SEED, *CREASED_FACES)
     assert [s[0] for s in shapes] == [name] and np.array_equal(shapes[0][1], v)
-    assert ch.FACES[0] <= len(f) <= ch.FACES[1]
+    assert CREASED_FACES[0] <= len(f) <= CREASED_FACES[1] and ch.FACES == CREASED_FACES
     json.dumps(ch.GRID)  # the grid is recorded in the search's `how`

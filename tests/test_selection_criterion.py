@@ -113,14 +113,14 @@ def test_merge_joins_searches_over_other_meshes(sel, tmp_path, capsys):
 
 
 def test_short_names_the_network_early_stop_and_the_facet_gate(sel):
-    assert sel._short(_schedule(16)) == "2 it, 16 steps, sigma_r 0.1, flat 5, light 0"
-    assert sel._short({**_schedule(16), "network_light_ratio": 1.5}).endswith(", network light 1.5 after 1")
+    assert sel.short_name(_schedule(16)) == "2 it, 16 steps, sigma_r 0.1, flat 5, light 0"
+    assert sel.short_name({**_schedule(16), "network_light_ratio": 1.5}).endswith(", network light 1.5 after 1")
     gated = {**_schedule(16), "iterations": 3, "network_light_ratio": 4.0, "network_light_iterations": 2, "network_facet_angle": 12.0}
-    assert sel._short(gated) == "3 it, 16 steps, sigma_r 0.1, flat 5, light 0, network light 4 after 2, facet gate 12"
+    assert sel.short_name(gated) == "3 it, 16 steps, sigma_r 0.1, flat 5, light 0, network light 4 after 2, facet gate 12"
     light = {**_schedule(16), "refine_light_ratio": 2.75, "refine_light_iterations": 4}
-    assert sel._short(light) == "2 it, 16 steps, sigma_r 0.1, flat 5, light 2.75 (4 steps)"
+    assert sel.short_name(light) == "2 it, 16 steps, sigma_r 0.1, flat 5, light 2.75 (4 steps)"
     old = {k: v for k, v in light.items() if k != "refine_light_iterations"}  # a search saved before the field
-    assert sel._short(old).endswith("light 2.75 (2 steps)")
+    assert sel.short_name(old).endswith("light 2.75 (2 steps)")
 
 
 def test_where_keeps_the_settings_with_the_given_values(sel, tmp_path, capsys):
@@ -147,5 +147,4 @@ def test_creased_shapes_are_searched_not_analysed(sel, tmp_path, capsys):
     with pytest.raises(SystemExit):
         sel.main(["--search", str(path), "--creased", "2"])
     assert "--creased set what is searched; a saved search has its own" in capsys.readouterr().err
-    assert sel.CREASED_FACES == (2500, 7500)
 

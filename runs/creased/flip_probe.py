@@ -14,7 +14,8 @@ import json, sys
 import numpy as np
 sys.path.insert(0, "benchmarks"); sys.path.insert(0, ".")
 import trimesh
-from creased_heldout import creased_shapes, MODEL
+from creased_heldout import MODEL, SEED
+from hypermd.publish import creased_shapes
 from heldout_filters import run_filters
 from hypermd import zoo
 from hypermd.inference import LearnedDenoiser
@@ -60,7 +61,7 @@ def flip(v, f, rng, share=0.5, max_dihedral=8.0, min_angle=12.0):
 
 rng = np.random.default_rng(7)
 meshes = []
-for name, v, f in creased_shapes(0, 6):
+for name, v, f in creased_shapes(SEED, 6):
     g = flip(v, f, rng)
     meshes.append((name + "_flipped", v, g))
     e = trimesh.Trimesh(v, g, process=False).edges_unique_length
