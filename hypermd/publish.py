@@ -52,7 +52,7 @@ from .evaluation.testsets import load_cases, testset_entries
 from .export import read_model_file, write_model_file
 from .inference import Schedule, default_batch_size, pick_device
 from .metrics import mesh_errors
-from .tune import SEARCHED_FIELDS, choose_iterations, choose_schedule, iteration_curve, schedule_search, search_of_meshes
+from .tune import SEARCHED_FIELDS, choose_iterations, choose_schedule, iteration_curve, measure_schedule, schedule_search, search_of_meshes
 
 
 def measure(net: Any, test_dir: Path) -> dict[str, Any]:
@@ -255,9 +255,7 @@ def retune(
         # denoise runs it after the update) becomes the net's defaults, so the search runs exactly it;
         # its network alone comes with it at no extra network cost.
         chosen = Schedule.from_mapping(entry.denoise, **Schedule.stored(zoo.entries(root)[schedule_from].denoise)).asdict()
-        net.denoise_defaults = {**net.denoise_defaults, **chosen}
-        steps = tuple(sorted({0, int(chosen["refine_iterations"])}))
-        search = schedule_search(net, meshes, iterations=[int(chosen["iterations"])], grid={"refine_iterations": steps}, progress=progress)
+        search = measure_schedule(net, meshes, chosen, progress=progress)
         how = f"taken from {schedule_from}; measured on this model's held-out training meshes"
     elif saved is not None:
         search = restrict_search(json.loads(Path(saved).read_text()), [m[0] for m in meshes], entry.sha256, saved)

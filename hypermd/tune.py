@@ -288,6 +288,26 @@ def schedule_search(
     }
 
 
+def measure_schedule(
+    net: Any,
+    meshes: Sequence[tuple[str, np.ndarray, np.ndarray]],
+    schedule: Mapping[str, Any],
+    noise: Sequence[tuple[str, float]] = TUNING_NOISE,
+    seed: int = 1234,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """E_a of one full ``schedule`` (every :class:`~hypermd.inference.Schedule` field) on every noisy case, and of its
+    network alone (the row with ``refine_iterations`` 0): a :func:`schedule_search` record of those two rows.
+
+    ``net`` (a loaded zoo model, :func:`hypermd.zoo.load`) takes ``schedule`` as its denoise defaults, so the
+    search runs exactly it; one network run per case gives both rows.
+    """
+    net.denoise_defaults = {**net.denoise_defaults, **schedule}
+    steps = tuple(sorted({0, int(schedule["refine_iterations"])}))
+    return schedule_search(net, meshes, iterations=[int(schedule["iterations"])], grid={"refine_iterations": steps},
+                           noise=noise, seed=seed, progress=progress)
+
+
 def search_of_meshes(search: Mapping[str, Any], meshes: Sequence[str]) -> dict[str, Any]:
     """A :func:`schedule_search` result narrowed to ``meshes`` (in that order): every row's per-case E_a of those
     meshes' cases alone, its mean over them, the rows sorted again.

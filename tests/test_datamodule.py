@@ -10,10 +10,10 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from hypermd.data.datamodule import PatchDataModule, split_meshes
+from hypermd.data.datamodule import PatchDataModule, held_out_meshes, split_meshes, validation_positions
 from hypermd.data.patches import NODE_FEATURES, PATCH_NODES
 from hypermd.data.sampling import PatchBatchSampler, stratified_subset
-from hypermd.data.sources import FolderSource, NoiseProtocol, SyntheticSource
+from hypermd.data.sources import FolderSource, MixedSource, NoiseProtocol, SyntheticSource, holdable
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 NOISE = NoiseProtocol(gaussian_levels=(0.3,), impulsive_fractions=(0.2,), seed=1)
@@ -148,3 +148,46 @@ def test_every_source_config_names_a_mesh_source(option):
     cls = hydra.utils.get_class(cfg.data.source._target_)
     for method in ("fingerprint", "__len__", "describe", "load"):
         assert callable(getattr(cls, method, None)), f"{cls.__name__} lacks {method} of the MeshSource protocol"
+
+
+def test_irregular_synthetic_shapes_are_flipped_named_and_keyed_apart():
+    regular, flipped = SyntheticSource(2, seed=2, min_faces=2000, max_faces=2600), SyntheticSource(2, seed=2, min_faces=2000, max_faces=2600, irregular=0.5)
+    # a regular source's cache key is the one it had before the option existed
+    assert regular.fingerprint() == {"kind": "synthetic", "generator": "1", "n_shapes": 2, "seed": 2, "faces": [2000, 2600]}
+    assert flipped.fingerprint() == {**regular.fingerprint(), "irregular": {"share": 0.5, "version": "1"}}
+    assert SyntheticSource(2, seed=2, train_only=True).fingerprint() == SyntheticSource(2, seed=2).fingerprint()
+    a, b = regular.load(1), flipped.load(1)
+    assert b.name == a.name + "_irregular" and np.array_equal(a.vertices, b.vertices) and a.faces.shape == b.faces.shape
+    assert not np.array_equal(np.sort(a.faces, axis=1), np.sort(b.faces, axis=1))
+    assert np.array_equal(flipped.load(1).faces, b.faces)
+    assert "flipped at share 0.5" in flipped.describe(1) and "irregular=0.5" in repr(flipped)
+    with pytest.raises(ValueError, match=r"irregular must lie in \[0, 1\]"):
+        SyntheticSource(2, irregular=1.5)
+
+
+def test_train_only_meshes_never_enter_the_validation_split_and_leave_it_unchanged():
+    base = SyntheticSource(5, seed=0, min_faces=2000, max_faces=2600)
+    extra = SyntheticSource(3, seed=2, min_faces=2000, max_faces=2600, irregular=0.5, train_only=True)
+    mixed = MixedSource([base, extra])
+    assert [holdable(mixed, k) for k in range(8)] == [True] * 5 + [False] * 3
+    assert holdable(FolderSource("."), 0)  # sources without the method hold every mesh
+    for fraction, seed in ((0.2, 0), (0.4, 1), (0.6, 3)):
+        alone = validation_positions(base, range(5), fraction, seed)
+        assert alone == split_meshes(5, fraction, seed).tolist()
+        assert validation_positions(mixed, range(8), fraction, seed) == alone
+        # train-only meshes placed first shift the positions, not the meshes drawn
+        first = MixedSource([extra, base])
+        assert validation_positions(first, range(8), fraction, seed) == [k + 3 for k in alone]
+    assert [n for n, _, _ in held_out_meshes(mixed, 0.2, 0)] == [n for n, _, _ in held_out_meshes(base, 0.2, 0)]
+
+
+def test_the_irregular_data_config_holds_out_what_data_mixed_holds_out(tmp_path):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        mixed = compose(config_name="prepare", overrides=["data=mixed", f"data.cache_dir={tmp_path}"])
+        irregular = compose(config_name="prepare", overrides=["data=mixed_irregular", f"data.cache_dir={tmp_path}"])
+    a, b = instantiate(mixed.data.source), instantiate(irregular.data.source)
+    assert b.sources[2].irregular == 0.5 and b.sources[2].train_only and b.sources[2].seed not in (0, 1)
+    assert b.fingerprint()["parts"][:2] == a.fingerprint()["parts"]
+    n = len(a.sources[0]) + len(a.sources[1])
+    assert [holdable(b, k) for k in range(n + 16)] == [True] * n + [False] * 16
+    assert validation_positions(b, range(n + 16), 0.2, 0) == validation_positions(a, range(n), 0.2, 0)

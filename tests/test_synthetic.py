@@ -16,6 +16,7 @@ from hypermd.data.synthetic import (
 )
 from hypermd.data.synthetic import creased
 from hypermd.data.synthetic.checks import defect
+from hypermd.data.synthetic.irregular import flip_edges
 from hypermd.data.synthetic.planar import circle, cross2, inside, plane_region, polygon, rect, resample
 from hypermd.data.synthetic.surfaces import extrude, zipper
 from hypermd.data.facets import FacetContext, PatchSettings
@@ -168,6 +169,56 @@ def test_creased_shapes_are_deterministic_and_not_training_shapes():
         generate_creased_shape(-1)
     with pytest.raises(ValueError, match="2000 <= min_faces"):
         generate_creased_shape(0, min_faces=100)
+
+
+
+# ---------------------------------------------------------------- irregular connectivity
+def _spread_and_regular_share(v: np.ndarray, f: np.ndarray) -> tuple[float, float]:
+    mesh = trimesh.Trimesh(v, f, process=False)
+    lengths = mesh.edges_unique_length
+    valence = np.bincount(mesh.edges_unique.ravel(), minlength=len(v))
+    return float(lengths.std() / lengths.mean()), float((valence == 6).mean())
+
+
+@pytest.mark.parametrize("index", [0, 1, 8])
+def test_flip_edges_keeps_the_surface_and_its_creases_and_makes_it_irregular(shapes, index):
+    name, v, f = shapes[index]
+    g = flip_edges(v, f, np.random.default_rng(3))
+    assert g.dtype == np.int64 and g.shape == f.shape and defect(v, g) is None, name
+    before, after = _spread_and_regular_share(v, f), _spread_and_regular_share(v, g)
+    assert before[0] < 0.2 and after[0] > 0.25 and before[1] > 0.8 and after[1] < 0.5, (name, before, after)
+    old, new = trimesh.Trimesh(v, f, process=False), trimesh.Trimesh(v, g, process=False)
+    assert new.is_winding_consistent and abs(new.volume - old.volume) < 0.01 * old.volume, name
+    # every crease (dihedral over 8 degrees) is still an edge, and no flipped edge bent more than 8 degrees
+    creases = {tuple(e) for e in np.sort(old.face_adjacency_edges[np.degrees(old.face_adjacency_angles) > 8.0], axis=1)}
+    edges = {tuple(e) for e in np.sort(new.edges_unique, axis=1)}
+    assert creases <= edges, name
+    # the new triangles against the rules, corner by corner in a plain loop
+    added = set(map(tuple, np.sort(g, axis=1))) - set(map(tuple, np.sort(f, axis=1)))
+    assert len(added) > 0.3 * len(f), name
+    for tri in g[[tuple(t) in added for t in np.sort(g, axis=1)]][:500]:
+        p = v[tri]
+        for c in range(3):
+            u, w = p[(c + 1) % 3] - p[c], p[(c + 2) % 3] - p[c]
+            corner = np.degrees(np.arccos(np.dot(u, w) / (np.linalg.norm(u) * np.linalg.norm(w))))
+            assert corner >= 12.0 - 1e-9, (name, tri, corner)
+
+
+def test_flip_edges_is_deterministic_leaves_its_input_and_checks_its_arguments(shapes):
+    _, v, f = shapes[3]
+    kept = f.copy()
+    a = flip_edges(v, f, np.random.default_rng(5))
+    np.testing.assert_array_equal(a, flip_edges(v, f, np.random.default_rng(5)))
+    np.testing.assert_array_equal(f, kept)
+    assert not np.array_equal(a, flip_edges(v, f, np.random.default_rng(6)))
+    one = flip_edges(v, f, np.random.default_rng(5), share=0.2, rounds=1)
+    assert 0 < (np.sort(one, axis=1) != np.sort(f, axis=1)).any(axis=1).sum() < (np.sort(a, axis=1) != np.sort(f, axis=1)).any(axis=1).sum()
+    with pytest.raises(ValueError, match="share must lie in"):
+        flip_edges(v, f, np.random.default_rng(0), share=0.0)
+    with pytest.raises(ValueError, match="rounds must be >= 1"):
+        flip_edges(v, f, np.random.default_rng(0), rounds=0)
+    with pytest.raises(ValueError, match="closed oriented manifold mesh: an edge has no opposite"):
+        flip_edges(v, f[1:], np.random.default_rng(0))
 
 
 # ---------------------------------------------------------------- meshing pieces

@@ -21,6 +21,7 @@ from hypermd.tune import (
     choose_iterations,
     choose_schedule,
     noisy_cases,
+    measure_schedule,
     schedule_search,
 )
 
@@ -389,7 +390,7 @@ def test_publish_retune_schedule_from_measures_the_taken_schedule_on_held_out_ca
     taken = {"iterations": 2, "vertex_iterations": 4, "refine_iterations": 2, "refine_sigma_r": 0.2, "refine_flat_angle": 0.0}
     models = {"hyper_md.t": ("hyper_md", taken), "gcn_denoiser.t": ("gcn_denoiser", {"iterations": 3, "vertex_iterations": 5})}
     root = tiny_zoo(tmp_path, monkeypatch, box, models)
-    monkeypatch.setattr(publish, "schedule_search", lambda *a, **k: schedule_search(*a, **{"noise": [("gaussian", 0.3)], **k}))
+    monkeypatch.setattr(publish, "measure_schedule", lambda *a, **k: measure_schedule(*a, **{"noise": [("gaussian", 0.3)], **k}))
     assert publish.main(["--retune", "gcn_denoiser.t", "--schedule-from", "hyper_md.t"]) == 0
     entry = zoo.entries(root)["gcn_denoiser.t"]
     record = entry.metrics["schedule_validation"]

@@ -25,7 +25,7 @@ from . import patches
 from .cache import CacheSettings, PatchArrays, build_cache
 from .fresh import FreshNoise
 from .sampling import BALANCE_MODES, PatchBatchSampler, ResumePosition
-from .sources import MeshSource, NoiseProtocol
+from .sources import MeshSource, NoiseProtocol, holdable
 
 
 class PatchDataset:
@@ -94,6 +94,14 @@ def split_meshes(n_meshes: int, val_fraction: float, seed: int) -> np.ndarray:
     return np.sort(np.random.default_rng(seed).permutation(n_meshes)[:n_val])
 
 
+def validation_positions(source: MeshSource, indices: Sequence[int], val_fraction: float, seed: int) -> list[int]:
+    """Which of the usable meshes ``indices`` (source indices, in order) the split holds out: positions into
+    ``indices``, sorted. :func:`split_meshes` draws among the meshes the source lets go
+    (:func:`~hypermd.data.sources.holdable`), so train-only meshes appended to a source leave its split unchanged."""
+    candidates = [k for k, index in enumerate(indices) if holdable(source, int(index))]
+    return [candidates[k] for k in split_meshes(len(candidates), val_fraction, seed)]
+
+
 def held_out_meshes(source: MeshSource, val_fraction: float, seed: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """The clean meshes a data split holds out for validation, ``(name, vertices, faces)``, without building a cache.
 
@@ -101,15 +109,18 @@ def held_out_meshes(source: MeshSource, val_fraction: float, seed: int) -> list[
     builder can use (those that load and normalize), split by
     :func:`split_meshes`. Schedule tuning (:mod:`hypermd.tune`) runs on these.
     """
-    usable = []
+    usable, indices = [], []
     for index in range(len(source)):
+        if not holdable(source, index):
+            continue  # never held out, so not loaded (the split counts only the holdable meshes)
         try:
             sample = source.load(index)
             normalize_scale(sample.vertices, source=source.describe(index))
         except MeshError:
             continue
         usable.append((sample.name, sample.vertices, sample.faces))
-    return [usable[k] for k in split_meshes(len(usable), val_fraction, seed)]
+        indices.append(index)
+    return [usable[k] for k in validation_positions(source, indices, val_fraction, seed)]
 
 
 class PatchDataModule(L.LightningDataModule):
@@ -223,7 +234,7 @@ class PatchDataModule(L.LightningDataModule):
         path, _ = self.prepare_data()
         self.arrays = PatchArrays.open(path)
         meshes = self.arrays.meta["meshes"]
-        val = set(split_meshes(len(meshes), self.val_fraction, self.seed).tolist())
+        val = set(validation_positions(self.source, [m["index"] for m in meshes], self.val_fraction, self.seed))
         mesh_of_patch = np.asarray(self.arrays.fields["mesh"])
         cache_index = np.array([m["index"] for m in meshes])
         keep = np.ones(len(mesh_of_patch), dtype=bool)

@@ -5,7 +5,9 @@ processes) with four methods: ``fingerprint()`` (a JSON-able description that
 changes whenever the meshes do; the cache key is made from it), ``__len__``,
 ``describe(index)`` (a human name for messages) and ``load(index) ->
 MeshSample``. ``load`` may raise :class:`~hypermd.geometry.MeshError`; the
-cache builder then skips that mesh with a warning.
+cache builder then skips that mesh with a warning. An optional fifth,
+``holdable(index) -> bool``, keeps meshes out of the validation split
+(:func:`holdable`; without it every mesh may be held out).
 
 Each implementation is one module with one small config in ``conf/data/source/``:
 
@@ -62,6 +64,13 @@ class MeshSource(Protocol):
     def load(self, index: int) -> MeshSample: ...
 
 
+def holdable(source: MeshSource, index: int) -> bool:
+    """Whether the data split may hold mesh ``index`` of ``source`` out for validation (True unless the source has
+    a ``holdable`` method that says no, e.g. a ``SyntheticSource(train_only=True)``)."""
+    method = getattr(source, "holdable", None)
+    return True if method is None else bool(method(index))
+
+
 def resolve_path(path: str | os.PathLike) -> Path:
     """Absolute path, relative ones taken from the directory the program started in.
 
@@ -90,6 +99,7 @@ __all__ = [
     "MixedSource",
     "NoiseProtocol",
     "SyntheticSource",
+    "holdable",
     "noise_seed",
     "noisy_copy",
     "resolve_path",

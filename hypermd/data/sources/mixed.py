@@ -49,6 +49,13 @@ class MixedSource:
         source, local = self._locate(index)
         return source.describe(local)
 
+    def holdable(self, index: int) -> bool:
+        """Whether mesh ``index`` may be drawn for validation: its part's :func:`~hypermd.data.sources.holdable`."""
+        from . import holdable
+
+        source, local = self._locate(index)
+        return holdable(source, local)
+
     def load(self, index: int) -> MeshSample:
         source, local = self._locate(index)
         return source.load(local)

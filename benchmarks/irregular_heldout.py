@@ -1,0 +1,142 @@
+"""Learned models against the oracle filters on held-out shapes with irregular connectivity.
+
+Run (from the repository root; one thread each, the parts may run side by side; a part resumes its record):
+
+  OMP_NUM_THREADS=1 python benchmarks/irregular_heldout.py models OUT.json --models NAME [NAME ...] [--regular]
+  OMP_NUM_THREADS=1 python benchmarks/irregular_heldout.py filters OUT.json [--regular]
+  python benchmarks/irregular_heldout.py table MODELS.json FILTERS.json [--reference NAME]
+
+Why: the default loses sharp_sphere, bunny and julius, published inputs whose triangulations are far from the
+procedural shapes' near-uniform ones (edge-length spread 0.26-0.54 of the mean, 67-85 % of vertices at valence 6;
+the generator's 0.08-0.22 and 96-100 %). The probe runs/creased/flip_probe.py flipped the edges of the
+curved-and-creased held-out shapes and the default's lead melted (docs/error_classes.md). This benchmark makes that
+a held-out set to choose training data on, never reading the test set: the six curved-and-creased shapes
+(:func:`hypermd.publish.creased_shapes`) and six procedural shapes (three CAD-like, three organic;
+:func:`hypermd.publish.procedural_shapes`, at most 15000 faces) of generator seed :data:`SEED`, which no zoo run
+trains on, each with its nearly flat edges flipped at random (:func:`hypermd.data.synthetic.irregular.flipped`,
+share 0.5: spread about 0.3, a quarter of the vertices at valence 6), x :data:`hypermd.tune.TUNING_NOISE`: 48
+cases. ``--regular`` takes the same shapes unflipped (a training change that helps the irregular shapes should not
+cost the regular ones).
+
+* ``models``: each zoo model at its stored schedule (:func:`hypermd.tune.measure_schedule`: the schedule and its
+  network alone), the record written after each model; a model already in it is skipped.
+* ``filters``: every classical filter's oracle E_a per case (``heldout_filters.run_filters``: each filter's whole
+  grid, best by the clean mesh; an oracle no user has).
+* ``table``: per noise setting and overall each model's mean against the best filter per case (how many cases each
+  model is ahead), and each model against ``--reference`` case by case (mean difference, its standard error, on
+  how many cases the model is lower).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from heldout_filters import FILTERS, compare, row_cases, run_filters, schedule_row  # noqa: E402
+
+from hypermd import zoo  # noqa: E402
+from hypermd.atomic import atomic_write  # noqa: E402
+from hypermd.data.synthetic.irregular import flipped  # noqa: E402
+from hypermd.inference import Schedule  # noqa: E402
+from hypermd.publish import creased_shapes, procedural_shapes  # noqa: E402
+from hypermd.tune import TUNING_NOISE, measure_schedule  # noqa: E402
+
+#: The generator seed of the shapes (hypermd.publish.UNSEEN_SEED: no zoo run draws its shapes from it).
+SEED = 1
+#: Curved-and-creased shapes and procedural shapes of that seed.
+COUNT = 6
+
+
+def shapes(regular: bool = False) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """The benchmark's clean meshes: flipped unless ``regular``."""
+    meshes = [*creased_shapes(SEED, COUNT), *procedural_shapes(SEED, COUNT, 15000)]
+    return meshes if regular else flipped(meshes, SEED)
+
+
+def run_models(names: Sequence[str], out: Path, regular: bool) -> dict[str, Any]:
+    record: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {"regular": regular, "models": {}}
+    if record["regular"] != regular:
+        raise SystemExit(f"{out}: recorded with regular={record['regular']}, not {regular}")
+    meshes = None
+    for name in names:
+        entry = zoo.entries()[name]
+        if name in record["models"] and record["models"][name]["sha256"] == entry.sha256:
+            continue
+        meshes = meshes or shapes(regular)
+        net = zoo.load(name)
+        schedule = Schedule.from_mapping(net.denoise_defaults).asdict()  # the file's defaults, the entry's on top
+        search = measure_schedule(net, meshes, schedule, progress=True)
+        record["models"][name] = {"sha256": entry.sha256, "schedule": schedule, **search}
+        out.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(out, json.dumps(record, indent=1) + "\n")
+        row = schedule_row(search, schedule)
+        print(f"{name}: mean E_a {row['mean_E_a']:.3f} at its schedule", flush=True)
+    return record
+
+
+def model_cases(record: Mapping[str, Any], name: str) -> dict[tuple[str, str, float], float]:
+    """A recorded model's E_a per case at its schedule."""
+    if name not in record["models"]:
+        raise SystemExit(f"no model {name!r} in the record (it has {sorted(record['models'])})")
+    run = record["models"][name]
+    row = schedule_row(run, run["schedule"])
+    return row_cases(run, row, f"the record of {name}")
+
+
+def table(record: Mapping[str, Any], filters: Mapping[str, Any], reference: str | None) -> str:
+    names = list(record["models"])
+    results = {name: compare(model_cases(record, name), filters) for name in names}
+    groups = list(results[names[0]]["groups"])
+    groups = [g for g in groups if g.startswith("noise ") or g.startswith("shape ") or g == "all"]
+    kind = "regular" if record["regular"] else "flipped (irregular)"
+    lines = [f"held-out shapes of seed {SEED}, {kind} connectivity: E_a in degrees, each model at its stored schedule",
+             "", f"{'group':<22} {'cases':>5} {'best filter':>11}" + "".join(f" {n[-30:]:>32}" for n in names)]
+    for g in groups:
+        first = results[names[0]]["groups"][g]
+        cells = "".join(f" {results[n]['groups'][g]['model']:>22.3f} ({results[n]['groups'][g]['ahead']:>2} of {first['cases']})" for n in names)
+        lines.append(f"{g:<22} {first['cases']:>5} {first['best_filter']:>11.3f}{cells}")
+    if reference is not None:
+        base = model_cases(record, reference)
+        lines += ["", f"against {reference}, case by case (negative: lower E_a than it)", ""]
+        for name in names:
+            if name == reference:
+                continue
+            own = model_cases(record, name)
+            diff = np.array([own[k] - base[k] for k in base])
+            lines.append(f"  {name:<44} {diff.mean():+.3f} ± {diff.std(ddof=1) / np.sqrt(len(diff)):.3f}, "
+                         f"lower on {int((diff < 0).sum())} of {len(diff)}")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("what", choices=("models", "filters", "table"))
+    parser.add_argument("files", nargs="+", type=Path, help="models/filters: OUT.json; table: MODELS.json FILTERS.json")
+    parser.add_argument("--models", nargs="+", default=[], metavar="NAME", help="models: zoo models to run")
+    parser.add_argument("--regular", action="store_true", help="the shapes unflipped")
+    parser.add_argument("--reference", default=None, help="table: the model the others are compared with case by case")
+    args = parser.parse_args(argv)
+    if args.what == "models":
+        if not args.models:
+            raise SystemExit("models needs --models NAME [NAME ...]")
+        run_models(args.models, args.files[0], args.regular)
+    elif args.what == "filters":
+        run_filters(shapes(args.regular), TUNING_NOISE, FILTERS, args.files[0])
+    else:
+        if len(args.files) != 2:
+            raise SystemExit("table needs MODELS.json FILTERS.json")
+        record, filters = (json.loads(p.read_text()) for p in args.files)
+        print(table(record, filters, args.reference))
+
+
+if __name__ == "__main__":
+    main()
