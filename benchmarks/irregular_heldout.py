@@ -4,7 +4,9 @@ Run (from the repository root; one thread each, the parts may run side by side; 
 
   OMP_NUM_THREADS=1 python benchmarks/irregular_heldout.py models OUT.json --models NAME [NAME ...] [--regular]
   OMP_NUM_THREADS=1 python benchmarks/irregular_heldout.py filters OUT.json [--regular]
-  python benchmarks/irregular_heldout.py table MODELS.json FILTERS.json [--reference NAME]
+  python benchmarks/irregular_heldout.py table MODELS.json [MODELS.json ...] FILTERS.json [--reference NAME]
+
+(models of several records, e.g. of parts run side by side, join in one table).
 
 Why: the default loses sharp_sphere, bunny and julius, published inputs whose triangulations are far from the
 procedural shapes' near-uniform ones (edge-length spread 0.26-0.54 of the mean, 67-85 % of vertices at valence 6;
@@ -98,11 +100,14 @@ def table(record: Mapping[str, Any], filters: Mapping[str, Any], reference: str 
     groups = list(results[names[0]]["groups"])
     groups = [g for g in groups if g.startswith("noise ") or g.startswith("shape ") or g == "all"]
     kind = "regular" if record["regular"] else "flipped (irregular)"
-    lines = [f"held-out shapes of seed {SEED}, {kind} connectivity: E_a in degrees, each model at its stored schedule",
-             "", f"{'group':<22} {'cases':>5} {'best filter':>11}" + "".join(f" {n[-30:]:>32}" for n in names)]
+    wide = max(20, *(len(n) for n in names))
+    lines = [f"held-out shapes of seed {SEED}, {kind} connectivity: E_a in degrees, each model at its stored schedule "
+             "(in brackets: on how many cases it is ahead of the best oracle filter)",
+             "", f"{'group':<22} {'cases':>5} {'best filter':>11}" + "".join(f"  {n:>{wide}}" for n in names)]
     for g in groups:
         first = results[names[0]]["groups"][g]
-        cells = "".join(f" {results[n]['groups'][g]['model']:>22.3f} ({results[n]['groups'][g]['ahead']:>2} of {first['cases']})" for n in names)
+        cells = "".join(f"  {results[n]['groups'][g]['model']:>{wide - 10}.3f} ({results[n]['groups'][g]['ahead']:>2} of {first['cases']:>2})"
+                        for n in names)
         lines.append(f"{g:<22} {first['cases']:>5} {first['best_filter']:>11.3f}{cells}")
     if reference is not None:
         base = model_cases(record, reference)
@@ -120,7 +125,7 @@ def table(record: Mapping[str, Any], filters: Mapping[str, Any], reference: str 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("what", choices=("models", "filters", "table"))
-    parser.add_argument("files", nargs="+", type=Path, help="models/filters: OUT.json; table: MODELS.json FILTERS.json")
+    parser.add_argument("files", nargs="+", type=Path, help="models/filters: OUT.json; table: MODELS.json [...] FILTERS.json")
     parser.add_argument("--models", nargs="+", default=[], metavar="NAME", help="models: zoo models to run")
     parser.add_argument("--regular", action="store_true", help="the shapes unflipped")
     parser.add_argument("--reference", default=None, help="table: the model the others are compared with case by case")
@@ -132,10 +137,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     elif args.what == "filters":
         run_filters(shapes(args.regular), TUNING_NOISE, FILTERS, args.files[0])
     else:
-        if len(args.files) != 2:
-            raise SystemExit("table needs MODELS.json FILTERS.json")
-        record, filters = (json.loads(p.read_text()) for p in args.files)
-        print(table(record, filters, args.reference))
+        if len(args.files) < 2:
+            raise SystemExit("table needs MODELS.json [MODELS.json ...] FILTERS.json")
+        records = [json.loads(p.read_text()) for p in args.files[:-1]]
+        if len({r["regular"] for r in records}) > 1:
+            raise SystemExit("table: the model records mix regular and flipped shapes")
+        record = {"regular": records[0]["regular"], "models": {k: v for r in records for k, v in r["models"].items()}}
+        print(table(record, json.loads(args.files[-1].read_text()), args.reference))
 
 
 if __name__ == "__main__":

@@ -87,6 +87,31 @@ def test_table_groups_by_noise_and_compares_models_case_by_case(ih):
     assert "flipped (irregular)" in text
     assert first.split()[3:6] == ["1", "2.500", "2.000"]  # gaussian 0.1: one case, best filter, ref
     all_line = next(line for line in text.splitlines() if line.startswith("all"))
-    assert all_line.split()[1:4] == ["4", "2.500", "2.750"] and all_line.count("( 2 of 4)") == 2
+    assert all_line.split()[1:4] == ["4", "2.500", "2.750"] and all_line.count("( 2 of  4)") == 2
     # new - ref per case: -0.5, +0.5, -1.0, -1.0
     assert "-0.500 ± 0.354, lower on 3 of 4" in text
+
+
+def test_table_joins_the_models_of_several_records_and_refuses_to_mix_connectivities(ih, tmp_path, capsys):
+    noise = [list(n) for n in TUNING_NOISE]
+    schedule = {"iterations": 2}
+
+    def record(name, scores, regular=False):
+        row = {"schedule": schedule, "mean_E_a": float(np.mean(scores)), "per_case": scores}
+        run = {"sha256": "x", "schedule": schedule, "meshes": ["m"], "noise": noise, "settings": [row]}
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps({"regular": regular, "models": {name: run}}))
+        return str(path)
+
+    filters = tmp_path / "filters.json"
+    filters.write_text(json.dumps({"seed": 1234, "cases": [
+        {"mesh": "m", "kind": k, "level": lv, "shape": "simple", "faces": 10, "noisy": 9.0, "filters": {"gnf": {"E_a": 3.0}}}
+        for k, lv in TUNING_NOISE]}))
+    ih.main(["table", record("ref", [2.0] * 4), record("new", [1.0, 2.0, 3.0, 4.0]), str(filters), "--reference", "ref"])
+    text = capsys.readouterr().out
+    assert "ref" in text.splitlines()[2] and "new" in text.splitlines()[2]
+    assert "+0.500 ± 0.645, lower on 1 of 4" in text
+    with pytest.raises(SystemExit, match="mix regular and flipped"):
+        ih.main(["table", record("ref", [2.0] * 4), record("reg", [2.0] * 4, regular=True), str(filters)])
+    with pytest.raises(SystemExit, match="table needs MODELS.json"):
+        ih.main(["table", str(filters)])
