@@ -2,8 +2,8 @@
 
 Run (from the repository root; one thread each, the parts may run side by side; a part resumes its record):
 
-  OMP_NUM_THREADS=1 python benchmarks/irregular_heldout.py models OUT.json --models NAME [NAME ...] [--regular]
-  OMP_NUM_THREADS=1 python benchmarks/irregular_heldout.py filters OUT.json [--regular]
+  OMP_NUM_THREADS=1 python benchmarks/irregular_heldout.py models OUT.json --models NAME [NAME ...] [--connectivity C]
+  OMP_NUM_THREADS=1 python benchmarks/irregular_heldout.py filters OUT.json [--connectivity C]
   python benchmarks/irregular_heldout.py table MODELS.json [MODELS.json ...] FILTERS.json [--reference NAME]
 
 (models of several records, e.g. of parts run side by side, join in one table).
@@ -17,8 +17,10 @@ a held-out set to choose training data on, never reading the test set: the six c
 :func:`hypermd.publish.procedural_shapes`, at most 15000 faces) of generator seed :data:`SEED`, which no zoo run
 trains on, each with its nearly flat edges flipped at random (:func:`hypermd.data.synthetic.irregular.flipped`,
 share 0.5: spread about 0.3, a quarter of the vertices at valence 6), x :data:`hypermd.tune.TUNING_NOISE`: 48
-cases. ``--regular`` takes the same shapes unflipped (a training change that helps the irregular shapes should not
-cost the regular ones).
+cases. ``--connectivity`` (:data:`CONNECTIVITY`): ``flipped`` (the default), ``regular`` (the same shapes unflipped: a
+training change that helps the irregular shapes should not cost the regular ones) or ``graded`` (refined towards
+three random centres to :data:`GRADING` of their edge length, then flipped: face areas spanning about 0.3-3 of the
+median, as sharp_sphere's 0.26-5.1 and julius's 0.24-2.6; flips alone keep them within 0.6-1.1).
 
 * ``models``: each zoo model at its stored schedule (:func:`hypermd.tune.measure_schedule`: the schedule and its
   network alone), the record written after each model; a model already in it is skipped.
@@ -56,24 +58,31 @@ from hypermd.tune import TUNING_NOISE, measure_schedule  # noqa: E402
 SEED = 1
 #: Curved-and-creased shapes and procedural shapes of that seed.
 COUNT = 6
+CONNECTIVITY = ("flipped", "regular", "graded")
+#: ``graded``: the finest local edge length as a share of the shape's own (:func:`hypermd.data.synthetic.irregular.grade`).
+GRADING = 0.35
 
 
-def shapes(regular: bool = False) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """The benchmark's clean meshes: flipped unless ``regular``."""
+def shapes(connectivity: str = "flipped") -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """The benchmark's clean meshes in one of :data:`CONNECTIVITY`."""
+    if connectivity not in CONNECTIVITY:
+        raise ValueError(f"connectivity must be one of {CONNECTIVITY}, got {connectivity!r}")
     meshes = [*creased_shapes(SEED, COUNT), *procedural_shapes(SEED, COUNT, 15000)]
-    return meshes if regular else flipped(meshes, SEED)
+    if connectivity == "regular":
+        return meshes
+    return flipped(meshes, SEED, grading=GRADING if connectivity == "graded" else 0.0)
 
 
-def run_models(names: Sequence[str], out: Path, regular: bool) -> dict[str, Any]:
-    record: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {"regular": regular, "models": {}}
-    if record["regular"] != regular:
-        raise SystemExit(f"{out}: recorded with regular={record['regular']}, not {regular}")
+def run_models(names: Sequence[str], out: Path, connectivity: str) -> dict[str, Any]:
+    record: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {"connectivity": connectivity, "models": {}}
+    if record["connectivity"] != connectivity:
+        raise SystemExit(f"{out}: recorded with {record['connectivity']} shapes, not {connectivity}")
     meshes = None
     for name in names:
         entry = zoo.entries()[name]
         if name in record["models"] and record["models"][name]["sha256"] == entry.sha256:
             continue
-        meshes = meshes or shapes(regular)
+        meshes = meshes or shapes(connectivity)
         net = zoo.load(name)
         schedule = Schedule.from_mapping(net.denoise_defaults).asdict()  # the file's defaults, the entry's on top
         search = measure_schedule(net, meshes, schedule, progress=True)
@@ -99,7 +108,7 @@ def table(record: Mapping[str, Any], filters: Mapping[str, Any], reference: str 
     results = {name: compare(model_cases(record, name), filters) for name in names}
     groups = list(results[names[0]]["groups"])
     groups = [g for g in groups if g.startswith("noise ") or g.startswith("shape ") or g == "all"]
-    kind = "regular" if record["regular"] else "flipped (irregular)"
+    kind = {"flipped": "flipped (irregular)", "graded": "graded and flipped"}.get(record["connectivity"], record["connectivity"])
     wide = max(20, *(len(n) for n in names))
     lines = [f"held-out shapes of seed {SEED}, {kind} connectivity: E_a in degrees, each model at its stored schedule "
              "(in brackets: on how many cases it is ahead of the best oracle filter)",
@@ -127,22 +136,22 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("what", choices=("models", "filters", "table"))
     parser.add_argument("files", nargs="+", type=Path, help="models/filters: OUT.json; table: MODELS.json [...] FILTERS.json")
     parser.add_argument("--models", nargs="+", default=[], metavar="NAME", help="models: zoo models to run")
-    parser.add_argument("--regular", action="store_true", help="the shapes unflipped")
+    parser.add_argument("--connectivity", choices=CONNECTIVITY, default="flipped", help="the shapes flipped, as generated, or graded and flipped")
     parser.add_argument("--reference", default=None, help="table: the model the others are compared with case by case")
     args = parser.parse_args(argv)
     if args.what == "models":
         if not args.models:
             raise SystemExit("models needs --models NAME [NAME ...]")
-        run_models(args.models, args.files[0], args.regular)
+        run_models(args.models, args.files[0], args.connectivity)
     elif args.what == "filters":
-        run_filters(shapes(args.regular), TUNING_NOISE, FILTERS, args.files[0])
+        run_filters(shapes(args.connectivity), TUNING_NOISE, FILTERS, args.files[0])
     else:
         if len(args.files) < 2:
             raise SystemExit("table needs MODELS.json [MODELS.json ...] FILTERS.json")
         records = [json.loads(p.read_text()) for p in args.files[:-1]]
-        if len({r["regular"] for r in records}) > 1:
-            raise SystemExit("table: the model records mix regular and flipped shapes")
-        record = {"regular": records[0]["regular"], "models": {k: v for r in records for k, v in r["models"].items()}}
+        if len({r["connectivity"] for r in records}) > 1:
+            raise SystemExit(f"table: the model records mix connectivities ({sorted({r['connectivity'] for r in records})})")
+        record = {"connectivity": records[0]["connectivity"], "models": {k: v for r in records for k, v in r["models"].items()}}
         print(table(record, json.loads(args.files[-1].read_text()), args.reference))
 
 

@@ -163,6 +163,13 @@ def test_irregular_synthetic_shapes_are_flipped_named_and_keyed_apart():
     assert "flipped at share 0.5" in flipped.describe(1) and "irregular=0.5" in repr(flipped)
     with pytest.raises(ValueError, match=r"irregular must lie in \[0, 1\]"):
         SyntheticSource(2, irregular=1.5)
+    graded = SyntheticSource(2, seed=2, min_faces=2000, max_faces=2600, irregular=0.5, grading=0.35)
+    assert graded.fingerprint() == {**flipped.fingerprint(), "grading": {"finest": 0.35, "version": "1"}}
+    c = graded.load(1)
+    assert c.name == a.name + "_graded_irregular" and np.array_equal(c.vertices[: len(a.vertices)], a.vertices)
+    assert len(c.faces) > 1.3 * len(a.faces) and "graded to 0.35" in graded.describe(1)
+    with pytest.raises(ValueError, match=r"grading must lie in \[0, 1\]"):
+        SyntheticSource(2, grading=-0.1)
 
 
 def test_train_only_meshes_never_enter_the_validation_split_and_leave_it_unchanged():
@@ -185,7 +192,11 @@ def test_the_irregular_data_config_holds_out_what_data_mixed_holds_out(tmp_path)
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         mixed = compose(config_name="prepare", overrides=["data=mixed", f"data.cache_dir={tmp_path}"])
         irregular = compose(config_name="prepare", overrides=["data=mixed_irregular", f"data.cache_dir={tmp_path}"])
+        graded = compose(config_name="prepare", overrides=["data=mixed_graded", f"data.cache_dir={tmp_path}"])
     a, b = instantiate(mixed.data.source), instantiate(irregular.data.source)
+    c = instantiate(graded.data.source)
+    assert c.sources[2].grading == 0.35 and c.sources[2].irregular == 0.5 and c.sources[2].train_only
+    assert c.fingerprint()["parts"][:2] == a.fingerprint()["parts"]
     assert b.sources[2].irregular == 0.5 and b.sources[2].train_only and b.sources[2].seed not in (0, 1)
     assert b.fingerprint()["parts"][:2] == a.fingerprint()["parts"]
     n = len(a.sources[0]) + len(a.sources[1])

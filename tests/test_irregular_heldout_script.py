@@ -26,10 +26,15 @@ def test_shapes_are_unseen_flipped_and_paired_with_their_regular_selves(ih, monk
     import hypermd.publish as publish
 
     monkeypatch.setattr(ih, "COUNT", 1)
-    regular, irregular = ih.shapes(regular=True), ih.shapes()
+    regular, irregular, graded = ih.shapes("regular"), ih.shapes(), ih.shapes("graded")
     assert [n for n, _, _ in regular] == ["creased_grooved_000000_s1", "cad_box_000000_s1"]
     assert [n for n, _, _ in irregular] == [n + "_irregular" for n, _, _ in regular]
+    assert [n for n, _, _ in graded] == [n + "_graded_irregular" for n, _, _ in regular]
     assert ih.SEED == publish.UNSEEN_SEED
+    for (_, v, f), (_, w, g) in zip(regular, graded, strict=True):
+        assert np.array_equal(w[: len(v)], v) and len(g) > 1.3 * len(f) and defect(w, g) is None
+    with pytest.raises(ValueError, match="connectivity must be one of"):
+        ih.shapes("remeshed")
     for (_, v, f), (_, w, g) in zip(regular, irregular, strict=True):
         assert np.array_equal(v, w) and f.shape == g.shape and defect(w, g) is None
         assert (np.sort(f, axis=1) != np.sort(g, axis=1)).any(axis=1).mean() > 0.3
@@ -48,7 +53,7 @@ def _tiny_zoo(tmp_path, monkeypatch, names):
 def test_models_part_measures_each_stored_schedule_once_and_keeps_its_record(ih, tmp_path, monkeypatch, sphere):
     _tiny_zoo(tmp_path, monkeypatch, ["gcn_denoiser.a", "gcn_denoiser.b"])
     v, f = sphere
-    monkeypatch.setattr(ih, "shapes", lambda regular=False: [("ball", v, f)])
+    monkeypatch.setattr(ih, "shapes", lambda connectivity="flipped": [("ball", v, f)])
     calls = []
 
     def one_case(net, meshes, schedule, **k):
@@ -61,11 +66,11 @@ def test_models_part_measures_each_stored_schedule_once_and_keeps_its_record(ih,
     ih.main(["models", str(out), "--models", "gcn_denoiser.a", "gcn_denoiser.b"])  # a is in the record: skipped
     assert len(calls) == 2 and calls[0]["iterations"] == 1 and calls[0]["refine_iterations"] == 1
     record = json.loads(out.read_text())
-    assert list(record["models"]) == ["gcn_denoiser.a", "gcn_denoiser.b"] and record["regular"] is False
+    assert list(record["models"]) == ["gcn_denoiser.a", "gcn_denoiser.b"] and record["connectivity"] == "flipped"
     cases = ih.model_cases(record, "gcn_denoiser.a")
     assert list(cases) == [("ball", "gaussian", 0.3)] and 0 < cases[("ball", "gaussian", 0.3)] < 90
-    with pytest.raises(SystemExit, match="recorded with regular=False, not True"):
-        ih.main(["models", str(out), "--models", "gcn_denoiser.a", "--regular"])
+    with pytest.raises(SystemExit, match="recorded with flipped shapes, not regular"):
+        ih.main(["models", str(out), "--models", "gcn_denoiser.a", "--connectivity", "regular"])
     with pytest.raises(SystemExit, match="no model 'other' in the record"):
         ih.model_cases(record, "other")
 
@@ -78,7 +83,7 @@ def test_table_groups_by_noise_and_compares_models_case_by_case(ih):
         row = {"schedule": schedule, "mean_E_a": float(np.mean(scores)), "per_case": scores}
         return {"sha256": "x", "schedule": schedule, "meshes": ["m"], "noise": noise, "settings": [row]}
 
-    record = {"regular": False, "models": {"ref": run([2.0, 3.0, 4.0, 2.0]), "new": run([1.5, 3.5, 3.0, 1.0])}}
+    record = {"connectivity": "flipped", "models": {"ref": run([2.0, 3.0, 4.0, 2.0]), "new": run([1.5, 3.5, 3.0, 1.0])}}
     filters = {"seed": 1234, "cases": [
         {"mesh": "m", "kind": k, "level": lv, "shape": "simple", "faces": 10, "noisy": 9.0, "filters": {"bnf": {"E_a": 2.5}}}
         for k, lv in TUNING_NOISE]}
@@ -96,11 +101,11 @@ def test_table_joins_the_models_of_several_records_and_refuses_to_mix_connectivi
     noise = [list(n) for n in TUNING_NOISE]
     schedule = {"iterations": 2}
 
-    def record(name, scores, regular=False):
+    def record(name, scores, connectivity="flipped"):
         row = {"schedule": schedule, "mean_E_a": float(np.mean(scores)), "per_case": scores}
         run = {"sha256": "x", "schedule": schedule, "meshes": ["m"], "noise": noise, "settings": [row]}
         path = tmp_path / f"{name}.json"
-        path.write_text(json.dumps({"regular": regular, "models": {name: run}}))
+        path.write_text(json.dumps({"connectivity": connectivity, "models": {name: run}}))
         return str(path)
 
     filters = tmp_path / "filters.json"
@@ -111,7 +116,7 @@ def test_table_joins_the_models_of_several_records_and_refuses_to_mix_connectivi
     text = capsys.readouterr().out
     assert "ref" in text.splitlines()[2] and "new" in text.splitlines()[2]
     assert "+0.500 ± 0.645, lower on 1 of 4" in text
-    with pytest.raises(SystemExit, match="mix regular and flipped"):
-        ih.main(["table", record("ref", [2.0] * 4), record("reg", [2.0] * 4, regular=True), str(filters)])
+    with pytest.raises(SystemExit, match=r"mix connectivities \(\['flipped', 'regular'\]\)"):
+        ih.main(["table", record("ref", [2.0] * 4), record("reg", [2.0] * 4, "regular"), str(filters)])
     with pytest.raises(SystemExit, match="table needs MODELS.json"):
         ih.main(["table", str(filters)])

@@ -16,7 +16,7 @@ from hypermd.data.synthetic import (
 )
 from hypermd.data.synthetic import creased
 from hypermd.data.synthetic.checks import defect
-from hypermd.data.synthetic.irregular import flip_edges
+from hypermd.data.synthetic.irregular import flip_edges, grade
 from hypermd.data.synthetic.planar import circle, cross2, inside, plane_region, polygon, rect, resample
 from hypermd.data.synthetic.surfaces import extrude, zipper
 from hypermd.data.facets import FacetContext, PatchSettings
@@ -219,6 +219,42 @@ def test_flip_edges_is_deterministic_leaves_its_input_and_checks_its_arguments(s
         flip_edges(v, f, np.random.default_rng(0), rounds=0)
     with pytest.raises(ValueError, match="closed oriented manifold mesh: an edge has no opposite"):
         flip_edges(v, f[1:], np.random.default_rng(0))
+
+
+
+@pytest.mark.parametrize("index", [1, 4])
+def test_grade_refines_towards_its_centres_without_moving_the_surface(shapes, index):
+    name, v, f = shapes[index]
+    w, g = grade(v, f, np.random.default_rng(2))
+    assert defect(w, g) is None and np.array_equal(w[: len(v)], v) and len(g) > 1.3 * len(f), name
+    old, new = trimesh.Trimesh(v, f, process=False), trimesh.Trimesh(w, g, process=False)
+    # midpoint splits keep the piecewise-linear surface: same area, same volume, every new vertex on an old edge
+    assert new.area == pytest.approx(old.area, rel=1e-9) and new.volume == pytest.approx(old.volume, rel=1e-9), name
+    area = new.area_faces / np.median(new.area_faces)
+    assert np.percentile(area, 95) / np.percentile(area, 5) > 4.0, name  # generated: about 1.2
+    # a plain loop over new vertices: each lies in (the plane and the triangle of) an old facet
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    normal = np.cross(b - a, c - a)
+    for point in w[len(v):: max(1, (len(w) - len(v)) // 100)]:
+        height = np.abs(np.einsum("ij,ij->i", point - a, normal)) / np.linalg.norm(normal, axis=1)
+        inside = np.ones(len(f), dtype=bool)
+        for p, q in ((a, b), (b, c), (c, a)):
+            inside &= np.einsum("ij,ij->i", np.cross(q - p, point - p), normal) >= -1e-12
+        assert (inside & (height < 1e-9)).any(), (name, point)
+
+
+def test_grade_is_deterministic_and_checks_its_arguments(shapes):
+    _, v, f = shapes[1]
+    a, b = grade(v, f, np.random.default_rng(7)), grade(v, f, np.random.default_rng(7))
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    coarse = grade(v, f, np.random.default_rng(7), finest=0.7)
+    assert len(f) < len(coarse[1]) < len(a[1])
+    with pytest.raises(ValueError, match="finest must lie in"):
+        grade(v, f, np.random.default_rng(0), finest=0.0)
+    with pytest.raises(ValueError, match="centres and max_rounds must be >= 1"):
+        grade(v, f, np.random.default_rng(0), centres=0)
+    with pytest.raises(ValueError, match="closed oriented manifold mesh"):
+        grade(v, f[1:], np.random.default_rng(0))
 
 
 # ---------------------------------------------------------------- meshing pieces

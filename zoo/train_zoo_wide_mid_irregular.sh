@@ -6,12 +6,15 @@
 # data=mixed's). The control arm `regular` trains the same 16 shapes unflipped, so more shapes and more stage-1
 # epochs are separated from the connectivity. Then the hyper_md head (stages 2 + 3 over 300k cached patches, the
 # Table 3 rows' recipe, zoo/train_zoo_wide_mid_p125_ablation.sh) on each, measured with hyper_md.wide_mid_p125's
-# schedule against hyper_md.wide_mid_p125_300k (same head recipe, the default's N_D and data).
+# schedule against hyper_md.wide_mid_p125_300k (same head recipe, the default's N_D and data). The arm `graded`
+# (data=mixed_graded) refines the same 16 shapes towards random centres before the flips, so that their facets vary
+# in size as sharp_sphere's and julius's do (flips alone leave the sizes as generated).
 # From the repository root (one thread each; the two arms side by side fit this machine's two cores):
-#   bash zoo/train_zoo_wide_mid_irregular.sh stage1 irregular|regular    (about 20 minutes)
-#   bash zoo/train_zoo_wide_mid_irregular.sh heads irregular|regular     (feature pass, stages 2 + 3, publish, retune)
-# The patch caches first (about 12 minutes each):
+#   bash zoo/train_zoo_wide_mid_irregular.sh stage1 irregular|regular|graded    (about 22 CPU-minutes)
+#   bash zoo/train_zoo_wide_mid_irregular.sh heads irregular|regular|graded     (feature pass, stages 2 + 3, publish, retune)
+# The patch caches first (about 9 minutes each on one thread):
 #   python -m hypermd.prepare data=mixed_irregular noise=wide data.noise.copies=3 [data.source.sources.2.irregular=0]
+#   python -m hypermd.prepare data=mixed_graded noise=wide data.noise.copies=3
 # An interrupted fit resumes by running its line again.
 set -euo pipefail
 export OMP_NUM_THREADS=1
@@ -20,7 +23,8 @@ ARM=${2:-}
 case "$ARM" in
   irregular) DATA="data=mixed_irregular" ;;
   regular) DATA="data=mixed_irregular data.source.sources.2.irregular=0" ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_irregular.sh stage1|heads irregular|regular" >&2; exit 2 ;;
+  graded) DATA="data=mixed_graded" ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_irregular.sh stage1|heads irregular|regular|graded" >&2; exit 2 ;;
 esac
 L=runs/irregular
 mkdir -p $L
@@ -42,5 +46,5 @@ case "$1" in
     python -m hypermd.publish --retune hyper_md.wide_mid_${ARM}_300k --schedule-from hyper_md.wide_mid_p125 --test "$T" \
       >> $L/publish_$ARM.log 2>&1
     python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_irregular.sh stage1|heads irregular|regular" >&2; exit 2 ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_irregular.sh stage1|heads irregular|regular|graded" >&2; exit 2 ;;
 esac

@@ -16,6 +16,14 @@ most one flip per facet per round (flips of one round then never interact). Thre
 edge-length spread of about 0.3 of the mean that made the default lose broad curved-and-creased shapes as it loses
 sharp_sphere (runs/creased/flip_probe.py, docs/error_classes.md); valence-6 vertices fall to about a quarter
 (sharp_sphere 67 %, the shared organic training meshes 32-37 %).
+
+Flips leave the facets' sizes as they were (face areas within 0.6-1.1 of the median from the 5th to the 95th
+percentile), and the published inputs the default loses vary in size too: sharp_sphere's areas span 0.26-5.1 of the
+median, julius's 0.24-2.6, the shared mechanical2's 0.22-10. :func:`grade` makes that kind: edges split at their
+midpoints, longest first, until each is at most ``1.5 h(x)`` for a sizing field ``h`` that falls from the mesh's
+median edge length far from a few random centres to ``finest`` times it at them. A midpoint split keeps the surface
+exactly (the new triangles lie in the old ones), so a graded mesh is its own clean reference like a flipped one, and
+flipping it afterwards (:func:`flip_edges`) makes the refined rings irregular too.
 """
 
 from __future__ import annotations
@@ -94,6 +102,88 @@ def _flip_round(
     return taken
 
 
+def _split_round(v: np.ndarray, f: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Split, at their midpoints, the longest face-disjoint edges whose length exceeds ``limit`` (per vertex, taken
+    at the edge's midpoint as the mean of its ends'); returns the new vertices, faces and how many were split."""
+    n = len(v)
+    tail, head = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
+    key = tail * n + head
+    order = np.argsort(key)
+    twin = order[np.searchsorted(key[order], head * n + tail)]
+    first = np.flatnonzero(tail < head)
+    x, y = tail[first], head[first]
+    length = np.linalg.norm(v[x] - v[y], axis=1)
+    over = np.flatnonzero(length > 0.5 * (limit[x] + limit[y]))
+    used = np.zeros(len(f), dtype=bool)
+    chosen = []
+    for k in over[np.argsort(-length[over], kind="stable")].tolist():
+        a, b = first[k] // 3, twin[first[k]] // 3
+        if used[a] or used[b]:
+            continue
+        used[a] = used[b] = True
+        chosen.append(k)
+    if not chosen:
+        return v, f, 0
+    k = np.asarray(chosen)
+    slot, a, b = first[k], first[k] // 3, twin[first[k]] // 3
+    xs, ys = tail[slot], head[slot]  # a = (p, x, y), b = (q, y, x) in their cyclic orders
+    p = f[a, (slot % 3 + 2) % 3]
+    q = f[b, (twin[slot] % 3 + 2) % 3]
+    m = n + np.arange(len(k))
+    v = np.concatenate([v, 0.5 * (v[xs] + v[ys])])
+    f = f.copy()
+    f[a] = np.column_stack([p, xs, m])
+    f[b] = np.column_stack([q, ys, m])
+    f = np.concatenate([f, np.column_stack([p, m, ys]), np.column_stack([q, m, xs])])
+    return v, f, len(k)
+
+
+def grade(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    rng: np.random.Generator,
+    centres: int = 3,
+    finest: float = 0.35,
+    reach: float = 0.3,
+    max_rounds: int = 12,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices, faces)`` refined towards ``centres`` random vertices (module docstring).
+
+    The sizing field at a point at distance ``d`` from the nearest centre is ``h0 (finest + (1 - finest) min(1,
+    d / (reach D)))``, ``h0`` the median edge length and ``D`` the bounding-box diagonal; edges longer than 1.5 times
+    it (at their midpoint) are split, longest first, at most one per facet per round, for at most ``max_rounds``
+    rounds. Existing vertices keep their indices and positions; new ones are appended.
+
+    Raises
+    ------
+    ValueError
+        An argument outside its range, or ``faces`` not a closed oriented manifold mesh.
+    """
+    if centres < 1 or max_rounds < 1:
+        raise ValueError(f"grade: centres and max_rounds must be >= 1, got {centres} and {max_rounds}")
+    if not 0.0 < finest <= 1.0 or reach <= 0.0:
+        raise ValueError(f"grade: finest must lie in (0, 1] and reach be > 0, got {finest} and {reach}")
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.array(faces, dtype=np.int64)
+    problem = defect(v, f)
+    if problem is not None:
+        raise ValueError(f"grade needs a closed oriented manifold mesh: {problem}")
+    edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    h0 = float(np.median(np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)))
+    span = reach * float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    at = v[rng.choice(len(v), size=centres, replace=False)]
+    for _ in range(max_rounds):
+        d = np.min(np.linalg.norm(v[:, None, :] - at[None, :, :], axis=2), axis=1)
+        limit = 1.5 * h0 * (finest + (1.0 - finest) * np.minimum(1.0, d / span))
+        v, f, split = _split_round(v, f, limit)
+        if split == 0:
+            break
+    problem = defect(v, f)
+    if problem is not None:  # splits keep the mesh valid; this guards them
+        raise RuntimeError(f"grade broke the mesh: {problem}")
+    return v, f
+
+
 def flip_edges(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -149,10 +239,16 @@ def flip_edges(
 
 
 def flipped(
-    meshes: list[tuple[str, np.ndarray, np.ndarray]], seed: int, share: float = 0.5
+    meshes: list[tuple[str, np.ndarray, np.ndarray]], seed: int, share: float = 0.5, grading: float = 0.0
 ) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """``(name + "_irregular", vertices, flip_edges(...))`` for each mesh ``k`` of ``meshes``, rng ``[seed, k, 3]``
-    (a stream of its own: a :class:`~hypermd.data.sources.SyntheticSource` flips its shapes with ``[seed, index, 2]``).
-    Each flipped mesh is its own clean reference."""
-    return [(f"{name}_irregular", v, flip_edges(v, f, np.random.default_rng([seed, k, 3]), share=share))
-            for k, (name, v, f) in enumerate(meshes)]
+    """Each mesh ``k`` of ``meshes`` graded (when ``grading`` > 0: :func:`grade` at ``finest=grading``, rng
+    ``[seed, k, 5]``, name + ``"_graded"``), then flipped (:func:`flip_edges`, rng ``[seed, k, 3]``, name +
+    ``"_irregular"``): streams of their own (a :class:`~hypermd.data.sources.SyntheticSource` uses ``[seed, index,
+    4]`` and ``[seed, index, 2]``). Each result is its own clean reference."""
+    out = []
+    for k, (name, v, f) in enumerate(meshes):
+        if grading:
+            v, f = grade(v, f, np.random.default_rng([seed, k, 5]), finest=grading)
+            name += "_graded"
+        out.append((f"{name}_irregular", v, flip_edges(v, f, np.random.default_rng([seed, k, 3]), share=share)))
+    return out
