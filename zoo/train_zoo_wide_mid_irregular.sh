@@ -8,13 +8,14 @@
 # Table 3 rows' recipe, zoo/train_zoo_wide_mid_p125_ablation.sh) on each, measured with hyper_md.wide_mid_p125's
 # schedule against hyper_md.wide_mid_p125_300k (same head recipe, the default's N_D and data). The arm `graded`
 # (data=mixed_graded) refines the same 16 shapes towards random centres before the flips, so that their facets vary
-# in size as sharp_sphere's and julius's do (flips alone leave the sizes as generated).
+# in size as sharp_sphere's and julius's do (flips alone leave the sizes as generated). The arm `both`
+# (data=mixed_both) trains the 16 shapes as generated and flipped together.
 # From the repository root (one thread each; the two arms side by side fit this machine's two cores):
-#   bash zoo/train_zoo_wide_mid_irregular.sh stage1 irregular|regular|graded    (about 22 CPU-minutes)
-#   bash zoo/train_zoo_wide_mid_irregular.sh heads irregular|regular|graded     (feature pass, stages 2 + 3, publish, retune)
+#   bash zoo/train_zoo_wide_mid_irregular.sh stage1 irregular|regular|graded|both    (about 22 CPU-minutes)
+#   bash zoo/train_zoo_wide_mid_irregular.sh heads irregular|regular|graded|both     (feature pass, stages 2 + 3, publish, retune)
 # The patch caches first (about 9 minutes each on one thread):
 #   python -m hypermd.prepare data=mixed_irregular noise=wide data.noise.copies=3 [data.source.sources.2.irregular=0]
-#   python -m hypermd.prepare data=mixed_graded noise=wide data.noise.copies=3
+#   python -m hypermd.prepare data=mixed_graded noise=wide data.noise.copies=3   (and data=mixed_both)
 # An interrupted fit resumes by running its line again.
 set -euo pipefail
 export OMP_NUM_THREADS=1
@@ -24,7 +25,8 @@ case "$ARM" in
   irregular) DATA="data=mixed_irregular" ;;
   regular) DATA="data=mixed_irregular data.source.sources.2.irregular=0" ;;
   graded) DATA="data=mixed_graded" ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_irregular.sh stage1|heads irregular|regular|graded" >&2; exit 2 ;;
+  both) DATA="data=mixed_both" ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_irregular.sh stage1|heads irregular|regular|graded|both" >&2; exit 2 ;;
 esac
 L=runs/irregular
 mkdir -p $L
@@ -46,5 +48,5 @@ case "$1" in
     python -m hypermd.publish --retune hyper_md.wide_mid_${ARM}_300k --schedule-from hyper_md.wide_mid_p125 --test "$T" \
       >> $L/publish_$ARM.log 2>&1
     python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
-  *) echo "usage: bash zoo/train_zoo_wide_mid_irregular.sh stage1|heads irregular|regular|graded" >&2; exit 2 ;;
+  *) echo "usage: bash zoo/train_zoo_wide_mid_irregular.sh stage1|heads irregular|regular|graded|both" >&2; exit 2 ;;
 esac
