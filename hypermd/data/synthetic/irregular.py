@@ -36,6 +36,21 @@ from .checks import defect
 IRREGULAR_VERSION = "1"
 
 
+def _edges(f: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
+    """Every edge of the closed mesh ``f`` on ``n`` vertices once: ``(x, y, a, b, p, q)``, ``x < y`` its ends, ``a``
+    the facet with the half-edge ``x -> y`` (cyclic order ``p, x, y``) and ``b`` the one with ``y -> x`` (``q, y, x``)."""
+    # half-edges: slot 3k + c of face k runs f[k, c] -> f[k, c + 1]; its twin runs the other way
+    tail, head = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
+    key = tail * n + head
+    order = np.argsort(key)
+    first = np.flatnonzero(tail < head)
+    twin = order[np.searchsorted(key[order], head[first] * n + tail[first])]
+    a, b = first // 3, twin // 3
+    p = f[a, (first % 3 + 2) % 3]
+    q = f[b, (twin % 3 + 2) % 3]
+    return tail[first], head[first], a, b, p, q
+
+
 def _angles_ok(v: np.ndarray, tri: np.ndarray, min_angle: float) -> np.ndarray:
     """Whether every corner angle of each triangle ``(K, 3)`` is at least ``min_angle`` degrees."""
     p = v[tri]
@@ -59,29 +74,20 @@ def _flip_round(
 ) -> int:
     """One round of flips on ``f`` in place; returns how many were taken."""
     n = len(v)
-    # half-edges: slot 3k + c of face k runs f[k, c] -> f[k, c + 1]; its twin runs the other way
-    tail, head = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
-    key = tail * n + head
-    order = np.argsort(key)
-    twin = order[np.searchsorted(key[order], head * n + tail)]
-    first = np.flatnonzero(tail < head)  # one half-edge per edge
-    a, b = first // 3, twin[first] // 3
+    x, y, a, b, p, q = _edges(f, n)
+    existing = x * n + y
     normals = _unit_normals(v, f)
     flat = np.einsum("ij,ij->i", normals[a], normals[b]) >= np.cos(np.radians(max_dihedral))
-    pick = flat & (rng.random(len(first)) < share)
-    slot, a, b = first[pick], a[pick], b[pick]
-    x, y = tail[slot], head[slot]  # a = (p, x, y) in its cyclic order, b = (q, y, x)
-    p = f[a, (slot % 3 + 2) % 3]
-    q = f[b, (twin[slot] % 3 + 2) % 3]
+    pick = flat & (rng.random(len(x)) < share)
+    x, y, a, b, p, q = x[pick], y[pick], a[pick], b[pick], p[pick], q[pick]
     new_a, new_b = np.column_stack([p, x, q]), np.column_stack([p, q, y])
     ok = (p != q) & _angles_ok(v, new_a, min_angle) & _angles_ok(v, new_b, min_angle)
     cos_turn = np.cos(np.radians(max_turn))
     for new in (new_a, new_b):
         m = _unit_normals(v, new)
         ok &= (np.einsum("ij,ij->i", m, normals[a]) >= cos_turn) & (np.einsum("ij,ij->i", m, normals[b]) >= cos_turn)
-    edges = set((key[first]).tolist())  # existing edges as tail * n + head with tail < head
     lo, hi = np.minimum(p, q), np.maximum(p, q)
-    ok &= ~np.isin(lo * n + hi, np.fromiter(edges, dtype=np.int64, count=len(edges)))
+    ok &= ~np.isin(lo * n + hi, existing)
     valence = np.bincount(f.reshape(-1), minlength=n)
     used = np.zeros(len(f), dtype=bool)
     new_edges: set[int] = set()
@@ -106,29 +112,20 @@ def _split_round(v: np.ndarray, f: np.ndarray, limit: np.ndarray) -> tuple[np.nd
     """Split, at their midpoints, the longest face-disjoint edges whose length exceeds ``limit`` (per vertex, taken
     at the edge's midpoint as the mean of its ends'); returns the new vertices, faces and how many were split."""
     n = len(v)
-    tail, head = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
-    key = tail * n + head
-    order = np.argsort(key)
-    twin = order[np.searchsorted(key[order], head * n + tail)]
-    first = np.flatnonzero(tail < head)
-    x, y = tail[first], head[first]
+    x, y, a, b, p, q = _edges(f, n)
     length = np.linalg.norm(v[x] - v[y], axis=1)
     over = np.flatnonzero(length > 0.5 * (limit[x] + limit[y]))
     used = np.zeros(len(f), dtype=bool)
     chosen = []
     for k in over[np.argsort(-length[over], kind="stable")].tolist():
-        a, b = first[k] // 3, twin[first[k]] // 3
-        if used[a] or used[b]:
+        if used[a[k]] or used[b[k]]:
             continue
-        used[a] = used[b] = True
+        used[a[k]] = used[b[k]] = True
         chosen.append(k)
     if not chosen:
         return v, f, 0
     k = np.asarray(chosen)
-    slot, a, b = first[k], first[k] // 3, twin[first[k]] // 3
-    xs, ys = tail[slot], head[slot]  # a = (p, x, y), b = (q, y, x) in their cyclic orders
-    p = f[a, (slot % 3 + 2) % 3]
-    q = f[b, (twin[slot] % 3 + 2) % 3]
+    xs, ys, a, b, p, q = x[k], y[k], a[k], b[k], p[k], q[k]
     m = n + np.arange(len(k))
     v = np.concatenate([v, 0.5 * (v[xs] + v[ys])])
     f = f.copy()
