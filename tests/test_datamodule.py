@@ -188,17 +188,31 @@ def test_train_only_meshes_never_enter_the_validation_split_and_leave_it_unchang
     assert [n for n, _, _ in held_out_meshes(mixed, 0.2, 0)] == [n for n, _, _ in held_out_meshes(base, 0.2, 0)]
 
 
-def test_the_irregular_data_config_holds_out_what_data_mixed_holds_out(tmp_path):
+class _Folder14:
+    """Stands for the shared training folder (14 meshes), which the core tests may not read."""
+
+    def __len__(self) -> int:
+        return 14
+
+    def fingerprint(self) -> dict:
+        return {"kind": "folder"}
+
+
+def test_the_irregular_data_configs_hold_out_what_data_mixed_holds_out(tmp_path):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        mixed = compose(config_name="prepare", overrides=["data=mixed", f"data.cache_dir={tmp_path}"])
-        irregular = compose(config_name="prepare", overrides=["data=mixed_irregular", f"data.cache_dir={tmp_path}"])
-        graded = compose(config_name="prepare", overrides=["data=mixed_graded", f"data.cache_dir={tmp_path}"])
-    a, b = instantiate(mixed.data.source), instantiate(irregular.data.source)
-    c = instantiate(graded.data.source)
-    assert c.sources[2].grading == 0.35 and c.sources[2].irregular == 0.5 and c.sources[2].train_only
-    assert c.fingerprint()["parts"][:2] == a.fingerprint()["parts"]
-    assert b.sources[2].irregular == 0.5 and b.sources[2].train_only and b.sources[2].seed not in (0, 1)
-    assert b.fingerprint()["parts"][:2] == a.fingerprint()["parts"]
-    n = len(a.sources[0]) + len(a.sources[1])
-    assert [holdable(b, k) for k in range(n + 16)] == [True] * n + [False] * 16
-    assert validation_positions(b, range(n + 16), 0.2, 0) == validation_positions(a, range(n), 0.2, 0)
+        configs = {name: compose(config_name="prepare", overrides=[f"data={name}", f"data.cache_dir={tmp_path}"])
+                   for name in ("mixed", "mixed_irregular", "mixed_graded", "mixed_both")}
+    sources = {}
+    for name, cfg in configs.items():
+        parts = cfg.data.source.sources
+        assert parts[0]._target_.endswith("FolderSource") and parts[0].path.endswith("/train")
+        sources[name] = MixedSource([_Folder14(), *(instantiate(p) for p in parts[1:])])
+    base, irregular, graded, both = (sources[k] for k in ("mixed", "mixed_irregular", "mixed_graded", "mixed_both"))
+    assert irregular.sources[2].irregular == 0.5 and irregular.sources[2].train_only and irregular.sources[2].seed not in (0, 1)
+    assert graded.sources[2].grading == 0.35 and graded.sources[2].irregular == 0.5 and graded.sources[2].train_only
+    assert [(p.irregular, p.train_only) for p in both.sources[2:]] == [(0.0, True), (0.5, True)]
+    for extra in (irregular, graded, both):
+        assert extra.fingerprint()["parts"][:2] == base.fingerprint()["parts"]
+        n = len(base)
+        assert [holdable(extra, k) for k in range(len(extra))] == [True] * n + [False] * (len(extra) - n)
+        assert validation_positions(extra, range(len(extra)), 0.2, 0) == validation_positions(base, range(n), 0.2, 0)
