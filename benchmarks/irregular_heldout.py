@@ -23,7 +23,8 @@ three random centres to :data:`GRADING` of their edge length, then flipped: face
 median, as sharp_sphere's 0.26-5.1 and julius's 0.24-2.6; flips alone keep them within 0.6-1.1).
 
 * ``models``: each zoo model at its stored schedule (:func:`hypermd.tune.measure_schedule`: the schedule and its
-  network alone), the record written after each model; a model already in it is skipped.
+  network alone), the record written after each model; a model already in it with the same file and schedule is
+  skipped.
 * ``filters``: every classical filter's oracle E_a per case (``heldout_filters.run_filters``: each filter's whole
   grid, best by the clean mesh; an oracle no user has).
 * ``table``: per noise setting and overall each model's mean against the best filter per case (how many cases each
@@ -77,16 +78,16 @@ def run_models(names: Sequence[str], out: Path, connectivity: str) -> dict[str, 
     record: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {"connectivity": connectivity, "models": {}}
     if record["connectivity"] != connectivity:
         raise SystemExit(f"{out}: recorded with {record['connectivity']} shapes, not {connectivity}")
-    meshes = None
+    meshes, entries = None, zoo.entries()
     for name in names:
-        entry = zoo.entries()[name]
-        if name in record["models"] and record["models"][name]["sha256"] == entry.sha256:
-            continue
-        meshes = meshes or shapes(connectivity)
         net = zoo.load(name)
         schedule = Schedule.from_mapping(net.denoise_defaults).asdict()  # the file's defaults, the entry's on top
+        done = record["models"].get(name, {})
+        if done.get("sha256") == entries[name].sha256 and done.get("schedule") == schedule:
+            continue  # measured already; a retuned schedule or a new file is measured again
+        meshes = meshes or shapes(connectivity)
         search = measure_schedule(net, meshes, schedule, progress=True)
-        record["models"][name] = {"sha256": entry.sha256, "schedule": schedule, **search}
+        record["models"][name] = {"sha256": entries[name].sha256, "schedule": schedule, **search}
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(out, json.dumps(record, indent=1) + "\n")
         row = schedule_row(search, schedule)

@@ -65,6 +65,12 @@ def test_models_part_measures_each_stored_schedule_once_and_keeps_its_record(ih,
     ih.main(["models", str(out), "--models", "gcn_denoiser.a"])
     ih.main(["models", str(out), "--models", "gcn_denoiser.a", "gcn_denoiser.b"])  # a is in the record: skipped
     assert len(calls) == 2 and calls[0]["iterations"] == 1 and calls[0]["refine_iterations"] == 1
+    # a retuned schedule is measured again, the other model is not
+    import dataclasses
+
+    zoo.update_entry("gcn_denoiser.a", lambda e: dataclasses.replace(e, denoise={**e.denoise, "refine_iterations": 2}), tmp_path)
+    ih.main(["models", str(out), "--models", "gcn_denoiser.a", "gcn_denoiser.b"])
+    assert len(calls) == 3 and calls[2]["refine_iterations"] == 2
     record = json.loads(out.read_text())
     assert list(record["models"]) == ["gcn_denoiser.a", "gcn_denoiser.b"] and record["connectivity"] == "flipped"
     cases = ih.model_cases(record, "gcn_denoiser.a")
