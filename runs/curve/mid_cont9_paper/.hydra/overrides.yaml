@@ -1,0 +1,12 @@
+- experiment=learning_curve
+- model.kwargs.preset=mid
+- data=mixed
+- noise=paper
+- data.noise.copies=3
+- init_from=runs/curve/mid_cont8_p125/stage1/final.ckpt
+- stages.stage1.epochs=10
+- stages.stage1.lr=1e-4
+- data.samples_per_epoch=200000
+- stages.stage1.loss=distance
+- stages.stage1.loss_power=1.25
+- threads=1
