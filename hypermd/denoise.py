@@ -15,6 +15,7 @@ its schedule is stored with it and every part can be overridden here.
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -211,6 +212,14 @@ def _main(argv: list[str]) -> int:
     except (zoo.ZooError, KeyError, ValueError) as exc:
         fail(str(exc).strip("'\""))
     label = args.model or model.label
+    noise = input_noise(vertices, faces)
+    trained = trained_gaussian_range(model)
+    if noise is not None and trained is not None and noise > OUT_OF_RANGE * trained[1]:
+        print(
+            f"warning: {args.input}: its estimated noise ({noise:.2f} mean edge lengths) is above the Gaussian "
+            f"{trained[0]:g}-{trained[1]:g} that {label} was trained on; expect a weaker result",
+            file=sys.stderr,
+        )
     bar = tqdm(total=steps, desc=f"denoising with {label}", unit="it")
 
     def advance(i: int, _: np.ndarray) -> None:
@@ -233,8 +242,40 @@ def _main(argv: list[str]) -> int:
     print(
         f"{args.output}: {report.faces} faces, model {label}{cascade}, {report.iterations} iterations{gated} x "
         f"{report.vertex_iterations} vertex updates{refined}, {report.seconds:.2f} s on {report.device}"
+        + (f"; input noise about {noise:.2f} mean edge lengths (estimated)" if noise is not None else "")
     )
     return 0
+
+
+#: ``denoise`` warns when the input's estimated noise is above this multiple of the largest Gaussian level the model
+#: was trained on (the estimate reads up to 15 % low at 0.7 and 10 % high at 0.3-0.5: :func:`~hypermd.geometry.estimate_noise`).
+OUT_OF_RANGE = 1.15
+
+
+def input_noise(vertices: np.ndarray, faces: np.ndarray) -> float | None:
+    """:func:`~hypermd.geometry.estimate_noise` of a mesh, or None where it has too few vertices to tell."""
+    from .geometry import MeshError, estimate_noise
+
+    try:
+        return estimate_noise(vertices, faces)
+    except MeshError:
+        return None
+
+
+def trained_gaussian_range(model: Any) -> tuple[float, float] | None:
+    """The smallest and largest Gaussian noise level (mean edge lengths) a learned denoiser was trained on.
+
+    Read from the training data settings stored with a zoo or exported model (``meta["data"]["noise"]``);
+    None for a baseline, a checkpoint without them, or a protocol without Gaussian levels.
+    """
+    meta = getattr(getattr(model, "net", None), "meta", None)
+    if not isinstance(meta, dict):
+        return None
+    noise = (meta.get("data") or {}).get("noise") or {}
+    levels = noise.get("gaussian_levels") if isinstance(noise, dict) else None
+    if not levels:
+        return None
+    return float(min(levels)), float(max(levels))
 
 
 #: Largest ``--iterations`` / ``--vertex-iterations`` the CLI takes (the paper uses about 20 and 10).

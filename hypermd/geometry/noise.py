@@ -99,3 +99,73 @@ def add_impulsive_noise(
     dirs = _directions(v, faces, len(v), direction, rng)[hit]
     v[hit] += dirs * (sigma * rng.standard_normal(len(hit)))[:, None]
     return v
+
+
+#: Smallest number of vertices with three or more neighbours :func:`estimate_noise` needs for a robust spread.
+MIN_ESTIMATE_VERTICES = 16
+
+
+def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2) -> float:
+    """The Gaussian noise level of a mesh, in mean edge lengths of the clean mesh, from the mesh alone.
+
+    What the ``level`` of :func:`add_gaussian_noise` with ``direction="normal"`` was, estimated without the clean
+    mesh: a user's scan can be checked against the range a model was trained on, and a denoiser can be picked by it.
+
+    How. Each vertex's umbrella vector (the vertex minus the mean of its edge neighbours) is projected on a
+    smoothed vertex normal (the area-weighted one averaged ``smooth`` times with its neighbours' and itself,
+    so that the noise does not tilt it). For independent normal offsets of spread s, the projection of a vertex of
+    valence k has spread s * sqrt(1 + 1/k); a smooth surface adds a slowly varying offset (its curvature), which the
+    robust spread (1.4826 x the median absolute deviation from the median) ignores, as it does creases and
+    impulses. So s = spread / sqrt(1 + 1/k) (k: the median valence term). The noise also lengthens the edges: offsets
+    across an edge add 2 s^2 to its squared length on average, so the clean mean edge length is taken as the noisy
+    one scaled by sqrt(1 - 2 s^2 / mean squared length) (at least half of it), and the estimate is s over it.
+    Nothing is fitted: the formula has no free constant.
+
+    Measured on the 14 shared training meshes with this module's noise (seed 1; never the test set), the estimate
+    at sigma = 0 / 0.1 / 0.3 / 0.5 / 0.7: CAD parts (cad, casting, joint, mechanical1-2, partLp) 0.006-0.026 /
+    0.108-0.123 / 0.300-0.321 / 0.466-0.514 / 0.616-0.715; smooth organic ones (feline, godzilla, horse, nefertiti)
+    0.028-0.054 / 0.109-0.117 / 0.296-0.305 / 0.480-0.510 / 0.660-0.718; detailed ones (armadillo, buddha, dragon,
+    rocker-arm) 0.066-0.123 / 0.124-0.168 / 0.293-0.328 / 0.456-0.495 / 0.598-0.671. Fine detail at the scale of an
+    edge is read as noise of about 0.1 (the floor of a clean dragon), and impulsive noise, which moves few vertices,
+    reads low: the estimate is of Gaussian noise. Within 10 % of sigma at 0.3 and 0.5 on every mesh; at 0.1 up to 23 %
+    high (partLp) and up to 68 % on the detailed meshes; at 0.7 up to 15 % low (buddha).
+
+    Raises
+    ------
+    MeshError
+        Fewer than :data:`MIN_ESTIMATE_VERTICES` vertices with three or more neighbours (no spread to measure), or
+        all edges of zero length.
+    """
+    import scipy.sparse as sp
+
+    from .errors import MeshError
+    from .measures import unique_edges
+
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    if smooth < 0:
+        raise ValueError(f"smooth must be >= 0, got {smooth}")
+    if not np.isfinite(v).all():
+        raise MeshError("<array>", f"cannot estimate the noise: {int((~np.isfinite(v)).any(axis=1).sum())} vertices have NaN or Inf coordinates")
+    edges = unique_edges(f) if len(f) else np.zeros((0, 2), np.int64)
+    n = len(v)
+    both = np.concatenate([edges, edges[:, ::-1]])
+    adjacency = sp.csr_matrix((np.ones(len(both)), (both[:, 0], both[:, 1])), shape=(n, n))
+    valence = np.asarray(adjacency.sum(axis=1)).ravel()
+    inner = valence >= 3
+    if inner.sum() < MIN_ESTIMATE_VERTICES:
+        raise MeshError("<array>", f"cannot estimate the noise: {int(inner.sum())} vertices have three or more neighbours, {MIN_ESTIMATE_VERTICES} are needed")
+    lengths = np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)
+    mean_square = float((lengths**2).mean())
+    if mean_square <= 0.0:
+        raise MeshError("<array>", "cannot estimate the noise: every edge has zero length")
+    normals = vertex_normals(v, f)
+    for _ in range(smooth):
+        normals = adjacency @ normals + normals
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    umbrella = v - (adjacency @ v) / np.maximum(valence, 1.0)[:, None]
+    height = np.einsum("ij,ij->i", umbrella, normals)[inner]
+    spread = 1.4826 * float(np.median(np.abs(height - np.median(height))))
+    s = spread / float(np.sqrt(np.median(1.0 + 1.0 / valence[inner])))
+    clean_rms = np.sqrt(max(mean_square - 2.0 * s**2, 0.25 * mean_square))
+    return float(s / (clean_rms * lengths.mean() / np.sqrt(mean_square)))

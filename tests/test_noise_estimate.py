@@ -1,0 +1,136 @@
+"""hypermd.geometry.estimate_noise: the Gaussian noise level of a mesh from the mesh alone, and denoise's report of it."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import random_rotation
+from hypermd.denoise import main as denoise_main
+from hypermd.denoise import trained_gaussian_range
+from hypermd.export import save_model
+from hypermd.geometry import MeshError, add_gaussian_noise, estimate_noise, save_mesh, vertex_normals
+from hypermd.models import create_model
+
+
+@pytest.fixture(scope="module")
+def ball():
+    """An icosphere of 20,480 faces: smooth, near-uniform, curved everywhere (bend about 2 degrees per ring)."""
+    m = trimesh.creation.icosphere(subdivisions=5)
+    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+
+def loop_estimate(v, f, smooth=2):
+    """The same estimate, vertex by vertex with Python sets and loops (the slow reference)."""
+    neighbours = [set() for _ in range(len(v))]
+    for a, b, c in f:
+        for x, y in ((a, b), (b, c), (c, a)):
+            neighbours[x].add(y)
+            neighbours[y].add(x)
+    normals = vertex_normals(v, f)
+    for _ in range(smooth):
+        nxt = np.empty_like(normals)
+        for i, nb in enumerate(neighbours):
+            s = normals[i] + sum((normals[j] for j in nb), np.zeros(3))
+            nxt[i] = s / max(np.linalg.norm(s), 1e-300)
+        normals = nxt
+    heights, terms = [], []
+    for i, nb in enumerate(neighbours):
+        if len(nb) >= 3:
+            centre = np.mean([v[j] for j in nb], axis=0)
+            heights.append(float(np.dot(v[i] - centre, normals[i])))
+            terms.append(1.0 + 1.0 / len(nb))
+    heights = np.array(heights)
+    spread = 1.4826 * np.median(np.abs(heights - np.median(heights)))
+    s = spread / np.sqrt(np.median(terms))
+    lengths = np.array([np.linalg.norm(v[i] - v[j]) for i in range(len(v)) for j in neighbours[i] if i < j])
+    ms = np.mean(lengths**2)
+    clean = np.sqrt(max(ms - 2 * s**2, 0.25 * ms)) * lengths.mean() / np.sqrt(ms)
+    return s / clean
+
+
+def test_matches_the_loop_reference(sphere, box):
+    for v, f in (sphere, box):
+        noisy = add_gaussian_noise(v, f, 0.3, seed=4)
+        for smooth in (0, 2):
+            assert estimate_noise(noisy, f, smooth=smooth) == pytest.approx(loop_estimate(noisy, f, smooth), rel=1e-10)
+
+
+@pytest.mark.parametrize("level", [0.1, 0.2, 0.3, 0.5, 0.7])
+def test_recovers_the_level_of_added_gaussian_noise(ball, level):
+    v, f = ball
+    estimates = [estimate_noise(add_gaussian_noise(v, f, level, seed=seed), f) for seed in (0, 1)]
+    assert estimates == pytest.approx([level, level], rel=0.05)  # 0.0995-0.7192 measured: uniform, smooth, valence 5-6
+
+
+def test_clean_surfaces_read_near_zero_and_noise_reads_monotone(ball, box):
+    v, f = ball
+    assert estimate_noise(v, f) < 0.02
+    bv, bf = box
+    assert estimate_noise(bv, bf) < 1e-6  # flat faces and creases: the robust spread ignores the crease vertices
+    levels = [0.05, 0.1, 0.2, 0.3, 0.5, 0.7]
+    estimates = [estimate_noise(add_gaussian_noise(v, f, level, seed=2), f) for level in levels]
+    assert all(a < b for a, b in zip(estimates, estimates[1:]))
+
+
+def test_invariant_under_similarity(ball):
+    v, f = ball
+    noisy = add_gaussian_noise(v, f, 0.3, seed=5)
+    r = random_rotation(np.random.default_rng(3))
+    moved = 37.5 * noisy @ r.T + np.array([4.0, -2.0, 1e3])
+    assert estimate_noise(moved, f) == pytest.approx(estimate_noise(noisy, f), rel=1e-8)
+
+
+def test_impulsive_noise_reads_low_as_documented(ball):
+    # A tenth of the vertices moved by 0.5 edge lengths: the robust spread is the Gaussian part's (none), not theirs.
+    v, f = ball
+    rng = np.random.default_rng(0)
+    moved = v.copy()
+    pick = rng.choice(len(v), len(v) // 10, replace=False)
+    edge = np.linalg.norm(v[f[:, 0]] - v[f[:, 1]], axis=1).mean()
+    moved[pick] += 0.5 * edge * vertex_normals(v, f)[pick] * rng.choice([-1.0, 1.0], len(pick))[:, None]
+    assert estimate_noise(moved, f) < 0.2
+
+
+def test_bad_meshes_get_clear_errors(sphere):
+    v, f = sphere
+    with pytest.raises(MeshError, match="cannot estimate the noise: 0 vertices have three or more neighbours"):
+        estimate_noise(v[:3], np.array([[0, 1, 2]]))
+    bad = v.copy()
+    bad[5] = np.nan
+    with pytest.raises(MeshError, match="1 vertices have NaN or Inf coordinates"):
+        estimate_noise(bad, f)
+    with pytest.raises(MeshError, match="every edge has zero length"):
+        estimate_noise(np.zeros_like(v), f)
+    with pytest.raises(ValueError, match="smooth must be >= 0"):
+        estimate_noise(v, f, smooth=-1)
+
+
+def _model_file(path, levels):
+    net = create_model("hyper_md").eval()
+    defaults = {"iterations": 1, "vertex_iterations": 2, "nodes": 32, "ring": 2}
+    save_model(path, net, "hyper_md", {}, defaults, meta={"data": {"noise": {"gaussian_levels": levels}}})
+    return path
+
+
+def test_trained_range_is_read_from_the_model_file(tmp_path):
+    from hypermd import zoo
+
+    assert trained_gaussian_range(zoo.resolve(str(_model_file(tmp_path / "m.pt", [0.3, 0.1, 0.2])))) == (0.1, 0.3)
+    assert trained_gaussian_range(zoo.resolve("bnf")) is None
+    net = create_model("hyper_md").eval()
+    save_model(tmp_path / "bare.pt", net, "hyper_md", {}, {"iterations": 1})
+    assert trained_gaussian_range(zoo.resolve(str(tmp_path / "bare.pt"))) is None
+
+
+def test_cli_prints_the_estimate_and_warns_above_the_trained_range(tmp_path, ball, capsys):
+    v, f = ball
+    save_mesh(tmp_path / "in.obj", add_gaussian_noise(v, f, 0.6, seed=1), f)
+    narrow = _model_file(tmp_path / "narrow.pt", [0.1, 0.2, 0.3])
+    wide = _model_file(tmp_path / "wide.pt", [0.1, 0.7])
+    assert denoise_main([str(tmp_path / "in.obj"), "-o", str(tmp_path / "a.ply"), "--model", str(narrow)]) == 0
+    printed = capsys.readouterr()
+    assert "input noise about 0.6" in printed.out
+    assert "in.obj: its estimated noise (0.6" in printed.err and "above the Gaussian 0.1-0.3" in printed.err
+    assert denoise_main([str(tmp_path / "in.obj"), "-o", str(tmp_path / "b.ply"), "--model", str(wide)]) == 0
+    printed = capsys.readouterr()
+    assert "input noise about 0.6" in printed.out and "warning" not in printed.err
