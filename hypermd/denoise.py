@@ -24,7 +24,7 @@ import torch
 import trimesh
 
 from .geometry import check_mesh
-from .inference import DenoiseReport, Schedule
+from .inference import DenoiseReport, NoiseRoute, Schedule
 from .inference.schedule import MAX_VIEWS
 
 __all__ = ["DenoiseReport", "denoise", "main"]
@@ -163,6 +163,15 @@ def _main(argv: list[str]) -> int:
         "--cascade", action=argparse.BooleanOptionalAction, default=None,
         help="run the model's second network from iteration 2 on (a model trained with fit stage=cascade; default: the model's)",
     )
+    parser.add_argument(
+        "--low-noise-model", metavar="NAME|FILE",
+        help="route by noise: inputs whose estimated noise is below --low-noise-below go to this model, the others to "
+        "--model (docs/noise_range.md)",
+    )
+    parser.add_argument(
+        "--low-noise-below", type=float, default=None,
+        help="the route's threshold in mean edge lengths, in (0, 5) (default 0.26, chosen on held-out training meshes)",
+    )
     parser.add_argument("--device", help="cpu, cuda, cuda:1, ... (default: cuda when available)")
     parser.add_argument("--threads", type=int, help="torch threads, 1..64 (default: the cores other processes leave free)")
     parser.add_argument("--list", action="store_true", help="list zoo models and baselines, then exit")
@@ -195,10 +204,14 @@ def _main(argv: list[str]) -> int:
     except ValueError as exc:
         fail(f"--{str(exc).replace('_', '-')}")
     number_in_range("--threads", args.threads, 1, 64)
+    if args.low_noise_below is not None and args.low_noise_model is None:
+        fail("--low-noise-below needs --low-noise-model")
+    if args.low_noise_below is not None and not 0.0 < args.low_noise_below < 5.0:
+        fail(f"--low-noise-below must lie in (0, 5) mean edge lengths, got {args.low_noise_below}")
     check_device(args.device)
     if many:
         try:
-            model = zoo.resolve(args.model)  # loaded once for every file
+            model = routed(zoo.resolve(args.model), args)  # loaded once for every file
             model.planned_steps(**overrides)  # a schedule the model cannot run fails here, not once per file
         except (zoo.ZooError, KeyError, ValueError) as exc:
             fail(str(exc).strip("'\""))
@@ -207,13 +220,16 @@ def _main(argv: list[str]) -> int:
     vertices, faces = read_mesh(args.input)
     fit_normalization(vertices, source=args.input)  # all vertices coincide: nothing to denoise, for a net or a baseline
     try:
-        model = zoo.resolve(args.model)
+        model = routed(zoo.resolve(args.model), args)
         steps = model.planned_steps(**overrides)
     except (zoo.ZooError, KeyError, ValueError) as exc:
         fail(str(exc).strip("'\""))
     label = args.model or model.label
     noise = input_noise(vertices, faces)
-    trained = trained_gaussian_range(model)
+    runs = model.pick(vertices, faces)[0] if isinstance(model, NoiseRoute) else model
+    if runs is not model:
+        label = runs.label
+    trained = trained_gaussian_range(runs)
     if noise is not None and trained is not None and noise > OUT_OF_RANGE * trained[1]:
         print(
             f"warning: {args.input}: its estimated noise ({noise:.2f} mean edge lengths) is above the Gaussian "
@@ -243,8 +259,20 @@ def _main(argv: list[str]) -> int:
         f"{args.output}: {report.faces} faces, model {label}{cascade}, {report.iterations} iterations{gated} x "
         f"{report.vertex_iterations} vertex updates{refined}, {report.seconds:.2f} s on {report.device}"
         + (f"; input noise about {noise:.2f} mean edge lengths (estimated)" if noise is not None else "")
+        + (f", routed below {model.below:g} to the low-noise model" if isinstance(model, NoiseRoute) and runs is model.low else "")
     )
     return 0
+
+
+def routed(model: Any, args: argparse.Namespace) -> Any:
+    """``model``, or a :class:`~hypermd.inference.NoiseRoute` to ``--low-noise-model`` below ``--low-noise-below``."""
+    from . import zoo
+    from .inference.route import DEFAULT_BELOW
+
+    if args.low_noise_model is None:
+        return model
+    below = DEFAULT_BELOW if args.low_noise_below is None else args.low_noise_below
+    return NoiseRoute(zoo.resolve(args.low_noise_model), model, below)
 
 
 #: ``denoise`` warns when the input's estimated noise is above this multiple of the largest Gaussian level the model

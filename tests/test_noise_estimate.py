@@ -134,3 +134,60 @@ def test_cli_prints_the_estimate_and_warns_above_the_trained_range(tmp_path, bal
     assert denoise_main([str(tmp_path / "in.obj"), "-o", str(tmp_path / "b.ply"), "--model", str(wide)]) == 0
     printed = capsys.readouterr()
     assert "input noise about 0.6" in printed.out and "warning" not in printed.err
+
+
+class Shift:
+    """A stand-in baseline: moves every vertex by ``d`` (so the output says which denoiser ran)."""
+
+    def __init__(self, d, name):
+        self.d, self.name = d, name
+
+    def __call__(self, v, f):
+        return v + self.d
+
+
+def test_noise_route_sends_each_input_to_the_model_of_its_noise(ball, sphere):
+    from hypermd.inference import BaselineDenoiser, NoiseRoute
+    from hypermd.denoise import denoise
+
+    v, f = ball
+    route = NoiseRoute(BaselineDenoiser(Shift(1.0, "low")), BaselineDenoiser(Shift(2.0, "high")), below=0.26)
+    assert route.label == "low<0.26|high" and route.planned_steps() == 1
+    for level, shift, name in ((0.1, 1.0, "low"), (0.2, 1.0, "low"), (0.3, 2.0, "high"), (0.6, 2.0, "high")):
+        noisy = add_gaussian_noise(v, f, level, seed=7)
+        (out, _), report = denoise((noisy, f), route, return_report=True)
+        np.testing.assert_allclose(out, noisy + shift)
+        assert report.routed_to == name and report.noise_estimate == pytest.approx(estimate_noise(noisy, f))
+    tiny = (v[:3], np.array([[0, 1, 2]]))
+    (out, _), report = denoise(tiny, route, return_report=True)  # too small to estimate: the main model
+    assert report.routed_to == "high" and report.noise_estimate is None
+
+
+def test_noise_route_refuses_bad_arguments():
+    from hypermd.inference import BaselineDenoiser, NoiseRoute
+
+    ok = BaselineDenoiser(Shift(0.0, "x"))
+    with pytest.raises(TypeError, match="low must be a Denoiser"):
+        NoiseRoute(lambda v, f: v, ok)
+    for below in (0.0, -1.0, 7.0, float("nan")):
+        with pytest.raises(ValueError, match="below must lie in"):
+            NoiseRoute(ok, ok, below)
+
+
+def test_cli_routes_by_the_estimate(tmp_path, ball, capsys):
+    v, f = ball
+    save_mesh(tmp_path / "low.obj", add_gaussian_noise(v, f, 0.1, seed=1), f)
+    save_mesh(tmp_path / "high.obj", add_gaussian_noise(v, f, 0.5, seed=1), f)
+    narrow = _model_file(tmp_path / "narrow.pt", [0.1, 0.2, 0.3])
+    argv = ["--model", "laplacian", "--low-noise-model", str(narrow), "--low-noise-below", "0.26"]
+    assert denoise_main([str(tmp_path / "low.obj"), "-o", str(tmp_path / "a.ply"), *argv]) == 0
+    printed = capsys.readouterr()
+    assert "model " + str(narrow) in printed.out and "routed below 0.26 to the low-noise model" in printed.out
+    assert denoise_main([str(tmp_path / "high.obj"), "-o", str(tmp_path / "b.ply"), *argv]) == 0
+    printed = capsys.readouterr()
+    assert "model laplacian" in printed.out and "routed" not in printed.out and "warning" not in printed.err
+    for extra, message in ((["--low-noise-below", "0.2"], "--low-noise-below needs --low-noise-model"),
+                           (["--low-noise-model", "bnf", "--low-noise-below", "9"], "--low-noise-below must lie in (0, 5)")):
+        with pytest.raises(SystemExit):
+            denoise_main([str(tmp_path / "low.obj"), "-o", str(tmp_path / "c.ply"), *extra])
+        assert message in capsys.readouterr().err

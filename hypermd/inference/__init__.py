@@ -55,6 +55,7 @@ from __future__ import annotations
 
 from .denoisers import BaselineDenoiser, Callback, Denoiser, LearnedDenoiser, flat_share, guided_refinement, noise_ratio, refine
 from .network import MIN_PATCH_NODES, NetworkNormals, NetworkSteps
+from .route import NoiseRoute
 from .schedule import BATCH_SIZES, DenoiseReport, Schedule, default_batch_size, pick_device
 
 __all__ = [
@@ -67,6 +68,7 @@ __all__ = [
     "LearnedDenoiser",
     "NetworkNormals",
     "NetworkSteps",
+    "NoiseRoute",
     "Schedule",
     "default_batch_size",
     "flat_share",

@@ -40,6 +40,9 @@ class DenoiseReport:
     schedule: dict[str, Any] = field(default_factory=dict)
     noise_ratio: float | None = None
     network_facets: list[int] = field(default_factory=list)
+    #: set by a :class:`~hypermd.inference.route.NoiseRoute`: the input's estimated noise and the denoiser that ran
+    noise_estimate: float | None = None
+    routed_to: str | None = None
 
     def add(self, phase: str, seconds: float) -> None:
         self.phases[phase] = self.phases.get(phase, 0.0) + seconds
