@@ -6,7 +6,8 @@ pattern (``'scans/*.ply'``, quoted) matches, into ``OUT`` under the same file
 name and format. A file that cannot be read or denoised is reported on one
 line (the messages of :mod:`hypermd._cli`) and skipped; the rest go on, and
 the exit code is 2 when any failed. ``OUT/summary.csv`` gets one row per
-file: ``file, faces, seconds, iterations, E_a, error`` (``E_a``, in degrees
+file: ``file, faces, noise, model, seconds, iterations, E_a, error`` (``noise``: the input's
+:func:`~hypermd.geometry.estimate_noise`; ``model``: the denoiser that ran, a route's pick; ``E_a``, in degrees
 against the mesh of ``CLEAN`` with the same stem, only with ``--clean-dir``).
 """
 
@@ -21,7 +22,7 @@ from typing import Any
 from ._cli import EXIT_BAD_INPUT, check_output_folder, describe, fail
 
 SUMMARY = "summary.csv"
-COLUMNS = ("file", "faces", "seconds", "iterations", "E_a", "error")
+COLUMNS = ("file", "faces", "noise", "model", "seconds", "iterations", "E_a", "error")
 
 
 def is_many(path: str) -> bool:
@@ -74,7 +75,7 @@ def denoise_many(args: Any, model: Any, label: str, overrides: dict[str, Any]) -
     """Denoise every file of ``args.input`` into ``args.output_dir``; returns the exit code."""
     from tqdm.auto import tqdm
 
-    from .denoise import denoise
+    from .denoise import denoise, input_noise
     from .geometry import MeshError, fit_normalization, load_mesh, save_mesh
     from .metrics import mesh_errors
 
@@ -89,7 +90,7 @@ def denoise_many(args: Any, model: Any, label: str, overrides: dict[str, Any]) -
     failed = 0
     bar = tqdm(files, desc=f"denoising {len(files)} meshes with {label}", unit="mesh")
     for path in bar:
-        row: dict[str, Any] = {"file": str(path), "faces": "", "seconds": "", "iterations": "", "E_a": "", "error": ""}
+        row: dict[str, Any] = dict.fromkeys(COLUMNS, "") | {"file": str(path)}
         try:
             vertices, faces = load_mesh(path)
             fit_normalization(vertices, source=str(path))
@@ -99,7 +100,9 @@ def denoise_many(args: Any, model: Any, label: str, overrides: dict[str, Any]) -
             except MeshError as exc:  # the arrays have no file name; the file has
                 raise MeshError(path, exc.problem) from None
             save_mesh(out / path.name, result, faces)
-            row.update(seconds=f"{report.seconds:.3f}", iterations=report.iterations)
+            noise = report.noise_estimate if report.noise_estimate is not None else input_noise(vertices, faces)
+            row.update(seconds=f"{report.seconds:.3f}", iterations=report.iterations, model=report.routed_to or label,
+                       noise="" if noise is None else f"{noise:.3f}")
             if clean_dir is not None:
                 twin = _clean_twin(clean_dir, path.stem)
                 if twin is None:

@@ -163,6 +163,7 @@ def test_denoise_folder(noisy_folder, tmp_path, model):
     for name in ("box.obj", "torus.ply"):
         row = rows[name]
         assert not row["error"] and int(row["faces"]) > 2000 and float(row["seconds"]) > 0
+        assert row["model"] == (model or default.label) and 0.0 <= float(row["noise"]) < 2.0
         noisy_ea = mesh_errors(*load_mesh(noisy_folder / "in" / name), *load_mesh(noisy_folder / "clean" / (Path(name).stem + ".off")), surface=False).E_a
         assert float(row["E_a"]) < noisy_ea  # denoised is closer to the ground truth
         if model is None:  # the iterations that ran: the default may stop its network early (network_light_ratio)

@@ -191,3 +191,17 @@ def test_cli_routes_by_the_estimate(tmp_path, ball, capsys):
         with pytest.raises(SystemExit):
             denoise_main([str(tmp_path / "low.obj"), "-o", str(tmp_path / "c.ply"), *extra])
         assert message in capsys.readouterr().err
+
+
+def test_folder_mode_records_each_file_s_estimate_and_model(tmp_path, ball):
+    import csv
+
+    v, f = ball
+    (tmp_path / "in").mkdir()
+    save_mesh(tmp_path / "in" / "low.obj", add_gaussian_noise(v, f, 0.1, seed=1), f)
+    save_mesh(tmp_path / "in" / "high.obj", add_gaussian_noise(v, f, 0.5, seed=1), f)
+    argv = [str(tmp_path / "in"), "--output-dir", str(tmp_path / "out"), "--model", "bnf", "--low-noise-model", "laplacian"]
+    assert denoise_main(argv) == 0
+    rows = {r["file"].rsplit("/", 1)[-1]: r for r in csv.DictReader(open(tmp_path / "out" / "summary.csv"))}
+    assert rows["low.obj"]["model"] == "laplacian" and rows["high.obj"]["model"] == "bnf"
+    assert float(rows["low.obj"]["noise"]) == pytest.approx(0.1, rel=0.05) and float(rows["high.obj"]["noise"]) == pytest.approx(0.5, rel=0.05)
