@@ -11,6 +11,12 @@
 #   python -m hypermd.prepare data=mixed noise=paper data.noise.copies=3     (the patch cache first)
 #   bash zoo/train_zoo_paper_mid.sh stage1     (about 22 CPU-minutes)
 #   bash zoo/train_zoo_paper_mid.sh heads      (feature pass, stages 2 + 3, publish, retune)
+# The low-noise side of a route (hypermd.inference.NoiseRoute, docs/noise_range.md) at the default's recipe:
+#   bash zoo/train_zoo_paper_mid.sh full       stages 2 + 3 over every cached patch of the paper-range cache (1.77M
+#                                              training patches, two threads), published as hyper_md.paper_mid at
+#                                              hyper_md.wide_mid_p125's schedule, test pairs measured
+#   bash zoo/train_zoo_paper_mid.sh cascade    its cascaded second network, hyper_md.paper_mid_cascade at the
+#                                              default's (hyper_md.wide_mid_p125_cascade's) schedule
 # An interrupted fit resumes by running its line again.
 set -euo pipefail
 export OMP_NUM_THREADS=1
@@ -36,5 +42,23 @@ case "${1:-}" in
     python -m hypermd.publish --retune hyper_md.paper_mid_300k --schedule-from hyper_md.wide_mid_p125 --test "$T" \
       >> $L/publish.log 2>&1
     python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
-  *) echo "usage: bash zoo/train_zoo_paper_mid.sh stage1|heads" >&2; exit 2 ;;
+  full)
+    # shellcheck disable=SC2086
+    python -m hypermd.fit experiment=zoo_wide_mid model=hyper_md $DATA 'stage=[2,3]' \
+      init_from=$N1/stage1/final.ckpt features.max_patches=null threads=2 $LOSS \
+      hydra.run.dir=$L/hyper_md_full >> $L/full.log 2>&1
+    python -m hypermd.publish $L/hyper_md_full --tag paper_mid --no-tune >> $L/publish.log 2>&1
+    python -m hypermd.publish --retune hyper_md.paper_mid --schedule-from hyper_md.wide_mid_p125 --test "$T" \
+      >> $L/publish.log 2>&1
+    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+  cascade)
+    # shellcheck disable=SC2086
+    python -m hypermd.fit experiment=zoo_wide_mid $DATA stage=cascade init_from=hyper_md.paper_mid data.build_workers=1 \
+      stages.cascade.epochs=5 threads=1 stages.cascade.loss=distance stages.cascade.loss_power=1.25 \
+      run_dir=runs/cascade/hyper_md.paper_mid >> $L/cascade.log 2>&1
+    python -m hypermd.publish runs/cascade/hyper_md.paper_mid --tag paper_mid_cascade --no-tune >> $L/publish.log 2>&1
+    python -m hypermd.publish --retune hyper_md.paper_mid_cascade --schedule-from hyper_md.wide_mid_p125_cascade \
+      --test "$T" >> $L/publish.log 2>&1
+    python runs/zoo_wide_mid_long2/backfill_start_chain.py ;;
+  *) echo "usage: bash zoo/train_zoo_paper_mid.sh stage1|heads|full|cascade" >&2; exit 2 ;;
 esac
