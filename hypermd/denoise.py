@@ -226,7 +226,7 @@ def _main(argv: list[str]) -> int:
         fail(str(exc).strip("'\""))
     label = args.model or model.label
     noise = input_noise(vertices, faces)
-    runs = model.pick(vertices, faces)[0] if isinstance(model, NoiseRoute) else model
+    runs = model.route_for(noise) if isinstance(model, NoiseRoute) else model  # the estimate above, not a second one
     if runs is not model:
         label = runs.label
     trained = trained_gaussian_range(runs)

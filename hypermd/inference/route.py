@@ -64,7 +64,11 @@ class NoiseRoute:
             noise = estimate_noise(vertices, faces)
         except MeshError:
             return self.high, None
-        return (self.low if noise < self.below else self.high), noise
+        return self.route_for(noise), noise
+
+    def route_for(self, noise: float | None) -> Denoiser:
+        """The denoiser for an input of estimated ``noise`` (None: too small to estimate, the main model)."""
+        return self.low if noise is not None and noise < self.below else self.high
 
     def planned_steps(self, **overrides: Any) -> int:
         """The larger of the two plans (which one runs is known only from the input)."""
