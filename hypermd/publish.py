@@ -381,6 +381,47 @@ def publish(
     return entry
 
 
+def publish_route(
+    low: str, high: str, tag: str, below: float, test_dir: Path | None, default: bool = False, notes: str = "",
+    zoo_dir: Path | None = None, chosen: dict[str, Any] | None = None,
+) -> zoo.ZooEntry:
+    """Add ``<high's arch>.<tag>``: a route by noise level to ``low`` below ``below``, else ``high``, measured on ``test_dir``.
+
+    The entry shares ``high``'s files and records (its data, command, schedule), so loading it as a network gives
+    the high side; :func:`hypermd.zoo.resolve` gives the route. ``chosen`` records how the threshold was chosen
+    (e.g. the command of the held-out measurement); ``default`` makes the route the zoo's default.
+
+    Raises
+    ------
+    ValueError
+        A side not in the zoo or itself a route, the same model twice, a threshold outside (0, 5), or a name
+        already taken by an entry that is not a route.
+    """
+    root = zoo_dir or zoo.ZOO_DIR
+    known = zoo.entries(root)
+    route = {"low": low, "high": high, "below": float(below)}
+    try:
+        zoo.check_route(route, known, "--route")
+    except zoo.ZooError as exc:
+        raise ValueError(str(exc)) from None
+    base = known[high]
+    name = f"{base.arch}.{tag}"
+    if name in known and not known[name].route:
+        raise ValueError(f"{name} is already a zoo model (not a route); choose another --tag")
+    if name in (low, high):
+        raise ValueError(f"--tag {tag}: the route would replace its own {('low', 'high')[name == high]} side {name}")
+    if chosen:
+        route["chosen"] = dict(chosen)
+    training = {side: known[other].metrics.get("training", {}).get("cpu_minutes_total") for side, other in (("low", low), ("high", high))}
+    cpu = None if None in training.values() else round(sum(training.values()), 2)
+    entry = replace(
+        base, name=name, route=route, default=default, notes=notes,
+        metrics={"training": {"cpu_minutes_total": cpu, "sides": training}},
+    )
+    zoo.add_entry(entry, root, only_default=default)
+    return remeasure(name, test_dir, root) if test_dir is not None else entry
+
+
 def _is_cascade_run(summary: dict[str, Any]) -> bool:
     """Whether a fit run's ``summary.json`` (parsed) is that of a cascade run (``stage=cascade``)."""
     return "cascade" in summary.get("stages", {})
@@ -458,8 +499,8 @@ def publish_cascade(
 def remeasure(name: str, test_dir: Path, zoo_dir: Path | None = None) -> zoo.ZooEntry:
     """Measure the zoo model ``name`` again on ``test_dir``; only its test metrics change in the index."""
     root = zoo_dir or zoo.ZOO_DIR
-    net = zoo.load(name, root)  # unknown name, bad file or sha256 mismatch: a clear error here
-    metrics = measure(net, test_dir)
+    runner = zoo.resolve(name, root)  # unknown name, bad file or sha256 mismatch: a clear error here; a route routes
+    metrics = measure(runner, test_dir)
     return zoo.update_entry(name, lambda now: replace(now, metrics={**now.metrics, **metrics}), root)
 
 
@@ -551,6 +592,13 @@ def zoo_table(root: Path | None = None) -> str:
     for e in rows:
         cpu = e.metrics.get("training", {}).get("cpu_minutes_total")
         mean = e.metrics.get("mean_E_a")
+        if e.route:
+            lines.append(
+                f"| `{e.name}`{' (default)' if e.default else ''} | a route by estimated noise: `{e.route['low']}` below "
+                f"{float(e.route['below']):g} mean edge lengths, else `{e.route['high']}` | its two models' | theirs | "
+                f"{'-' if cpu is None else f'{cpu:.1f}'} (both) | {'-' if mean is None else f'{mean:.2f}°'} |"
+            )
+            continue
         lines.append(
             f"| `{e.name}`{' (default)' if e.default else ''} | {model_info(e.arch).summary.replace('``', '`')}"
             f"{loss_text(e.metrics.get('training', {}))} | "
@@ -611,6 +659,15 @@ def main(argv: list[str] | None = None) -> int:
         "--unseen", type=int, metavar="N",
         help="with --retune: also N procedural shapes of a generator seed the model's data did not use (seed 1), chosen on with the held-out meshes",
     )
+    parser.add_argument(
+        "--route", nargs=2, metavar=("LOW", "HIGH"),
+        help="add a route by noise level (with --tag): inputs whose estimated noise is below --below go to zoo model LOW, the others to HIGH",
+    )
+    parser.add_argument(
+        "--below", type=float, default=None,
+        help="with --route: the threshold in mean edge lengths, in (0, 5) (default 0.26, hypermd.inference.route.DEFAULT_BELOW)",
+    )
+    parser.add_argument("--chosen-by", metavar="TEXT", help="with --route: how the threshold was chosen (a command), stored with the route")
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")
@@ -637,6 +694,23 @@ def main(argv: list[str] | None = None) -> int:
     test_dir = Path(args.test) if args.test else None
     if test_dir is not None and not (test_dir / "noisy").is_dir():
         fail(f"{test_dir}: no noisy/ folder")
+    if (args.below is not None or args.chosen_by) and not args.route:
+        fail("--below and --chosen-by go with --route LOW HIGH")
+    if args.route:
+        if args.tag is None or args.run_dir is not None or args.retune or args.remeasure:
+            fail("--route LOW HIGH takes --tag (the route's name is HIGH's architecture.TAG), not a run directory, --retune or --remeasure")
+        from .inference.route import DEFAULT_BELOW
+
+        below = DEFAULT_BELOW if args.below is None else args.below
+        try:
+            entry = publish_route(
+                *args.route, args.tag, below, test_dir, args.default, args.notes,
+                chosen={"by": args.chosen_by} if args.chosen_by else None,
+            )
+        except ValueError as exc:
+            fail(str(exc))
+        print(f"{entry.name}: {entry.route['low']} below {below:g}, else {entry.route['high']}; mean E_a {entry.metrics.get('mean_E_a')}")
+        return 0
     if args.unseen is not None and not args.retune:
         fail("--unseen adds shapes to a schedule search: it goes with --retune")
     if args.retune:
@@ -645,6 +719,8 @@ def main(argv: list[str] | None = None) -> int:
         for name in [*args.retune, *([args.schedule_from] if args.schedule_from else [])]:
             if name not in zoo.entries():
                 fail(f"{name}: not in the zoo (known: {', '.join(zoo.list())})")
+            if zoo.entries()[name].route:
+                fail(f"{name} is a route: retune its two models ({zoo.entries()[name].route['low']}, {zoo.entries()[name].route['high']}), then publish the route again")
         if args.iterations is not None and min(args.iterations) < 1:
             fail(f"--iterations must be >= 1, got {' '.join(map(str, args.iterations))}")
         if args.grid and args.schedule_from:

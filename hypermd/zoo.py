@@ -10,6 +10,12 @@ shares its first network's file with that network's own entry and adds a
 second-network file (``second_file`` / ``second_sha256``;
 :func:`hypermd.export.save_second`), so the zoo holds each network once.
 
+A routed entry (``route``: ``{"low": NAME, "high": NAME, "below": T}``, written by ``python -m hypermd.publish
+--route LOW HIGH --tag TAG``) names two other entries and a noise threshold: :func:`resolve` gives a
+:class:`~hypermd.inference.NoiseRoute` that runs ``low`` on inputs whose estimated noise
+(:func:`~hypermd.geometry.estimate_noise`) is below ``T`` and ``high`` on the others. It shares ``high``'s
+files, so :func:`load` of a routed name gives the high side's network (a net alone cannot route).
+
 Loading reads the file with ``torch.load(..., weights_only=True)`` (a
 checkpoint never runs code), verifies the sha256 first, and raises
 :class:`ZooError` with a clear message for an unknown name, a missing,
@@ -64,6 +70,8 @@ class ZooEntry:
     #: a cascade's second network: its own file, bound to ``file`` (the first network) by ``sha256``; empty: none
     second_file: str = ""
     second_sha256: str = ""
+    #: a route by noise level: ``{"low": NAME, "high": NAME, "below": T}`` (two other entries); empty: none
+    route: dict[str, Any] = field(default_factory=dict)
 
     @property
     def tag(self) -> str:
@@ -202,7 +210,8 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
     Parameters
     ----------
     model
-        ``None`` (the zoo's default model), a zoo name, an exported model file
+        ``None`` (the zoo's default model), a zoo name (a routed entry's gives its
+        :class:`~hypermd.inference.NoiseRoute`), an exported model file
         (``.pt``), a stage checkpoint (``.ckpt``), a baseline name (``"gnf"``),
         a net from :func:`load` or :func:`~hypermd.models.create_model`, a
         :class:`~hypermd.baselines.Baseline` or any callable
@@ -226,11 +235,50 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
     if isinstance(model, (str, os.PathLike)):
         if isinstance(model, str) and model in list_baselines():
             return BaselineDenoiser(create_baseline(model))
+        known = entries(zoo_dir)
+        if isinstance(model, str) and model in known and known[model].route:
+            return _routed(known[model], known, zoo_dir)
         net = load(model, zoo_dir)
         return LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade)
     if callable(model):
         return BaselineDenoiser(model)
     raise ZooError(f"cannot denoise with a {type(model).__name__}: give a zoo name, a model file, a baseline name or a net")
+
+
+def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route") -> tuple[str, str, float]:
+    """``route``'s (low, high, below), checked against the index ``known``.
+
+    Raises
+    ------
+    ZooError
+        A route that is not ``{"low": NAME, "high": NAME, "below": T}``, names a model the index does not hold or
+        another route (routes do not nest), names one model twice, or has a threshold outside (0, 5).
+    """
+    if not isinstance(route, dict) or not {"low", "high", "below"} <= set(route):
+        raise ZooError(f"{name}: a route is {{'low': NAME, 'high': NAME, 'below': T}}, got {route!r}")
+    low, high = str(route["low"]), str(route["high"])
+    try:
+        below = float(route["below"])
+    except (TypeError, ValueError):
+        raise ZooError(f"{name}: the route's threshold {route['below']!r} is not a number") from None
+    if not 0.0 < below < 5.0:
+        raise ZooError(f"{name}: the route's threshold must lie in (0, 5) mean edge lengths, got {below:g}")
+    if low == high:
+        raise ZooError(f"{name}: the route's two sides are the same model ({low})")
+    for side, other in (("low", low), ("high", high)):
+        if other not in known:
+            raise ZooError(f"{name}: the route's {side} model {other!r} is not in the zoo")
+        if known[other].route:
+            raise ZooError(f"{name}: the route's {side} model {other!r} is itself a route (routes do not nest)")
+    return low, high, below
+
+
+def _routed(entry: ZooEntry, known: dict[str, ZooEntry], zoo_dir: str | os.PathLike | None) -> Denoiser:
+    """The :class:`~hypermd.inference.NoiseRoute` of a routed entry, its two sides loaded from the zoo."""
+    from .inference import NoiseRoute
+
+    low, high, below = check_route(entry.route, known, f"zoo model {entry.name!r}")
+    return NoiseRoute(resolve(low, zoo_dir), resolve(high, zoo_dir), below, label=entry.name)
 
 
 def _index_lock(root: Path) -> contextlib.AbstractContextManager[None]:

@@ -117,6 +117,11 @@ def _stored_schedule(net: Any) -> dict[str, Any]:
 def _model_method(spec: str, iterations: int | None) -> Method:
     label, _, target = spec.rpartition(":")
     known = zoo.entries()
+    if target in known and known[target].route:  # a route: both sides' identities and the threshold are its own
+        low, high, below = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
+        sides = {side: _model_method(name, iterations).identity for side, name in (("low", low), ("high", high))}
+        identity = {"model": target, "route": {**sides, "below": below}, "iterations": iterations}
+        return Method(spec, label or target, _safe(label or target), "model", known[target].arch, identity, zoo.resolve(target))
     if target in known:
         entry, net = known[target], zoo.load(target)
         identity = {"model": target, "sha256": entry.sha256, "iterations": iterations, "schedule": _stored_schedule(net)}

@@ -8,6 +8,9 @@ estimated below T to the paper-range model. T is chosen on the held-out meshes, 
 on the other five and scored on it. The test pairs are not read.
     python runs/noise_route/route.py measure      (about 6 minutes on one thread; runs/noise_route/g02.json)
     python runs/noise_route/route.py table        (runs/noise_route/table_2026-12-24.txt)
+Any other pair: `measure HIGH LOW` / `table HIGH LOW` (zoo names; each model's Gaussian 0.2 cases are measured
+once and kept in g02.json beside the others'), e.g. the default's cascade as HIGH:
+    python runs/noise_route/route.py measure hyper_md.wide_mid_p125_cascade hyper_md.paper_mid_300k
 """
 import json
 import sys
@@ -36,8 +39,12 @@ def chosen_row(search, entry):
 def measure():
     entries = zoo.entries()
     meshes = validation_meshes(entries[WIDE].config)
-    record = {"meshes": [m[0] for m in meshes], "noise": [list(n) for n in EXTRA], "models": {}}
+    path = OUT / "g02.json"
+    record = json.loads(path.read_text()) if path.exists() else {"meshes": [m[0] for m in meshes], "noise": [list(n) for n in EXTRA], "models": {}}
+    assert record["meshes"] == [m[0] for m in meshes]
     for name in (WIDE, PAPER):
+        if name in record["models"]:
+            continue
         net = zoo.load(name)
         search = measure_schedule(net, meshes, entries[name].metrics["schedule_validation"]["chosen"], noise=EXTRA, progress=True)
         record["models"][name] = chosen_row(search, entries[name])["per_case"]
@@ -45,7 +52,7 @@ def measure():
     for case in noisy_cases(meshes, list(TUNING_NOISE) + list(EXTRA)):
         estimates[f"{case['mesh']} {case['kind']} {case['level']:g}"] = estimate_noise(case["noisy"], case["faces"])
     record["estimates"] = estimates
-    (OUT / "g02.json").write_text(json.dumps(record, indent=1))
+    path.write_text(json.dumps(record, indent=1))
 
 
 def table():
@@ -113,4 +120,6 @@ def table():
 
 
 if __name__ == "__main__":
+    if len(sys.argv) == 4:
+        WIDE, PAPER = sys.argv[2], sys.argv[3]
     {"measure": measure, "table": table}[sys.argv[1]]()

@@ -1,0 +1,148 @@
+"""A zoo entry that routes by noise level: publish --route, zoo.resolve, load, the table, remeasure, evaluate, denoise."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from hypermd import zoo
+from hypermd.denoise import denoise
+from hypermd.denoise import main as denoise_main
+from hypermd.evaluation.methods import resolve_methods
+from hypermd.export import save_model
+from hypermd.geometry import add_gaussian_noise, estimate_noise, save_mesh
+from hypermd.inference import NoiseRoute
+from hypermd.metrics import mesh_errors
+from hypermd.models import create_model
+from hypermd.publish import main as publish_main
+from hypermd.publish import publish_route, zoo_table
+
+
+def _entry(root, name, seed, minutes):
+    torch.manual_seed(seed)
+    net = create_model("hyper_md")
+    path = save_model(root / f"{name}.pt", net, "hyper_md", {}, {"iterations": 1, "vertex_iterations": 3})
+    zoo.add_entry(
+        zoo.ZooEntry(
+            name=name, arch="hyper_md", kwargs={}, file=path.name, sha256=zoo.sha256_of(path), data="none",
+            noise="none", command="python -m hypermd.fit", denoise={"iterations": 1, "vertex_iterations": 3}, metrics={"training": {"cpu_minutes_total": minutes}},
+        ),
+        root,
+    )
+    return net
+
+
+@pytest.fixture
+def two_models(tmp_path):
+    root = tmp_path / "zoo"
+    root.mkdir()
+    return root, _entry(root, "hyper_md.narrow", 0, 10.0), _entry(root, "hyper_md.wide", 1, 20.0)
+
+
+@pytest.fixture(scope="module")
+def ball():
+    m = trimesh.creation.icosphere(subdivisions=3)
+    return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+
+
+def test_a_routed_entry_resolves_to_a_route_of_its_two_models(two_models, ball):
+    root, narrow, wide = two_models
+    entry = publish_route("hyper_md.narrow", "hyper_md.wide", "routed", 0.26, None, zoo_dir=root, chosen={"by": "a command"})
+    assert entry.name == "hyper_md.routed" and entry.file == "hyper_md.wide.pt" and not entry.default
+    assert entry.route == {"low": "hyper_md.narrow", "high": "hyper_md.wide", "below": 0.26, "chosen": {"by": "a command"}}
+    assert entry.metrics["training"]["cpu_minutes_total"] == 30.0
+    route = zoo.resolve("hyper_md.routed", root)
+    assert isinstance(route, NoiseRoute) and route.label == "hyper_md.routed" and route.below == 0.26
+    assert (route.low.label, route.high.label) == ("hyper_md.narrow", "hyper_md.wide")
+    v, f = ball
+    for level, side in ((0.1, "hyper_md.narrow"), (0.5, "hyper_md.wide")):
+        noisy = add_gaussian_noise(v, f, level, seed=3)
+        assert (estimate_noise(noisy, f) < 0.26) == (side == "hyper_md.narrow")
+        (out, _), report = denoise((noisy, f), route, return_report=True)
+        (alone, _), _ = denoise((noisy, f), zoo.resolve(side, root), return_report=True)
+        np.testing.assert_array_equal(out, alone)
+        assert report.routed_to == side
+    # as a network (a notebook's zoo.load), the name gives the high side's weights
+    loaded = zoo.load("hyper_md.routed", root)
+    for key, value in wide.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[key], value)
+
+
+def test_bad_routes_are_refused_with_the_reason(two_models):
+    root, _, _ = two_models
+    for low, high, below, message in (
+        ("hyper_md.narrow", "hyper_md.nope", 0.26, "high model 'hyper_md.nope' is not in the zoo"),
+        ("hyper_md.narrow", "hyper_md.narrow", 0.26, "the same model"),
+        ("hyper_md.narrow", "hyper_md.wide", 0.0, r"must lie in \(0, 5\)"),
+        ("hyper_md.narrow", "hyper_md.wide", float("nan"), r"must lie in \(0, 5\)"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            publish_route(low, high, "r", below, None, zoo_dir=root)
+    with pytest.raises(ValueError, match="already a zoo model"):
+        publish_route("hyper_md.narrow", "hyper_md.wide", "wide", 0.26, None, zoo_dir=root)
+    publish_route("hyper_md.narrow", "hyper_md.wide", "routed", 0.26, None, zoo_dir=root)
+    with pytest.raises(ValueError, match="itself a route"):
+        publish_route("hyper_md.routed", "hyper_md.wide", "nested", 0.26, None, zoo_dir=root)
+    # an index edited by hand to a route that no longer fits: resolve names the entry and the fault
+    zoo.update_entry("hyper_md.routed", lambda e: replace(e, route={"low": "hyper_md.gone", "high": "hyper_md.wide", "below": 0.3}), root)
+    with pytest.raises(zoo.ZooError, match="zoo model 'hyper_md.routed': the route's low model 'hyper_md.gone'"):
+        zoo.resolve("hyper_md.routed", root)
+    zoo.update_entry("hyper_md.routed", lambda e: replace(e, route={"low": "hyper_md.narrow"}), root)
+    with pytest.raises(zoo.ZooError, match="a route is"):
+        zoo.resolve("hyper_md.routed", root)
+
+
+def test_publish_cli_adds_measures_and_tables_a_route(two_models, ball, tmp_path, monkeypatch, capsys):
+    root, _, _ = two_models
+    monkeypatch.setattr(zoo, "ZOO_DIR", root)
+    v, f = ball
+    test = tmp_path / "test"
+    for part in ("clean", "noisy"):
+        (test / part).mkdir(parents=True)
+    for name, level in (("quiet", 0.1), ("loud", 0.5)):
+        save_mesh(test / "clean" / f"{name}.obj", v, f)
+        save_mesh(test / "noisy" / f"{name}.obj", add_gaussian_noise(v, f, level, seed=5), f)
+    argv = ["--route", "hyper_md.narrow", "hyper_md.wide", "--tag", "routed", "--below", "0.3", "--chosen-by", "route.py table", "--test", str(test)]
+    assert publish_main(argv) == 0
+    assert "hyper_md.routed: hyper_md.narrow below 0.3, else hyper_md.wide" in capsys.readouterr().out
+    entry = zoo.entries(root)["hyper_md.routed"]
+    assert entry.route["below"] == 0.3 and entry.route["chosen"] == {"by": "route.py table"}
+    # each pair measured with the model its estimate picks
+    for name, side in (("quiet", "hyper_md.narrow"), ("loud", "hyper_md.wide")):
+        noisy = add_gaussian_noise(v, f, {"quiet": 0.1, "loud": 0.5}[name], seed=5)
+        out, _ = denoise((noisy, f), zoo.resolve(side, root))
+        assert entry.metrics["per_mesh"][name]["E_a"] == pytest.approx(mesh_errors(out, f, v).E_a, abs=2e-4)
+    row = next(line for line in zoo_table(root).splitlines() if "`hyper_md.routed`" in line)
+    assert "`hyper_md.narrow` below 0.3 mean edge lengths, else `hyper_md.wide`" in row and "30.0 (both)" in row
+    assert f"{entry.metrics['mean_E_a']:.2f}°" in row
+    for bad, message in (
+        (["--below", "0.3"], "--below and --chosen-by go with --route"),
+        (["--route", "hyper_md.narrow", "hyper_md.wide"], "--route LOW HIGH takes --tag"),
+        (["--route", "hyper_md.narrow", "hyper_md.x", "--tag", "t"], "'hyper_md.x' is not in the zoo"),
+        (["--retune", "hyper_md.routed"], "hyper_md.routed is a route: retune its two models"),
+    ):
+        with pytest.raises(SystemExit) as info:
+            publish_main(bad)
+        assert info.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_evaluate_and_denoise_take_a_routed_name(two_models, ball, tmp_path, monkeypatch, capsys):
+    root, _, _ = two_models
+    monkeypatch.setattr(zoo, "ZOO_DIR", root)
+    publish_route("hyper_md.narrow", "hyper_md.wide", "routed", 0.26, None)
+    (method,) = resolve_methods(["hyper_md.routed"])
+    assert isinstance(method.runner, NoiseRoute) and method.kind == "model"
+    sides = method.identity["route"]
+    assert sides["below"] == 0.26
+    assert sides["low"]["sha256"] == zoo.entries()["hyper_md.narrow"].sha256
+    assert sides["high"]["sha256"] == zoo.entries()["hyper_md.wide"].sha256
+    v, f = ball
+    save_mesh(tmp_path / "quiet.obj", add_gaussian_noise(v, f, 0.1, seed=2), f)
+    assert denoise_main([str(tmp_path / "quiet.obj"), "-o", str(tmp_path / "out.ply"), "--model", "hyper_md.routed"]) == 0
+    printed = capsys.readouterr().out
+    assert "hyper_md.narrow" in printed and "routed below 0.26 to the low-noise model" in printed
+    with pytest.raises(SystemExit):
+        denoise_main([str(tmp_path / "quiet.obj"), "-o", str(tmp_path / "b.ply"), "--model", "hyper_md.routed", "--low-noise-model", "bnf"])
+    assert "hyper_md.routed is already a route by noise level" in capsys.readouterr().err
