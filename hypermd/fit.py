@@ -339,6 +339,14 @@ def _schedule(cfg: DictConfig) -> dict[str, Any]:
     return {**_container(cfg.model.denoise), "nodes": int(cfg.data.nodes), "ring": int(cfg.data.ring)}
 
 
+def _finished_record(final: Path) -> dict[str, Any]:
+    """What a finished stage's ``final.ckpt`` says of its training, for a resumed run without the summary of the run
+    that trained it (that run was killed after the stage finished): its CPU time (every session of it) and loss."""
+    checkpoint = load_torch(final, allow_unsealed=True)
+    cpu = checkpoint.get("hypermd_cpu_seconds")  # absent in checkpoints older than the CPU record
+    return {"skipped": str(final), **({} if cpu is None else {"cpu_minutes": cpu / 60.0}), "loss": checkpoint_loss(checkpoint)}
+
+
 def _interrupted(cfg: DictConfig, run_dir: Path, stage: int, stages: list[int], previous: Path | None, summary: dict[str, Any]) -> None:
     """Export what is usable, say how to resume, exit with :data:`EXIT_INTERRUPTED`."""
     exported = _export_interrupted(cfg, run_dir, stage, previous, summary)
@@ -435,7 +443,7 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         if done:
             log.info("stage %d: done (%s), skipping", stage, final)
             # a resumed run keeps what the run that trained the stage recorded
-            summary["stages"].setdefault(f"stage{stage}", earlier.get(f"stage{stage}", {"skipped": str(final)}))
+            summary["stages"].setdefault(f"stage{stage}", earlier.get(f"stage{stage}") or _finished_record(final))
             previous = final
             continue
         module = _module(cfg, stage)

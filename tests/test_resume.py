@@ -176,3 +176,17 @@ def test_a_position_reaches_a_sampler_made_before_it_and_only_its_epochs_loaders
     assert other.epoch == 0 and len(_batches(other)) == 10
     same = position.positioned(PatchBatchSampler(categories, 10, seed=0), for_epoch=2)
     assert len(_batches(same)) == 6
+
+
+def test_a_finished_stage_keeps_its_cpu_time_when_the_run_that_trained_it_left_no_summary(tmp_path, mesh_folder):
+    # the process was killed after the stage's final.ckpt and before summary.json: the rerun reads the checkpoint
+    import hypermd.fit as fit
+
+    cfg = fit_cfg(tmp_path, mesh_folder, "model=gcn_denoiser", "trainer.max_epochs=1", "reuse_stage1=false", "threads=1")
+    first = fit.train(cfg)["stages"]["stage1"]
+    (tmp_path / "run" / "summary.json").unlink()
+    again = fit.train(cfg)["stages"]["stage1"]
+    assert again["skipped"].endswith("final.ckpt") and again["loss"] == first["loss"]
+    saved = torch.load(tmp_path / "run" / "stage1" / "final.ckpt", weights_only=True)["hypermd_cpu_seconds"]
+    # the checkpoint's record, written at the stage's last step: the summary's adds only the stage's close
+    assert again["cpu_minutes"] == pytest.approx(saved / 60.0, rel=1e-9) and 0.5 * first["cpu_minutes"] < again["cpu_minutes"] <= first["cpu_minutes"]
