@@ -1,0 +1,13 @@
+- experiment=zoo_wide_mid
+- model=hyper_md
+- data=mixed
+- noise=paper
+- data.noise.copies=3
+- stage=[2,3]
+- init_from=runs/curve/mid_cont9_paper/stage1/final.ckpt
+- features.max_patches=null
+- threads=2
+- stages.stage2.loss=distance
+- stages.stage2.loss_power=1.25
+- stages.stage3.loss=distance
+- stages.stage3.loss_power=1.25
