@@ -25,6 +25,7 @@ import trimesh
 
 from .geometry import check_mesh
 from .inference import DenoiseReport, NoiseRoute, Schedule
+from .inference.route import DEFAULT_BELOW, check_below
 from .inference.schedule import MAX_VIEWS
 
 __all__ = ["DenoiseReport", "denoise", "main"]
@@ -206,8 +207,11 @@ def _main(argv: list[str]) -> int:
     number_in_range("--threads", args.threads, 1, 64)
     if args.low_noise_below is not None and args.low_noise_model is None:
         fail("--low-noise-below needs --low-noise-model")
-    if args.low_noise_below is not None and not 0.0 < args.low_noise_below < 5.0:
-        fail(f"--low-noise-below must lie in (0, 5) mean edge lengths, got {args.low_noise_below}")
+    if args.low_noise_below is not None:
+        try:
+            check_below(args.low_noise_below, "--low-noise-below")
+        except ValueError as exc:
+            fail(str(exc))
     check_device(args.device)
     if many:
         try:
@@ -267,7 +271,6 @@ def _main(argv: list[str]) -> int:
 def routed(model: Any, args: argparse.Namespace) -> Any:
     """``model``, or a :class:`~hypermd.inference.NoiseRoute` to ``--low-noise-model`` below ``--low-noise-below``."""
     from . import zoo
-    from .inference.route import DEFAULT_BELOW
 
     if args.low_noise_model is None:
         return model

@@ -339,12 +339,14 @@ def _schedule(cfg: DictConfig) -> dict[str, Any]:
     return {**_container(cfg.model.denoise), "nodes": int(cfg.data.nodes), "ring": int(cfg.data.ring)}
 
 
-def _finished_record(final: Path) -> dict[str, Any]:
-    """What a finished stage's ``final.ckpt`` says of its training, for a resumed run without the summary of the run
-    that trained it (that run was killed after the stage finished): its CPU time (every session of it) and loss."""
-    checkpoint = load_torch(final, allow_unsealed=True)
-    cpu = checkpoint.get("hypermd_cpu_seconds")  # absent in checkpoints older than the CPU record
-    return {"skipped": str(final), **({} if cpu is None else {"cpu_minutes": cpu / 60.0}), "loss": checkpoint_loss(checkpoint)}
+def _checkpoint_record(path: Path, how: str = "skipped") -> dict[str, Any]:
+    """A stage's summary record from its checkpoint alone (``{how: path, "cpu_minutes", "loss"}``): a stage-1 store
+    entry reused (``how="reused"``), or a finished stage's ``final.ckpt`` in a resumed run without the summary of the
+    run that trained it (``"skipped"``: that run was killed after the stage finished). The CPU time is every session
+    of the stage; absent in checkpoints older than the CPU record."""
+    checkpoint = load_torch(path, allow_unsealed=True)
+    cpu = checkpoint.get("hypermd_cpu_seconds")
+    return {how: str(path), **({} if cpu is None else {"cpu_minutes": cpu / 60.0}), "loss": checkpoint_loss(checkpoint)}
 
 
 def _interrupted(cfg: DictConfig, run_dir: Path, stage: int, stages: list[int], previous: Path | None, summary: dict[str, Any]) -> None:
@@ -434,16 +436,14 @@ def _train(cfg: DictConfig, watch: SigtermWatch) -> dict[str, Any]:
         if stage == 1 and not done and cfg.reuse_stage1 and usable(stored, f"stage-1 store entry {stored}"):
             copy_verified(stored, final)
             log.info("stage 1: reusing %s (same N_D, data and settings)", stored)
-            checkpoint = load_torch(stored, allow_unsealed=True)
-            cpu = checkpoint.get("hypermd_cpu_seconds")  # absent in checkpoints older than the CPU record
-            summary["stages"]["stage1"] = {"reused": str(stored), **({} if cpu is None else {"cpu_minutes": cpu / 60.0}), "loss": checkpoint_loss(checkpoint)}
+            summary["stages"]["stage1"] = _checkpoint_record(stored, "reused")
             done = True
         if stage == 1 and cfg.init_from is not None and f"stage{stage}" in summary["stages"]:
             summary["stages"]["stage1"].update(_start_cpu(Path(cfg.init_from)))
         if done:
             log.info("stage %d: done (%s), skipping", stage, final)
             # a resumed run keeps what the run that trained the stage recorded
-            summary["stages"].setdefault(f"stage{stage}", earlier.get(f"stage{stage}") or _finished_record(final))
+            summary["stages"].setdefault(f"stage{stage}", earlier.get(f"stage{stage}") or _checkpoint_record(final))
             previous = final
             continue
         module = _module(cfg, stage)

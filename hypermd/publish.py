@@ -716,11 +716,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.retune:
         if args.run_dir is not None:
             fail("--retune takes zoo names, not a run directory")
+        known = zoo.entries()
         for name in [*args.retune, *([args.schedule_from] if args.schedule_from else [])]:
-            if name not in zoo.entries():
-                fail(f"{name}: not in the zoo (known: {', '.join(zoo.list())})")
-            if zoo.entries()[name].route:
-                fail(f"{name} is a route: retune its two models ({zoo.entries()[name].route['low']}, {zoo.entries()[name].route['high']}), then publish the route again")
+            if name not in known:
+                fail(f"{name}: not in the zoo (known: {', '.join(sorted(known))})")
+            if known[name].route:
+                fail(f"{name} is a route: retune its two models ({known[name].route['low']}, {known[name].route['high']}), then publish the route again")
         if args.iterations is not None and min(args.iterations) < 1:
             fail(f"--iterations must be >= 1, got {' '.join(map(str, args.iterations))}")
         if args.grid and args.schedule_from:

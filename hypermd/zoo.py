@@ -126,7 +126,11 @@ def load(name_or_path: str | os.PathLike, zoo_dir: str | os.PathLike | None = No
     The returned net carries ``arch`` (registry name), ``model_kwargs``, ``denoise_defaults`` (iterations),
     ``zoo_name``, ``meta`` and ``cascade`` (the second network of a trained cascade, or None).
     """
-    known = entries(zoo_dir)
+    return _load(name_or_path, entries(zoo_dir), zoo_dir)
+
+
+def _load(name_or_path: str | os.PathLike, known: dict[str, ZooEntry], zoo_dir: str | os.PathLike | None) -> HyperMD:
+    """:func:`load` with the index already read (``known``): :func:`resolve` reads it once for a route's sides too."""
     key = str(name_or_path)
     if key in known:
         entry = known[key]
@@ -238,7 +242,7 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
         known = entries(zoo_dir)
         if isinstance(model, str) and model in known and known[model].route:
             return _routed(known[model], known, zoo_dir)
-        net = load(model, zoo_dir)
+        net = _load(model, known, zoo_dir)
         return LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade)
     if callable(model):
         return BaselineDenoiser(model)
@@ -257,12 +261,12 @@ def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route")
     if not isinstance(route, dict) or not {"low", "high", "below"} <= set(route):
         raise ZooError(f"{name}: a route is {{'low': NAME, 'high': NAME, 'below': T}}, got {route!r}")
     low, high = str(route["low"]), str(route["high"])
+    from .inference.route import check_below
+
     try:
-        below = float(route["below"])
-    except (TypeError, ValueError):
-        raise ZooError(f"{name}: the route's threshold {route['below']!r} is not a number") from None
-    if not 0.0 < below < 5.0:
-        raise ZooError(f"{name}: the route's threshold must lie in (0, 5) mean edge lengths, got {below:g}")
+        below = check_below(route["below"], f"{name}: the route's threshold")
+    except ValueError as exc:
+        raise ZooError(str(exc)) from None
     if low == high:
         raise ZooError(f"{name}: the route's two sides are the same model ({low})")
     for side, other in (("low", low), ("high", high)):
@@ -275,10 +279,11 @@ def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route")
 
 def _routed(entry: ZooEntry, known: dict[str, ZooEntry], zoo_dir: str | os.PathLike | None) -> Denoiser:
     """The :class:`~hypermd.inference.NoiseRoute` of a routed entry, its two sides loaded from the zoo."""
-    from .inference import NoiseRoute
+    from .inference import LearnedDenoiser, NoiseRoute
 
     low, high, below = check_route(entry.route, known, f"zoo model {entry.name!r}")
-    return NoiseRoute(resolve(low, zoo_dir), resolve(high, zoo_dir), below, label=entry.name)
+    sides = [_load(side, known, zoo_dir) for side in (low, high)]  # checked above: entries that do not route
+    return NoiseRoute(*(LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade) for net in sides), below, label=entry.name)
 
 
 def _index_lock(root: Path) -> contextlib.AbstractContextManager[None]:

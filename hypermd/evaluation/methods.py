@@ -26,7 +26,7 @@ from .. import zoo
 from ..baselines import core_baselines, create_baseline, list_baselines
 from ..data.sources import resolve_path
 from ..export import read_model_file
-from ..inference import Schedule
+from ..inference import NoiseRoute, Schedule
 from ..metrics import angular_error
 
 ORACLE_MARK = "\u2020"
@@ -119,9 +119,10 @@ def _model_method(spec: str, iterations: int | None) -> Method:
     known = zoo.entries()
     if target in known and known[target].route:  # a route: both sides' identities and the threshold are its own
         low, high, below = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
-        sides = {side: _model_method(name, iterations).identity for side, name in (("low", low), ("high", high))}
-        identity = {"model": target, "route": {**sides, "below": below}, "iterations": iterations}
-        return Method(spec, label or target, _safe(label or target), "model", known[target].arch, identity, zoo.resolve(target))
+        sides = {side: _model_method(name, iterations) for side, name in (("low", low), ("high", high))}  # each side loaded once
+        identity = {"model": target, "route": {**{s: m.identity for s, m in sides.items()}, "below": below}, "iterations": iterations}
+        runner = NoiseRoute(zoo.resolve(sides["low"].runner), zoo.resolve(sides["high"].runner), below, label=target)
+        return Method(spec, label or target, _safe(label or target), "model", known[target].arch, identity, runner)
     if target in known:
         entry, net = known[target], zoo.load(target)
         identity = {"model": target, "sha256": entry.sha256, "iterations": iterations, "schedule": _stored_schedule(net)}

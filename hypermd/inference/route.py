@@ -28,6 +28,20 @@ from .schedule import DenoiseReport
 DEFAULT_BELOW = 0.26
 
 
+def check_below(value: Any, what: str = "below") -> float:
+    """A route's threshold as a float in (0, 5) mean edge lengths, else a ValueError naming ``what``.
+
+    The one check behind :class:`NoiseRoute`, a zoo entry's ``route`` and ``denoise --low-noise-below``.
+    """
+    try:
+        below = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number of mean edge lengths, got {value!r}") from None
+    if not 0.0 < below < 5.0:  # NaN fails this too
+        raise ValueError(f"{what} must lie in (0, 5) mean edge lengths, got {below:g}")
+    return below
+
+
 class NoiseRoute:
     """Run ``low`` on inputs whose estimated Gaussian noise is below ``below``, else ``high``.
 
@@ -48,9 +62,7 @@ class NoiseRoute:
         for name, d in (("low", low), ("high", high)):
             if not isinstance(d, Denoiser):
                 raise TypeError(f"{name} must be a Denoiser (hypermd.zoo.resolve gives one), got {type(d).__name__}")
-        below = float(below)
-        if not 0.0 < below < 5.0:
-            raise ValueError(f"below must lie in (0, 5) mean edge lengths, got {below}")
+        below = check_below(below)
         self.low, self.high, self.below = low, high, below
         self.label = label or f"{low.label}<{below:g}|{high.label}"
         self.kind = "model" if "model" in (low.kind, high.kind) else "baseline"

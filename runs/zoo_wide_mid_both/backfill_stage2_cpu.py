@@ -1,6 +1,6 @@
 """One-off: the both N_D's full head lost stage 2's CPU record (its first session was killed after stage 2's
 final.ckpt and before summary.json, so the resumed run recorded stage 2 as skipped, without a time; hypermd.fit now
-reads it from the checkpoint, `_finished_record`). Written here, once, from that checkpoint, into the run's
+reads it from the checkpoint, `_checkpoint_record`). Written here, once, from that checkpoint, into the run's
 summary.json and the two zoo entries trained on it (hyper_md.wide_mid_both, hyper_md.wide_mid_both_cascade).
 Run from the repository root: python runs/zoo_wide_mid_both/backfill_stage2_cpu.py
 """
@@ -9,11 +9,11 @@ from dataclasses import replace
 from pathlib import Path
 
 from hypermd import zoo
-from hypermd.fit import _finished_record
+from hypermd.fit import _checkpoint_record
 from hypermd.publish import _cpu_total
 
 RUN = Path("runs/zoo_wide_mid_both/hyper_md")
-record = _finished_record(RUN / "stage2" / "final.ckpt")
+record = _checkpoint_record(RUN / "stage2" / "final.ckpt")
 summary = json.loads((RUN / "summary.json").read_text())
 if "cpu_minutes" not in summary["stages"]["stage2"]:
     summary["stages"]["stage2"] = record
