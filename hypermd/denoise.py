@@ -275,7 +275,10 @@ def routed(model: Any, args: argparse.Namespace) -> Any:
     if args.low_noise_model is None:
         return model
     if isinstance(model, NoiseRoute):
-        raise ValueError(f"{model.label} is already a route by noise level ({model!r}); --low-noise-model adds one to a single model")
+        raise ValueError(
+            f"{model.label} is already a route by noise level ({model!r}); --low-noise-model adds one to a single model "
+            f"(e.g. --model {model.high.label}, its high side)"
+        )
     below = DEFAULT_BELOW if args.low_noise_below is None else args.low_noise_below
     return NoiseRoute(zoo.resolve(args.low_noise_model), model, below)
 

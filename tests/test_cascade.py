@@ -22,7 +22,7 @@ from hypermd.denoise import main as denoise_main
 from hypermd.export import load_model, read_model_file, save_model
 from hypermd.fit import train
 from hypermd.geometry import add_gaussian_noise, face_normals, normalize_scale, save_mesh, vertex_adjacency_faces
-from hypermd.inference import LearnedDenoiser, NetworkNormals, Schedule, noise_ratio, refine
+from hypermd.inference import LearnedDenoiser, NetworkNormals, NoiseRoute, Schedule, noise_ratio, refine
 from hypermd.inference.network import ring_spread
 from hypermd.lit import CascadeStage
 from hypermd.lit.base import checkpoint_loss
@@ -109,14 +109,20 @@ def test_zoo_entries_denoise_as_before(box, one_thread):
     # plain loop of its networks (iteration 1 the first, later ones the second when its cascade is on)
     for name in zoo.list():
         runner = zoo.resolve(name)
+        if isinstance(runner, NoiseRoute):  # its two sides are zoo entries of their own (tests/test_zoo_route.py)
+            continue
         if name.endswith("_cascade"):
             assert runner.cascade is not None and runner.schedule.cascade is True, name
         else:
             assert runner.cascade is None and runner.schedule.cascade is False, name
     v, f = box
     noisy = add_gaussian_noise(v, f, 0.3, seed=6)
-    runner = zoo.resolve(zoo.default_name())
+    default = zoo.resolve(zoo.default_name())
+    # a default that routes by noise runs the side it picks for this input: that side is what the loop below follows
+    runner = default.pick(noisy, f)[0] if isinstance(default, NoiseRoute) else default
     out, _ = runner.run(noisy, f, device="cpu")
+    if runner is not default:
+        np.testing.assert_array_equal(default.run(noisy, f, device="cpu")[0], out)
     schedule = runner.schedule
     work, normalization = normalize_scale(noisy)
     context = FacetContext(f, len(work), runner.patch)

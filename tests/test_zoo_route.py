@@ -145,4 +145,5 @@ def test_evaluate_and_denoise_take_a_routed_name(two_models, ball, tmp_path, mon
     assert "hyper_md.narrow" in printed and "routed below 0.26 to the low-noise model" in printed
     with pytest.raises(SystemExit):
         denoise_main([str(tmp_path / "quiet.obj"), "-o", str(tmp_path / "b.ply"), "--model", "hyper_md.routed", "--low-noise-model", "bnf"])
-    assert "hyper_md.routed is already a route by noise level" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "hyper_md.routed is already a route by noise level" in err and "--model hyper_md.wide, its high side" in err

@@ -1,0 +1,12 @@
+- experiment=zoo_wide_mid
+- data=mixed
+- noise=paper
+- data.noise.copies=3
+- stage=cascade
+- init_from=hyper_md.paper_mid
+- data.build_workers=1
+- stages.cascade.epochs=5
+- threads=1
+- stages.cascade.loss=distance
+- stages.cascade.loss_power=1.25
+- run_dir=runs/cascade/hyper_md.paper_mid
