@@ -322,6 +322,24 @@ def _cpu_total(stages: dict[str, Any]) -> float | None:
     return float(sum(minutes) + sum(r.get("start_cpu_minutes", 0.0) for r in stages.values()))
 
 
+def _stage1_runs(training: dict[str, Any]) -> dict[str, float]:
+    """The stage-1 runs of a zoo record's N_D, each with its own CPU minutes: the runs its start went through
+    (``start_runs``) and the run that trained it (``from``, or ``reused`` for a stage-1 store hit)."""
+    stage1 = training.get("stage1") or {}
+    runs = {r["run"]: float(r["cpu_minutes"]) for r in stage1.get("start_runs", []) if r.get("cpu_minutes") is not None}
+    own = stage1.get("from") or stage1.get("reused")
+    if own is not None and stage1.get("cpu_minutes") is not None:
+        runs[own] = float(stage1["cpu_minutes"])
+    return runs
+
+
+def shared_stage1_minutes(a: dict[str, Any], b: dict[str, Any]) -> float:
+    """CPU minutes two zoo records' training both count: the stage-1 runs in both chains (the same run with the
+    same minutes). Two models continued from one N_D share its whole history; a route counts it once."""
+    first, second = _stage1_runs(a), _stage1_runs(b)
+    return float(sum(m for run, m in first.items() if run in second and abs(second[run] - m) < 1e-6))
+
+
 def publish(
     run_dir: Path,
     tag: str,
@@ -412,11 +430,14 @@ def publish_route(
         raise ValueError(f"--tag {tag}: the route would replace its own {('low', 'high')[name == high]} side {name}")
     if chosen:
         route["chosen"] = dict(chosen)
-    training = {side: known[other].metrics.get("training", {}).get("cpu_minutes_total") for side, other in (("low", low), ("high", high))}
-    cpu = None if None in training.values() else round(sum(training.values()), 2)
+    records = {side: known[other].metrics.get("training", {}) for side, other in (("low", low), ("high", high))}
+    training = {side: record.get("cpu_minutes_total") for side, record in records.items()}
+    # the N_D history both sides continued from is one run of the machine's time, counted once
+    shared = round(shared_stage1_minutes(records["low"], records["high"]), 2)
+    cpu = None if None in training.values() else round(sum(training.values()) - shared, 2)
     entry = replace(
         base, name=name, route=route, default=default, notes=notes,
-        metrics={"training": {"cpu_minutes_total": cpu, "sides": training}},
+        metrics={"training": {"cpu_minutes_total": cpu, "sides": training, "shared_stage1": shared}},
     )
     zoo.add_entry(entry, root, only_default=default)
     return remeasure(name, test_dir, root) if test_dir is not None else entry
@@ -568,6 +589,12 @@ def _noise_text(noise: str) -> str:
     return f"Gaussian {min(g):g}-{max(g):g}, impulsive {min(i) * 100:g}-{max(i) * 100:g} %{more}"
 
 
+def shared_text(entry: zoo.ZooEntry) -> str:
+    """What the zoo table adds to a route's training CPU: that the stage-1 history of its sides is counted once."""
+    shared = entry.metrics.get("training", {}).get("shared_stage1") or 0.0
+    return f", their shared stage 1 ({shared:.1f}) once" if shared > 0 else ""
+
+
 def loss_text(training: dict[str, Any]) -> str:
     """What the zoo table says of an entry's training losses: nothing for the paper's MSE everywhere, else e.g.
     ``Loss: distance^1.25 (stage1, stage2, stage3).`` (stage records without a ``loss`` predate the option: MSE)."""
@@ -596,7 +623,7 @@ def zoo_table(root: Path | None = None) -> str:
             lines.append(
                 f"| `{e.name}`{' (default)' if e.default else ''} | a route by estimated noise: `{e.route['low']}` below "
                 f"{float(e.route['below']):g} mean edge lengths, else `{e.route['high']}` | its two models' | theirs | "
-                f"{'-' if cpu is None else f'{cpu:.1f}'} (both) | {'-' if mean is None else f'{mean:.2f}°'} |"
+                f"{'-' if cpu is None else f'{cpu:.1f}'} (both{shared_text(e)}) | {'-' if mean is None else f'{mean:.2f}°'} |"
             )
             continue
         lines.append(

@@ -17,17 +17,17 @@ from hypermd.inference import NoiseRoute
 from hypermd.metrics import mesh_errors
 from hypermd.models import create_model
 from hypermd.publish import main as publish_main
-from hypermd.publish import publish_route, zoo_table
+from hypermd.publish import publish_route, shared_stage1_minutes, zoo_table
 
 
-def _entry(root, name, seed, minutes):
+def _entry(root, name, seed, minutes, training=None):
     torch.manual_seed(seed)
     net = create_model("hyper_md")
     path = save_model(root / f"{name}.pt", net, "hyper_md", {}, {"iterations": 1, "vertex_iterations": 3})
     zoo.add_entry(
         zoo.ZooEntry(
             name=name, arch="hyper_md", kwargs={}, file=path.name, sha256=zoo.sha256_of(path), data="none",
-            noise="none", command="python -m hypermd.fit", denoise={"iterations": 1, "vertex_iterations": 3}, metrics={"training": {"cpu_minutes_total": minutes}},
+            noise="none", command="python -m hypermd.fit", denoise={"iterations": 1, "vertex_iterations": 3}, metrics={"training": {**(training or {}), "cpu_minutes_total": minutes}},
         ),
         root,
     )
@@ -147,3 +147,26 @@ def test_evaluate_and_denoise_take_a_routed_name(two_models, ball, tmp_path, mon
         denoise_main([str(tmp_path / "quiet.obj"), "-o", str(tmp_path / "b.ply"), "--model", "hyper_md.routed", "--low-noise-model", "bnf"])
     err = capsys.readouterr().err
     assert "hyper_md.routed is already a route by noise level" in err and "--model hyper_md.wide, its high side" in err
+
+
+def test_a_route_counts_the_stage1_history_of_its_sides_once(tmp_path):
+    # the low side continued the high side's N_D (its start chain holds the high side's own stage-1 run)
+    chain = [{"run": "(earlier runs, not itemised)", "cpu_minutes": 300.0}, {"run": "runs/a/stage1/final.ckpt", "cpu_minutes": 50.0}]
+    high = {"stage1": {"from": "runs/b/stage1/final.ckpt", "cpu_minutes": 20.0, "start_runs": chain}, "stage2": {"cpu_minutes": 30.0}}
+    low = {
+        "stage1": {"from": "runs/c/stage1/final.ckpt", "cpu_minutes": 10.0, "start_runs": [*chain, {"run": "runs/b/stage1/final.ckpt", "cpu_minutes": 20.0}]},
+        "stage2": {"cpu_minutes": 5.0},
+    }
+    assert shared_stage1_minutes(low, high) == shared_stage1_minutes(high, low) == 370.0
+    # the same run name with other minutes (retrained in place) is another run; a stage-1 store hit is named by its file
+    assert shared_stage1_minutes(high, {"stage1": {"from": "runs/b/stage1/final.ckpt", "cpu_minutes": 21.0}}) == 0.0
+    assert shared_stage1_minutes({"stage1": {"reused": "s.ckpt", "cpu_minutes": 9.0}}, {"stage1": {"reused": "s.ckpt", "cpu_minutes": 9.0}}) == 9.0
+    assert shared_stage1_minutes({}, high) == 0.0
+    root = tmp_path / "zoo"
+    root.mkdir()
+    _entry(root, "hyper_md.narrow", 0, 385.0, low)
+    _entry(root, "hyper_md.wide", 1, 400.0, high)
+    entry = publish_route("hyper_md.narrow", "hyper_md.wide", "routed", 0.26, None, zoo_dir=root)
+    assert entry.metrics["training"] == {"cpu_minutes_total": 415.0, "sides": {"low": 385.0, "high": 400.0}, "shared_stage1": 370.0}
+    row = next(line for line in zoo_table(root).splitlines() if "`hyper_md.routed`" in line)
+    assert "| 415.0 (both, their shared stage 1 (370.0) once) |" in row
