@@ -76,15 +76,15 @@ def main() -> None:
     args = parser.parse_args()
     root = Path(os.environ.get("HYPERMD_MESHES", Path(__file__).resolve().parents[1] / ".." / "shared" / "meshes"))
     name = args.model or zoo.default_name()
-    net = zoo.load(name)
-    methods = [(name if b is None else f"{name} batch {b}", net, b, {}) for b in args.batch_sizes]
+    runner = zoo.resolve(name)  # as denoise runs it: a routed name is its route, estimate included
+    methods = [(name if b is None else f"{name} batch {b}", runner, b, {}) for b in args.batch_sizes]
     for spec in args.compare:
         other, _, overrides = spec.partition(":")
         schedule = {k: float(x) if "." in x else int(x) for k, x in (item.split("=", 1) for item in overrides.split(",") if item)}
-        methods.append((spec, zoo.load(other), None, schedule))
+        methods.append((spec, zoo.resolve(other), None, schedule))
     if not args.no_baselines:
         methods += [("bnf (reference)", create_baseline("bnf"), None, {}), ("gnf (reference)", create_baseline("gnf"), None, {})]
-    print(f"model {name}: {net.denoise_defaults}; medians of {args.repeats} runs, methods interleaved in every repeat")
+    print(f"model {name}: {runner!r}; medians of {args.repeats} runs, methods interleaved in every repeat")
     print(f"{'mesh':44s} {'faces':>7s} {'method':52s} {'s':>7s} {'s/it':>6s} {'ms/kf':>7s} {'x first':>7s} {'E_a':>6s}  phases (s)")
     for label, v, f, gt in meshes(root, tuple(args.meshes)):
         print(f"{label:44s} {len(f):7d} {'noisy input':52s} {'':>7s} {'':>6s} {'':>7s} {'':>7s} {angular_error(v, f, gt):6.2f}")
@@ -101,6 +101,9 @@ def main() -> None:
             median = statistics.median(times[method_name])
             out, report = last[method_name]
             phases = ", ".join(f"{k} {x:.1f}" for k, x in report.phases.items())
+            if report.routed_to is not None:  # a route: the side its estimate picked
+                estimate = "none" if report.noise_estimate is None else f"{report.noise_estimate:.3f}"
+                phases += f"; routed to {report.routed_to} (estimate {estimate})"
             print(
                 f"{'':44s} {'':7s} {method_name:52s} {median:7.2f} {median / max(report.iterations, 1):6.2f} "
                 f"{1e6 * median / len(f):7.2f} {median / first:7.2f} {angular_error(out, f, gt):6.2f}  {phases}"

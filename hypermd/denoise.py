@@ -246,7 +246,8 @@ def _main(argv: list[str]) -> int:
         bar.update(1)
 
     try:
-        (out, _), report = denoise((vertices, faces), model, device=args.device, callback=advance, return_report=True, threads=args.threads, **overrides)
+        # a route runs the side its estimate above picked (``runs``): the same output, without estimating again
+        (out, _), report = denoise((vertices, faces), runs, device=args.device, callback=advance, return_report=True, threads=args.threads, **overrides)
     except MeshError as exc:  # the arrays have no file name; the input has
         raise MeshError(args.input, exc.problem) from None
     finally:

@@ -63,7 +63,9 @@ def test_a_routed_entry_resolves_to_a_route_of_its_two_models(two_models, ball):
         (out, _), report = denoise((noisy, f), route, return_report=True)
         (alone, _), _ = denoise((noisy, f), zoo.resolve(side, root), return_report=True)
         np.testing.assert_array_equal(out, alone)
-        assert report.routed_to == side
+        assert report.routed_to == side and report.noise_estimate == pytest.approx(estimate_noise(noisy, f))
+        # the estimate's time is a phase of the route's report and part of its total
+        assert report.phases["noise estimate"] > 0 and report.seconds >= sum(report.phases.values()) - 1e-9
     # as a network (a notebook's zoo.load), the name gives the high side's weights
     loaded = zoo.load("hyper_md.routed", root)
     for key, value in wide.state_dict().items():

@@ -15,6 +15,7 @@ The estimate is of the input as given, before any scaling (it is scale-free), an
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -96,9 +97,14 @@ class NoiseRoute:
         callback: Callback | None = None,
         **overrides: Any,
     ) -> tuple[np.ndarray, DenoiseReport]:
-        """The chosen denoiser's output and report, with ``noise_estimate`` and ``routed_to`` filled in."""
+        """The chosen denoiser's output and report, with ``noise_estimate`` and ``routed_to`` filled in (the
+        estimate's time is the report's ``noise estimate`` phase, and part of its ``seconds``)."""
+        start = time.perf_counter()
         chosen, noise = self.pick(vertices, faces)
+        estimated = time.perf_counter() - start
         out, report = chosen.run(vertices, faces, device=device, batch_size=batch_size, callback=callback, **overrides)
+        report.add("noise estimate", estimated)
+        report.seconds += estimated
         report.noise_estimate = noise
         report.routed_to = chosen.label
         return out, report
