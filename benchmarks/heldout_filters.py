@@ -188,6 +188,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     name = args.model or zoo.default_name()
     entry = zoo.entries()[name]
+    if entry.route:  # e.g. the default: a route's sides have the search records, the route has none
+        raise SystemExit(f"{name} routes by noise level to {entry.route['low']} and {entry.route['high']}; pass --model with one of them")
     found = search_record(entry)
     model = model_cases(entry, search=found)
     if args.analyse is None:
