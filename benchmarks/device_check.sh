@@ -4,7 +4,8 @@
 #
 #   bash benchmarks/device_check.sh pack      here: makes .device/ (ignored): the wheels the GPU image lacks
 #                                             (trimesh, hydra-core, omegaconf, antlr4) and a zoo of the default
-#                                             model alone; then takes zoo/*.pt and runs/ out of git's index (not
+#                                             model alone (a routed default: its high side, made the default
+#                                             there); then takes zoo/*.pt and runs/ out of git's index (not
 #                                             off the disk) so that the working tree that travels is under the
 #                                             tool's 64 MiB (the tracked zoo alone is about 200 MB)
 #   run(command="bash benchmarks/device_check.sh", carry=[".device"], timeout_s=590)
@@ -53,12 +54,19 @@ pack() {
   # antlr4 4.9.3 (what omegaconf 2.3 needs) is published as a source archive only: built into a wheel here
   python -m pip wheel -q --no-deps -w .device/whl "antlr4-python3-runtime==$(python -c "from importlib.metadata import version; print(version('antlr4-python3-runtime'))")"
   python - <<'EOF'
+import json
 import shutil
 from hypermd import zoo
 
 name = zoo.default_name()
 entry = zoo.entries()[name]
-shutil.copy(zoo.ZOO_DIR / "index.json", ".device/zoo/index.json")
+rows = json.loads((zoo.ZOO_DIR / "index.json").read_text())
+if entry.route:  # a routed default's two sides are four model files; the device times one network: its high side
+    name = entry.route["high"]
+    entry = zoo.entries()[name]
+    rows = [{**row, "default": row["name"] == name} for row in rows]
+    print(f"device_check pack: the default routes by noise; its high side {name} is the device's default")
+open(".device/zoo/index.json", "w").write(json.dumps(rows, indent=1))
 for file in filter(None, (entry.file, entry.second_file)):
     shutil.copy(zoo.ZOO_DIR / file, f".device/zoo/{file}")
 print(f"device_check pack: .device/zoo holds {name} ({entry.file}{', ' + entry.second_file if entry.second_file else ''})")
