@@ -230,7 +230,9 @@ def _main(argv: list[str]) -> int:
         fail(str(exc).strip("'\""))
     label = args.model or model.label
     noise = input_noise(vertices, faces)
-    runs = model.route_for(noise) if isinstance(model, NoiseRoute) else model  # the estimate above, not a second one
+    runs = model
+    if isinstance(model, NoiseRoute):  # the estimate above picks, not a second one; an rms route measures its own
+        runs = model.route_for(noise) if model.spread == "robust" else model.pick(vertices, faces)[0]
     if runs is not model:
         label = runs.label
     trained = trained_gaussian_range(runs)

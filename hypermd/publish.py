@@ -401,13 +401,15 @@ def publish(
 
 def publish_route(
     low: str, high: str, tag: str, below: float, test_dir: Path | None, default: bool = False, notes: str = "",
-    zoo_dir: Path | None = None, chosen: dict[str, Any] | None = None,
+    zoo_dir: Path | None = None, chosen: dict[str, Any] | None = None, spread: str = "robust",
 ) -> zoo.ZooEntry:
     """Add ``<high's arch>.<tag>``: a route by noise level to ``low`` below ``below``, else ``high``, measured on ``test_dir``.
 
     The entry shares ``high``'s files and records (its data, command, schedule), so loading it as a network gives
     the high side; :func:`hypermd.zoo.resolve` gives the route. ``chosen`` records how the threshold was chosen
-    (e.g. the command of the held-out measurement); ``default`` makes the route the zoo's default.
+    (e.g. the command of the held-out measurement); ``default`` makes the route the zoo's default; ``spread``
+    is how the estimate measures the noise (:func:`hypermd.geometry.estimate_noise`; stored only when not the
+    robust default).
 
     Raises
     ------
@@ -418,6 +420,8 @@ def publish_route(
     root = zoo_dir or zoo.ZOO_DIR
     known = zoo.entries(root)
     route = {"low": low, "high": high, "below": float(below)}
+    if spread != "robust":
+        route["spread"] = spread
     try:
         zoo.check_route(route, known, "--route")
     except zoo.ZooError as exc:
@@ -621,7 +625,8 @@ def zoo_table(root: Path | None = None) -> str:
         mean = e.metrics.get("mean_E_a")
         if e.route:
             lines.append(
-                f"| `{e.name}`{' (default)' if e.default else ''} | a route by estimated noise: `{e.route['low']}` below "
+                f"| `{e.name}`{' (default)' if e.default else ''} | a route by estimated noise"
+                f"{' (its root mean square)' if e.route.get('spread', 'robust') == 'rms' else ''}: `{e.route['low']}` below "
                 f"{float(e.route['below']):g} mean edge lengths, else `{e.route['high']}` | its two models' | theirs | "
                 f"{'-' if cpu is None else f'{cpu:.1f}'} (both{shared_text(e)}) | {'-' if mean is None else f'{mean:.2f}°'} |"
             )
@@ -695,6 +700,10 @@ def main(argv: list[str] | None = None) -> int:
         help="with --route: the threshold in mean edge lengths, in (0, 5) (default 0.26, hypermd.inference.route.DEFAULT_BELOW)",
     )
     parser.add_argument("--chosen-by", metavar="TEXT", help="with --route: how the threshold was chosen (a command), stored with the route")
+    parser.add_argument(
+        "--route-spread", choices=("robust", "rms"), default=None,
+        help="with --route: how the noise estimate measures the input (hypermd.geometry.estimate_noise's spread; default robust)",
+    )
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")
@@ -721,8 +730,8 @@ def main(argv: list[str] | None = None) -> int:
     test_dir = Path(args.test) if args.test else None
     if test_dir is not None and not (test_dir / "noisy").is_dir():
         fail(f"{test_dir}: no noisy/ folder")
-    if (args.below is not None or args.chosen_by) and not args.route:
-        fail("--below and --chosen-by go with --route LOW HIGH")
+    if (args.below is not None or args.chosen_by or args.route_spread) and not args.route:
+        fail("--below, --chosen-by and --route-spread go with --route LOW HIGH")
     if args.route:
         if args.tag is None or args.run_dir is not None or args.retune or args.remeasure:
             fail("--route LOW HIGH takes --tag (the route's name is HIGH's architecture.TAG), not a run directory, --retune or --remeasure")
@@ -732,7 +741,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             entry = publish_route(
                 *args.route, args.tag, below, test_dir, args.default, args.notes,
-                chosen={"by": args.chosen_by} if args.chosen_by else None,
+                chosen={"by": args.chosen_by} if args.chosen_by else None, spread=args.route_spread or "robust",
             )
         except ValueError as exc:
             fail(str(exc))

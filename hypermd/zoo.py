@@ -10,7 +10,7 @@ shares its first network's file with that network's own entry and adds a
 second-network file (``second_file`` / ``second_sha256``;
 :func:`hypermd.export.save_second`), so the zoo holds each network once.
 
-A routed entry (``route``: ``{"low": NAME, "high": NAME, "below": T}``, written by ``python -m hypermd.publish
+A routed entry (``route``: ``{"low": NAME, "high": NAME, "below": T}``, optionally ``"spread": "rms"``, written by ``python -m hypermd.publish
 --route LOW HIGH --tag TAG``) names two other entries and a noise threshold: :func:`resolve` gives a
 :class:`~hypermd.inference.NoiseRoute` that runs ``low`` on inputs whose estimated noise
 (:func:`~hypermd.geometry.estimate_noise`) is below ``T`` and ``high`` on the others. It shares ``high``'s
@@ -260,6 +260,7 @@ def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route")
     """
     if not isinstance(route, dict) or not {"low", "high", "below"} <= set(route):
         raise ZooError(f"{name}: a route is {{'low': NAME, 'high': NAME, 'below': T}}, got {route!r}")
+    route_spread(route, name)
     low, high = str(route["low"]), str(route["high"])
     from .inference.route import check_below
 
@@ -277,13 +278,27 @@ def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route")
     return low, high, below
 
 
+def route_spread(route: dict[str, Any], name: str = "the route") -> str:
+    """How a route's estimate measures the noise: its optional ``spread`` (``"robust"`` when absent, as every
+    route published before the option), else a ZooError naming ``name``."""
+    from .geometry.noise import SPREADS
+
+    spread = route.get("spread", "robust")
+    if spread not in SPREADS:
+        raise ZooError(f"{name}: the route's spread must be one of {', '.join(SPREADS)}, got {spread!r}")
+    return spread
+
+
 def _routed(entry: ZooEntry, known: dict[str, ZooEntry], zoo_dir: str | os.PathLike | None) -> Denoiser:
     """The :class:`~hypermd.inference.NoiseRoute` of a routed entry, its two sides loaded from the zoo."""
     from .inference import LearnedDenoiser, NoiseRoute
 
     low, high, below = check_route(entry.route, known, f"zoo model {entry.name!r}")
+    spread = route_spread(entry.route, f"zoo model {entry.name!r}")
     sides = [_load(side, known, zoo_dir) for side in (low, high)]  # checked above: entries that do not route
-    return NoiseRoute(*(LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade) for net in sides), below, label=entry.name)
+    return NoiseRoute(
+        *(LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade) for net in sides), below, label=entry.name, spread=spread
+    )
 
 
 def _index_lock(root: Path) -> contextlib.AbstractContextManager[None]:

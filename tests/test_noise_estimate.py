@@ -19,7 +19,7 @@ def ball():
     return np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
 
 
-def loop_estimate(v, f, smooth=2):
+def loop_estimate(v, f, smooth=2, spread="robust"):
     """The same estimate, vertex by vertex with Python sets and loops (the slow reference)."""
     neighbours = [set() for _ in range(len(v))]
     for a, b, c in f:
@@ -40,8 +40,12 @@ def loop_estimate(v, f, smooth=2):
             heights.append(float(np.dot(v[i] - centre, normals[i])))
             terms.append(1.0 + 1.0 / len(nb))
     heights = np.array(heights)
-    spread = 1.4826 * np.median(np.abs(heights - np.median(heights)))
-    s = spread / np.sqrt(np.median(terms))
+    offsets = heights - np.median(heights)
+    if spread == "robust":
+        width = 1.4826 * np.median(np.abs(offsets))
+    else:
+        width = np.sqrt(sum(o * o for o in offsets) / len(offsets))
+    s = width / np.sqrt(np.median(terms))
     lengths = np.array([np.linalg.norm(v[i] - v[j]) for i in range(len(v)) for j in neighbours[i] if i < j])
     ms = np.mean(lengths**2)
     clean = np.sqrt(max(ms - 2 * s**2, 0.25 * ms)) * lengths.mean() / np.sqrt(ms)
@@ -52,7 +56,28 @@ def test_matches_the_loop_reference(sphere, box):
     for v, f in (sphere, box):
         noisy = add_gaussian_noise(v, f, 0.3, seed=4)
         for smooth in (0, 2):
-            assert estimate_noise(noisy, f, smooth=smooth) == pytest.approx(loop_estimate(noisy, f, smooth), rel=1e-10)
+            for spread in ("robust", "rms"):
+                got = estimate_noise(noisy, f, smooth=smooth, spread=spread)
+                assert got == pytest.approx(loop_estimate(noisy, f, smooth, spread), rel=1e-10)
+
+
+def test_rms_spread_reads_gaussian_noise_alike_and_impulsive_noise_as_its_power(ball):
+    from hypermd.geometry import add_impulsive_noise
+
+    v, f = ball
+    for level in (0.1, 0.3, 0.5):
+        noisy = add_gaussian_noise(v, f, level, seed=3)
+        assert estimate_noise(noisy, f, spread="rms") == pytest.approx(estimate_noise(noisy, f), rel=0.05)
+    # impulsive noise on a share p of the vertices at level p: the robust spread reads the unmoved majority, the
+    # root mean square every offset (about sqrt(p) p), so it tells 50 % from 30 % where the robust one hardly does
+    robust, rms = {}, {}
+    for p in (0.3, 0.5):
+        noisy = add_impulsive_noise(v, f, p, seed=3)
+        robust[p], rms[p] = estimate_noise(noisy, f), estimate_noise(noisy, f, spread="rms")
+        assert rms[p] == pytest.approx(np.sqrt(p) * p, rel=0.2) and robust[p] < 0.8 * rms[p]
+    assert rms[0.5] > 0.26 > rms[0.3] and robust[0.5] < 0.26
+    with pytest.raises(ValueError, match="spread must be one of robust, rms, got 'mad'"):
+        estimate_noise(v, f, spread="mad")
 
 
 @pytest.mark.parametrize("level", [0.1, 0.2, 0.3, 0.5, 0.7])
@@ -161,6 +186,16 @@ def test_noise_route_sends_each_input_to_the_model_of_its_noise(ball, sphere):
     tiny = (v[:3], np.array([[0, 1, 2]]))
     (out, _), report = denoise(tiny, route, return_report=True)  # too small to estimate: the main model
     assert report.routed_to == "high" and report.noise_estimate is None
+    # routed by the root mean square: strong impulsive noise, which the robust spread reads low, goes high
+    from hypermd.geometry import add_impulsive_noise
+
+    by_power = NoiseRoute(BaselineDenoiser(Shift(1.0, "low")), BaselineDenoiser(Shift(2.0, "high")), below=0.26, spread="rms")
+    assert "(rms estimate)" in repr(by_power) and "rms" not in repr(route)
+    strong = add_impulsive_noise(v, f, 0.5, seed=7)
+    assert route.pick(strong, f)[0].label == "low"
+    (out, _), report = denoise((strong, f), by_power, return_report=True)
+    np.testing.assert_allclose(out, strong + 2.0)
+    assert report.routed_to == "high" and report.noise_estimate == pytest.approx(estimate_noise(strong, f, spread="rms"))
 
 
 def test_noise_route_refuses_bad_arguments():
@@ -172,6 +207,8 @@ def test_noise_route_refuses_bad_arguments():
     for below in (0.0, -1.0, 7.0, float("nan")):
         with pytest.raises(ValueError, match="below must lie in"):
             NoiseRoute(ok, ok, below)
+    with pytest.raises(ValueError, match="spread must be one of robust, rms, got 'max'"):
+        NoiseRoute(ok, ok, 0.26, spread="max")
 
 
 def test_cli_routes_by_the_estimate(tmp_path, ball, capsys):

@@ -94,6 +94,32 @@ def test_bad_routes_are_refused_with_the_reason(two_models):
     zoo.update_entry("hyper_md.routed", lambda e: replace(e, route={"low": "hyper_md.narrow"}), root)
     with pytest.raises(zoo.ZooError, match="a route is"):
         zoo.resolve("hyper_md.routed", root)
+    spoiled = {"low": "hyper_md.narrow", "high": "hyper_md.wide", "below": 0.3, "spread": "mean"}
+    zoo.update_entry("hyper_md.routed", lambda e: replace(e, route=spoiled), root)
+    with pytest.raises(zoo.ZooError, match="zoo model 'hyper_md.routed': the route's spread must be one of robust, rms, got 'mean'"):
+        zoo.resolve("hyper_md.routed", root)
+
+
+def test_a_route_by_the_root_mean_square_estimate(two_models, ball, monkeypatch):
+    from hypermd.geometry import add_impulsive_noise
+
+    root, _, _ = two_models
+    robust = publish_route("hyper_md.narrow", "hyper_md.wide", "robust", 0.26, None, zoo_dir=root)
+    entry = publish_route("hyper_md.narrow", "hyper_md.wide", "power", 0.26, None, zoo_dir=root, spread="rms")
+    assert "spread" not in robust.route and entry.route["spread"] == "rms"
+    route = zoo.resolve("hyper_md.power", root)
+    assert isinstance(route, NoiseRoute) and route.spread == "rms" and zoo.resolve("hyper_md.robust", root).spread == "robust"
+    v, f = ball
+    strong = add_impulsive_noise(v, f, 0.5, seed=3)  # reads low to the robust estimate, high to its power
+    assert route.pick(strong, f)[0].label == "hyper_md.wide"
+    assert zoo.resolve("hyper_md.robust", root).pick(strong, f)[0].label == "hyper_md.narrow"
+    row = next(line for line in zoo_table(root).splitlines() if "`hyper_md.power`" in line)
+    assert "a route by estimated noise (its root mean square): `hyper_md.narrow` below 0.26" in row
+    # evaluate: the spread is part of an rms route's identity, and absent from a robust one's (their records stay)
+    monkeypatch.setattr(zoo, "ZOO_DIR", root)
+    (power,), (plain,) = resolve_methods(["hyper_md.power"]), resolve_methods(["hyper_md.robust"])
+    assert power.identity["route"]["spread"] == "rms" and "spread" not in plain.identity["route"]
+    assert power.runner.spread == "rms"
 
 
 def test_publish_cli_adds_measures_and_tables_a_route(two_models, ball, tmp_path, monkeypatch, capsys):
@@ -120,7 +146,8 @@ def test_publish_cli_adds_measures_and_tables_a_route(two_models, ball, tmp_path
     assert "`hyper_md.narrow` below 0.3 mean edge lengths, else `hyper_md.wide`" in row and "30.0 (both)" in row
     assert f"{entry.metrics['mean_E_a']:.2f}°" in row
     for bad, message in (
-        (["--below", "0.3"], "--below and --chosen-by go with --route"),
+        (["--below", "0.3"], "--below, --chosen-by and --route-spread go with --route"),
+        (["--route-spread", "rms"], "--below, --chosen-by and --route-spread go with --route"),
         (["--route", "hyper_md.narrow", "hyper_md.wide"], "--route LOW HIGH takes --tag"),
         (["--route", "hyper_md.narrow", "hyper_md.x", "--tag", "t"], "'hyper_md.x' is not in the zoo"),
         (["--retune", "hyper_md.routed"], "hyper_md.routed is a route: retune its two models"),

@@ -120,8 +120,12 @@ def _model_method(spec: str, iterations: int | None) -> Method:
     if target in known and known[target].route:  # a route: both sides' identities and the threshold are its own
         low, high, below = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
         sides = {side: _model_method(name, iterations) for side, name in (("low", low), ("high", high))}  # each side loaded once
-        identity = {"model": target, "route": {**{s: m.identity for s, m in sides.items()}, "below": below}, "iterations": iterations}
-        runner = NoiseRoute(zoo.resolve(sides["low"].runner), zoo.resolve(sides["high"].runner), below, label=target)
+        spread = zoo.route_spread(known[target].route, f"zoo model {target!r}")
+        route = {**{s: m.identity for s, m in sides.items()}, "below": below}
+        if spread != "robust":  # part of the identity only when set: the results of earlier routes stay theirs
+            route["spread"] = spread
+        identity = {"model": target, "route": route, "iterations": iterations}
+        runner = NoiseRoute(zoo.resolve(sides["low"].runner), zoo.resolve(sides["high"].runner), below, label=target, spread=spread)
         return Method(spec, label or target, _safe(label or target), "model", known[target].arch, identity, runner)
     if target in known:
         entry, net = known[target], zoo.load(target)

@@ -105,7 +105,12 @@ def add_impulsive_noise(
 MIN_ESTIMATE_VERTICES = 16
 
 
-def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2) -> float:
+#: How :func:`estimate_noise` measures the spread of the umbrella heights: ``"robust"`` (the median absolute
+#: deviation, the Gaussian level) or ``"rms"`` (the root mean square, the noise's total power).
+SPREADS = ("robust", "rms")
+
+
+def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2, spread: str = "robust") -> float:
     """The Gaussian noise level of a mesh, in mean edge lengths of the clean mesh, from the mesh alone.
 
     What the ``level`` of :func:`add_gaussian_noise` with ``direction="normal"`` was, estimated without the clean
@@ -130,6 +135,12 @@ def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2) -> 
     reads low: the estimate is of Gaussian noise. Within 10 % of sigma at 0.3 and 0.5 on every mesh; at 0.1 up to 23 %
     high (partLp) and up to 68 % on the detailed meshes; at 0.7 up to 15 % low (buddha).
 
+    ``spread="rms"`` takes the root mean square of the heights about their median instead of the robust spread:
+    every displaced vertex counts, so impulsive noise on a share p of the vertices at level p reads as its total
+    power (about sqrt(p) p: 0.17-0.22 at 30 %, 0.34-0.40 at 50 % on the training meshes, where the robust spread
+    reads 0.09-0.17 and 0.21-0.26), Gaussian noise about as the robust spread does, and creases add a little (CAD
+    parts at Gaussian 0.1: 0.14-0.18). ``runs/noise_route/impulsive_stats.txt`` has the table.
+
     Raises
     ------
     MeshError
@@ -145,6 +156,8 @@ def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2) -> 
     f = np.asarray(faces, dtype=np.int64)
     if smooth < 0:
         raise ValueError(f"smooth must be >= 0, got {smooth}")
+    if spread not in SPREADS:
+        raise ValueError(f"spread must be one of {', '.join(SPREADS)}, got {spread!r}")
     if not np.isfinite(v).all():
         raise MeshError("<array>", f"cannot estimate the noise: {int((~np.isfinite(v)).any(axis=1).sum())} vertices have NaN or Inf coordinates")
     edges = unique_edges(f) if len(f) else np.zeros((0, 2), np.int64)
@@ -165,7 +178,8 @@ def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2) -> 
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     umbrella = v - (adjacency @ v) / np.maximum(valence, 1.0)[:, None]
     height = np.einsum("ij,ij->i", umbrella, normals)[inner]
-    spread = 1.4826 * float(np.median(np.abs(height - np.median(height))))
-    s = spread / float(np.sqrt(np.median(1.0 + 1.0 / valence[inner])))
+    offset = height - np.median(height)
+    width = 1.4826 * float(np.median(np.abs(offset))) if spread == "robust" else float(np.sqrt(np.mean(offset**2)))
+    s = width / float(np.sqrt(np.median(1.0 + 1.0 / valence[inner])))
     clean_rms = np.sqrt(max(mean_square - 2.0 * s**2, 0.25 * mean_square))
     return float(s / (clean_rms * lengths.mean() / np.sqrt(mean_square)))

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from ..geometry import MeshError, estimate_noise
+from ..geometry.noise import SPREADS
 from .denoisers import Callback, Denoiser
 from .schedule import DenoiseReport
 
@@ -55,26 +56,35 @@ class NoiseRoute:
         The threshold, in mean edge lengths of the clean mesh (:func:`~hypermd.geometry.estimate_noise`).
     label
         How messages name the route; default ``"LOW<T|HIGH"``.
+    spread
+        How the estimate measures the noise (:func:`~hypermd.geometry.estimate_noise`): ``"robust"`` (the
+        Gaussian level; impulsive noise reads low) or ``"rms"`` (the total power; strong impulsive noise reads
+        high, so it goes to ``high``).
 
     An input too small to estimate (fewer than 16 vertices with three neighbours) goes to ``high``.
     """
 
-    def __init__(self, low: Denoiser, high: Denoiser, below: float = DEFAULT_BELOW, label: str | None = None) -> None:
+    def __init__(
+        self, low: Denoiser, high: Denoiser, below: float = DEFAULT_BELOW, label: str | None = None, spread: str = "robust"
+    ) -> None:
         for name, d in (("low", low), ("high", high)):
             if not isinstance(d, Denoiser):
                 raise TypeError(f"{name} must be a Denoiser (hypermd.zoo.resolve gives one), got {type(d).__name__}")
         below = check_below(below)
-        self.low, self.high, self.below = low, high, below
+        if spread not in SPREADS:
+            raise ValueError(f"spread must be one of {', '.join(SPREADS)}, got {spread!r}")
+        self.low, self.high, self.below, self.spread = low, high, below, spread
         self.label = label or f"{low.label}<{below:g}|{high.label}"
         self.kind = "model" if "model" in (low.kind, high.kind) else "baseline"
 
     def __repr__(self) -> str:
-        return f"NoiseRoute({self.low!r} below {self.below:g}, else {self.high!r})"
+        by = "" if self.spread == "robust" else f" ({self.spread} estimate)"
+        return f"NoiseRoute({self.low!r} below {self.below:g}{by}, else {self.high!r})"
 
     def pick(self, vertices: np.ndarray, faces: np.ndarray) -> tuple[Denoiser, float | None]:
         """The denoiser an input goes to, and its noise estimate (None: too small to estimate)."""
         try:
-            noise = estimate_noise(vertices, faces)
+            noise = estimate_noise(vertices, faces, spread=self.spread)
         except MeshError:
             return self.high, None
         return self.route_for(noise), noise
