@@ -230,9 +230,13 @@ def _main(argv: list[str]) -> int:
         fail(str(exc).strip("'\""))
     label = args.model or model.label
     noise = input_noise(vertices, faces)
-    runs = model
+    runs, by = model, ""
     if isinstance(model, NoiseRoute):  # the estimate above picks, not a second one; an rms route measures its own
-        runs = model.route_for(noise) if model.spread == "robust" else model.pick(vertices, faces)[0]
+        if model.spread == "robust":
+            runs = model.route_for(noise)
+        else:
+            runs, power = model.pick(vertices, faces)
+            by = f" by its {model.spread} estimate" + ("" if power is None else f" ({power:.2f})")
     if runs is not model:
         label = runs.label
     trained = trained_gaussian_range(runs)
@@ -266,7 +270,8 @@ def _main(argv: list[str]) -> int:
         f"{args.output}: {report.faces} faces, model {label}{cascade}, {report.iterations} iterations{gated} x "
         f"{report.vertex_iterations} vertex updates{refined}, {report.seconds:.2f} s on {report.device}"
         + (f"; input noise about {noise:.2f} mean edge lengths (estimated)" if noise is not None else "")
-        + (f", routed below {model.below:g} to the low-noise model" if isinstance(model, NoiseRoute) and runs is model.low else "")
+        + (f", routed below {model.below:g}{by} to the low-noise model" if isinstance(model, NoiseRoute) and runs is model.low else "")
+        + (f", above {model.below:g}{by}: the high-noise model" if by and runs is model.high else "")
     )
     return 0
 

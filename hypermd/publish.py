@@ -50,6 +50,7 @@ from .data.datamodule import held_out_meshes
 from .data.facets import PatchSettings
 from .evaluation.testsets import load_cases, testset_entries
 from .export import read_model_file, write_model_file
+from .geometry.noise import SPREADS
 from .inference import Schedule, default_batch_size, pick_device
 from .metrics import mesh_errors
 from .tune import SEARCHED_FIELDS, choose_iterations, choose_schedule, iteration_curve, measure_schedule, schedule_search, search_of_meshes
@@ -701,7 +702,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--chosen-by", metavar="TEXT", help="with --route: how the threshold was chosen (a command), stored with the route")
     parser.add_argument(
-        "--route-spread", choices=("robust", "rms"), default=None,
+        "--route-spread", choices=SPREADS, default=None,
         help="with --route: how the noise estimate measures the input (hypermd.geometry.estimate_noise's spread; default robust)",
     )
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")

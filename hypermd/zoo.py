@@ -281,12 +281,12 @@ def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route")
 def route_spread(route: dict[str, Any], name: str = "the route") -> str:
     """How a route's estimate measures the noise: its optional ``spread`` (``"robust"`` when absent, as every
     route published before the option), else a ZooError naming ``name``."""
-    from .geometry.noise import SPREADS
+    from .geometry.noise import check_spread
 
-    spread = route.get("spread", "robust")
-    if spread not in SPREADS:
-        raise ZooError(f"{name}: the route's spread must be one of {', '.join(SPREADS)}, got {spread!r}")
-    return spread
+    try:
+        return check_spread(route.get("spread", "robust"), f"{name}: the route's spread")
+    except ValueError as exc:
+        raise ZooError(str(exc)) from None
 
 
 def _routed(entry: ZooEntry, known: dict[str, ZooEntry], zoo_dir: str | os.PathLike | None) -> Denoiser:

@@ -100,7 +100,7 @@ def test_bad_routes_are_refused_with_the_reason(two_models):
         zoo.resolve("hyper_md.routed", root)
 
 
-def test_a_route_by_the_root_mean_square_estimate(two_models, ball, monkeypatch):
+def test_a_route_by_the_root_mean_square_estimate(two_models, ball, monkeypatch, tmp_path, capsys):
     from hypermd.geometry import add_impulsive_noise
 
     root, _, _ = two_models
@@ -120,6 +120,11 @@ def test_a_route_by_the_root_mean_square_estimate(two_models, ball, monkeypatch)
     (power,), (plain,) = resolve_methods(["hyper_md.power"]), resolve_methods(["hyper_md.robust"])
     assert power.identity["route"]["spread"] == "rms" and "spread" not in plain.identity["route"]
     assert power.runner.spread == "rms"
+    # the CLI runs the side the rms estimate picks and says so (the printed level stays the Gaussian estimate)
+    save_mesh(tmp_path / "strong.obj", strong, f)
+    assert denoise_main([str(tmp_path / "strong.obj"), "-o", str(tmp_path / "out.ply"), "--model", "hyper_md.power"]) == 0
+    printed = capsys.readouterr().out
+    assert "model hyper_md.wide" in printed and f"above 0.26 by its rms estimate ({estimate_noise(strong, f, spread='rms'):.2f})" in printed
 
 
 def test_publish_cli_adds_measures_and_tables_a_route(two_models, ball, tmp_path, monkeypatch, capsys):

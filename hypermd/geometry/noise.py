@@ -110,6 +110,14 @@ MIN_ESTIMATE_VERTICES = 16
 SPREADS = ("robust", "rms")
 
 
+def check_spread(value: object, what: str = "spread") -> str:
+    """``value`` if it is one of :data:`SPREADS`, else a ValueError naming ``what`` (the one check behind
+    :func:`estimate_noise`, :class:`~hypermd.inference.NoiseRoute` and a zoo route's ``spread``)."""
+    if value not in SPREADS:
+        raise ValueError(f"{what} must be one of {', '.join(SPREADS)}, got {value!r}")
+    return str(value)
+
+
 def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2, spread: str = "robust") -> float:
     """The Gaussian noise level of a mesh, in mean edge lengths of the clean mesh, from the mesh alone.
 
@@ -156,8 +164,7 @@ def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2, spr
     f = np.asarray(faces, dtype=np.int64)
     if smooth < 0:
         raise ValueError(f"smooth must be >= 0, got {smooth}")
-    if spread not in SPREADS:
-        raise ValueError(f"spread must be one of {', '.join(SPREADS)}, got {spread!r}")
+    check_spread(spread)
     if not np.isfinite(v).all():
         raise MeshError("<array>", f"cannot estimate the noise: {int((~np.isfinite(v)).any(axis=1).sum())} vertices have NaN or Inf coordinates")
     edges = unique_edges(f) if len(f) else np.zeros((0, 2), np.int64)

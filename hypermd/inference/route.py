@@ -9,6 +9,11 @@ better than the wide-range head alone on all six (5.466° against 5.536°); ever
 geometric mean of the per-case ratios, so :data:`DEFAULT_BELOW` is 0.26: inputs estimated below it (Gaussian
 0.1-0.2, and impulsive noise, which reads low) go to the low-noise model.
 
+That estimate is the robust (Gaussian) level. Impulsive noise past 30 % of the vertices, which it reads low, is
+worse on the low-noise model (``runs/noise_route/impulsive.py``); ``spread="rms"`` routes by the noise's root mean
+square instead, which reads it as its power and sends it to the high-noise model (the zoo's default route,
+``docs/noise_range.md``).
+
 The estimate is of the input as given, before any scaling (it is scale-free), and goes into the report
 (``noise_estimate``), as does the model that ran (``routed_to``).
 """
@@ -22,7 +27,7 @@ import numpy as np
 import torch
 
 from ..geometry import MeshError, estimate_noise
-from ..geometry.noise import SPREADS
+from ..geometry.noise import check_spread
 from .denoisers import Callback, Denoiser
 from .schedule import DenoiseReport
 
@@ -71,9 +76,7 @@ class NoiseRoute:
             if not isinstance(d, Denoiser):
                 raise TypeError(f"{name} must be a Denoiser (hypermd.zoo.resolve gives one), got {type(d).__name__}")
         below = check_below(below)
-        if spread not in SPREADS:
-            raise ValueError(f"spread must be one of {', '.join(SPREADS)}, got {spread!r}")
-        self.low, self.high, self.below, self.spread = low, high, below, spread
+        self.low, self.high, self.below, self.spread = low, high, below, check_spread(spread)
         self.label = label or f"{low.label}<{below:g}|{high.label}"
         self.kind = "model" if "model" in (low.kind, high.kind) else "baseline"
 
