@@ -100,7 +100,9 @@ def denoise_many(args: Any, model: Any, label: str, overrides: dict[str, Any]) -
             except MeshError as exc:  # the arrays have no file name; the file has
                 raise MeshError(path, exc.problem) from None
             save_mesh(out / path.name, result, faces)
-            noise = report.noise_estimate if report.noise_estimate is not None else input_noise(vertices, faces)
+            # the Gaussian level (the robust estimate); a robust route's own estimate is that one, an rms route's is not
+            same = report.noise_estimate is not None and getattr(model, "spread", "robust") == "robust"
+            noise = report.noise_estimate if same else input_noise(vertices, faces)
             row.update(seconds=f"{report.seconds:.3f}", iterations=report.iterations, model=report.routed_to or label,
                        noise="" if noise is None else f"{noise:.3f}")
             if clean_dir is not None:

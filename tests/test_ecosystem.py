@@ -20,7 +20,8 @@ from test_fit import fit_cfg, mesh_folder  # noqa: F401  (mesh_folder is a fixtu
 
 from hypermd import _resources, zoo
 from hypermd.export import load_model
-from hypermd.geometry import load_mesh
+from hypermd.geometry import estimate_noise, load_mesh
+from hypermd.inference import NoiseRoute
 from hypermd.lit.features import patch_batches
 from hypermd.lit.progress import RunProgressBar
 from hypermd.metrics import mesh_errors
@@ -162,14 +163,17 @@ def test_denoise_folder(noisy_folder, tmp_path, model):
     default = zoo.resolve(None) if model is None else None
     for name in ("box.obj", "torus.ply"):
         row = rows[name]
+        mesh = load_mesh(noisy_folder / "in" / name)
+        # a routed default records the side it picked, and the Gaussian (robust) estimate whatever it routed by
+        runs = default.pick(*mesh)[0] if isinstance(default, NoiseRoute) else default
         assert not row["error"] and int(row["faces"]) > 2000 and float(row["seconds"]) > 0
-        assert row["model"] == (model or default.label) and 0.0 <= float(row["noise"]) < 2.0
-        noisy_ea = mesh_errors(*load_mesh(noisy_folder / "in" / name), *load_mesh(noisy_folder / "clean" / (Path(name).stem + ".off")), surface=False).E_a
+        assert row["model"] == (model or runs.label) and float(row["noise"]) == pytest.approx(estimate_noise(*mesh), abs=5e-4)
+        noisy_ea = mesh_errors(*mesh, *load_mesh(noisy_folder / "clean" / (Path(name).stem + ".off")), surface=False).E_a
         assert float(row["E_a"]) < noisy_ea  # denoised is closer to the ground truth
         if model is None:  # the iterations that ran: the default may stop its network early (network_light_ratio)
-            _, report = default.run(*load_mesh(noisy_folder / "in" / name))
+            _, report = runs.run(*mesh)
             assert int(row["iterations"]) == report.iterations
-            assert report.iterations in {default.schedule.network_light_iterations, default.schedule.iterations}
+            assert report.iterations in {runs.schedule.network_light_iterations, runs.schedule.iterations}
     assert "2 of 3 meshes denoised" in out.stdout
 
 
