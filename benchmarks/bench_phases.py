@@ -99,7 +99,8 @@ def main() -> None:
     path = Path(args.mesh) if args.mesh else root / "test" / "clean" / "lucy.obj"
     v, f = load_noisy(path, args.noise, args.big)
     name = args.model or zoo.default_name()
-    route = zoo.entries()[name].route if name in zoo.entries() else {}
+    known = zoo.entries()
+    route = known[name].route if name in known else {}
     if route:  # e.g. the default: the phases are one network's schedule, the high side's (where lucy at 0.3 goes)
         print(f"{name} routes by noise level; these are the phases of its high side, {route['high']}")
         name = route["high"]

@@ -242,25 +242,25 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
         known = entries(zoo_dir)
         if isinstance(model, str) and model in known and known[model].route:
             return _routed(known[model], known, zoo_dir)
-        net = _load(model, known, zoo_dir)
-        return LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade)
+        return _learned(_load(model, known, zoo_dir))
     if callable(model):
         return BaselineDenoiser(model)
     raise ZooError(f"cannot denoise with a {type(model).__name__}: give a zoo name, a model file, a baseline name or a net")
 
 
-def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route") -> tuple[str, str, float]:
-    """``route``'s (low, high, below), checked against the index ``known``.
+def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route") -> tuple[str, str, float, str]:
+    """``route``'s (low, high, below, spread), checked against the index ``known`` (spread: ``"robust"`` when absent).
 
     Raises
     ------
     ZooError
         A route that is not ``{"low": NAME, "high": NAME, "below": T}``, names a model the index does not hold or
-        another route (routes do not nest), names one model twice, or has a threshold outside (0, 5).
+        another route (routes do not nest), names one model twice, has a threshold outside (0, 5) or an unknown
+        spread.
     """
     if not isinstance(route, dict) or not {"low", "high", "below"} <= set(route):
         raise ZooError(f"{name}: a route is {{'low': NAME, 'high': NAME, 'below': T}}, got {route!r}")
-    route_spread(route, name)
+    spread = _route_spread(route, name)
     low, high = str(route["low"]), str(route["high"])
     from .inference.route import check_below
 
@@ -275,10 +275,10 @@ def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route")
             raise ZooError(f"{name}: the route's {side} model {other!r} is not in the zoo")
         if known[other].route:
             raise ZooError(f"{name}: the route's {side} model {other!r} is itself a route (routes do not nest)")
-    return low, high, below
+    return low, high, below, spread
 
 
-def route_spread(route: dict[str, Any], name: str = "the route") -> str:
+def _route_spread(route: dict[str, Any], name: str) -> str:
     """How a route's estimate measures the noise: its optional ``spread`` (``"robust"`` when absent, as every
     route published before the option), else a ZooError naming ``name``."""
     from .geometry.noise import check_spread
@@ -291,14 +291,19 @@ def route_spread(route: dict[str, Any], name: str = "the route") -> str:
 
 def _routed(entry: ZooEntry, known: dict[str, ZooEntry], zoo_dir: str | os.PathLike | None) -> Denoiser:
     """The :class:`~hypermd.inference.NoiseRoute` of a routed entry, its two sides loaded from the zoo."""
-    from .inference import LearnedDenoiser, NoiseRoute
+    from .inference import NoiseRoute
 
-    low, high, below = check_route(entry.route, known, f"zoo model {entry.name!r}")
-    spread = route_spread(entry.route, f"zoo model {entry.name!r}")
-    sides = [_load(side, known, zoo_dir) for side in (low, high)]  # checked above: entries that do not route
-    return NoiseRoute(
-        *(LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade) for net in sides), below, label=entry.name, spread=spread
-    )
+    low, high, below, spread = check_route(entry.route, known, f"zoo model {entry.name!r}")
+    # checked above: two entries that do not route
+    sides = [_learned(_load(side, known, zoo_dir)) for side in (low, high)]
+    return NoiseRoute(*sides, below, label=entry.name, spread=spread)
+
+
+def _learned(net: HyperMD) -> Denoiser:
+    """The :class:`~hypermd.inference.LearnedDenoiser` of a loaded zoo net, at its stored schedule."""
+    from .inference import LearnedDenoiser
+
+    return LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade)
 
 
 def _index_lock(root: Path) -> contextlib.AbstractContextManager[None]:

@@ -118,9 +118,8 @@ def _model_method(spec: str, iterations: int | None) -> Method:
     label, _, target = spec.rpartition(":")
     known = zoo.entries()
     if target in known and known[target].route:  # a route: both sides' identities and the threshold are its own
-        low, high, below = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
+        low, high, below, spread = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
         sides = {side: _model_method(name, iterations) for side, name in (("low", low), ("high", high))}  # each side loaded once
-        spread = zoo.route_spread(known[target].route, f"zoo model {target!r}")
         route = {**{s: m.identity for s, m in sides.items()}, "below": below}
         if spread != "robust":  # part of the identity only when set: the results of earlier routes stay theirs
             route["spread"] = spread
