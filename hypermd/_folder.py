@@ -75,7 +75,7 @@ def denoise_many(args: Any, model: Any, label: str, overrides: dict[str, Any]) -
     """Denoise every file of ``args.input`` into ``args.output_dir``; returns the exit code."""
     from tqdm.auto import tqdm
 
-    from .denoise import denoise, input_noise
+    from .denoise import denoise, input_levels, pick_side
     from .geometry import MeshError, fit_normalization, load_mesh, save_mesh
     from .metrics import mesh_errors
 
@@ -95,16 +95,15 @@ def denoise_many(args: Any, model: Any, label: str, overrides: dict[str, Any]) -
             vertices, faces = load_mesh(path)
             fit_normalization(vertices, source=str(path))
             row["faces"] = len(faces)
+            levels = input_levels(vertices, faces)  # once: the noise column (the Gaussian level) and a route's pick
+            runs, _ = pick_side(model, levels)
             try:
-                (result, _), report = denoise((vertices, faces), model, device=args.device, return_report=True, **overrides)
+                (result, _), report = denoise((vertices, faces), runs, device=args.device, return_report=True, **overrides)
             except MeshError as exc:  # the arrays have no file name; the file has
                 raise MeshError(path, exc.problem) from None
             save_mesh(out / path.name, result, faces)
-            # the Gaussian level (the robust estimate); a robust route's own estimate is that one, an rms route's is not
-            same = report.noise_estimate is not None and getattr(model, "spread", "robust") == "robust"
-            noise = report.noise_estimate if same else input_noise(vertices, faces)
-            row.update(seconds=f"{report.seconds:.3f}", iterations=report.iterations, model=report.routed_to or label,
-                       noise="" if noise is None else f"{noise:.3f}")
+            row.update(seconds=f"{report.seconds:.3f}", iterations=report.iterations, model=label if runs is model else runs.label,
+                       noise="" if levels is None else f"{levels['robust']:.3f}")
             if clean_dir is not None:
                 twin = _clean_twin(clean_dir, path.stem)
                 if twin is None:

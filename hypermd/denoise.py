@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -229,14 +229,12 @@ def _main(argv: list[str]) -> int:
     except (zoo.ZooError, KeyError, ValueError) as exc:
         fail(str(exc).strip("'\""))
     label = args.model or model.label
-    noise = input_noise(vertices, faces)
-    runs, by = model, ""
-    if isinstance(model, NoiseRoute):  # the estimate above picks, not a second one; an rms route measures its own
-        if model.spread == "robust":
-            runs = model.route_for(noise)
-        else:
-            runs, power = model.pick(vertices, faces)
-            by = f" by its {model.spread} estimate" + ("" if power is None else f" ({power:.2f})")
+    levels = input_levels(vertices, faces)
+    noise = None if levels is None else levels["robust"]  # the Gaussian level: what the message and the warning say
+    runs, power = pick_side(model, levels)  # a route runs its pick, not a second estimate
+    by = ""  # which estimate a route went by, where it is not the Gaussian level printed
+    if isinstance(model, NoiseRoute) and model.spread != "robust":
+        by = f" by its {model.spread} estimate" + ("" if power is None else f" ({power:.2f})")
     if runs is not model:
         label = runs.label
     trained = trained_gaussian_range(runs)
@@ -252,7 +250,7 @@ def _main(argv: list[str]) -> int:
         bar.update(1)
 
     try:
-        # a route runs the side its estimate above picked (``runs``): the same output, without estimating again
+        # a route runs the side picked above (``runs``): the same output, without estimating again
         (out, _), report = denoise((vertices, faces), runs, device=args.device, callback=advance, return_report=True, threads=args.threads, **overrides)
     except MeshError as exc:  # the arrays have no file name; the input has
         raise MeshError(args.input, exc.problem) from None
@@ -296,14 +294,24 @@ def routed(model: Any, args: argparse.Namespace) -> Any:
 OUT_OF_RANGE = 1.15
 
 
-def input_noise(vertices: np.ndarray, faces: np.ndarray) -> float | None:
-    """:func:`~hypermd.geometry.estimate_noise` of a mesh, or None where it has too few vertices to tell."""
-    from .geometry import MeshError, estimate_noise
+def input_levels(vertices: np.ndarray, faces: np.ndarray) -> dict[str, float] | None:
+    """:func:`~hypermd.geometry.noise_levels` of a mesh (every spread, one pass), or None where it has too few vertices to tell."""
+    from .geometry import MeshError, noise_levels
 
     try:
-        return estimate_noise(vertices, faces)
+        return noise_levels(vertices, faces)
     except MeshError:
         return None
+
+
+def pick_side(model: Any, levels: Mapping[str, float] | None) -> tuple[Any, float | None]:
+    """What denoises an input of noise ``levels`` (:func:`input_levels`): a route's side, picked by the route's own
+    spread as :meth:`NoiseRoute.run <hypermd.inference.NoiseRoute.run>` would, and that estimate; any other model
+    itself and None. The CLI and its folder mode both pick with it, so an input is measured once."""
+    if not isinstance(model, NoiseRoute):
+        return model, None
+    noise = None if levels is None else float(levels[model.spread])
+    return model.route_for(noise), noise
 
 
 def trained_gaussian_range(model: Any) -> tuple[float, float] | None:

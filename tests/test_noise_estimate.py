@@ -8,7 +8,7 @@ from conftest import random_rotation
 from hypermd.denoise import main as denoise_main
 from hypermd.denoise import trained_gaussian_range
 from hypermd.export import save_model
-from hypermd.geometry import MeshError, add_gaussian_noise, estimate_noise, save_mesh, vertex_normals
+from hypermd.geometry import MeshError, add_gaussian_noise, estimate_noise, noise_levels, save_mesh, vertex_normals
 from hypermd.models import create_model
 
 
@@ -59,6 +59,21 @@ def test_matches_the_loop_reference(sphere, box):
             for spread in ("robust", "rms"):
                 got = estimate_noise(noisy, f, smooth=smooth, spread=spread)
                 assert got == pytest.approx(loop_estimate(noisy, f, smooth, spread), rel=1e-10)
+
+
+def test_noise_levels_give_every_spread_of_one_pass(sphere, box):
+    from hypermd.geometry import add_impulsive_noise
+    from hypermd.geometry.noise import SPREADS
+
+    for v, f in (sphere, box):
+        for noisy in (add_gaussian_noise(v, f, 0.2, seed=5), add_impulsive_noise(v, f, 0.4, seed=5)):
+            levels = noise_levels(noisy, f, smooth=1)
+            assert sorted(levels) == sorted(SPREADS)
+            for spread in SPREADS:  # the same numbers, bit for bit, as one estimate per spread
+                assert levels[spread] == estimate_noise(noisy, f, smooth=1, spread=spread)
+                assert levels[spread] == pytest.approx(loop_estimate(noisy, f, 1, spread), rel=1e-10)
+    with pytest.raises(MeshError, match="16 are needed"):
+        noise_levels(np.eye(3), np.array([[0, 1, 2]]))
 
 
 def test_rms_spread_reads_gaussian_noise_alike_and_impulsive_noise_as_its_power(ball):

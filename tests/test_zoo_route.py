@@ -1,6 +1,8 @@
 """A zoo entry that routes by noise level: publish --route, zoo.resolve, load, the table, remeasure, evaluate, denoise."""
 
+import csv
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -121,10 +123,30 @@ def test_a_route_by_the_root_mean_square_estimate(two_models, ball, monkeypatch,
     assert power.identity["route"]["spread"] == "rms" and "spread" not in plain.identity["route"]
     assert power.runner.spread == "rms"
     # the CLI runs the side the rms estimate picks and says so (the printed level stays the Gaussian estimate)
+    # from one measurement of the mesh (hypermd.geometry.noise_levels), in one-mesh and folder mode alike
+    import hypermd.geometry
+
+    calls = []
+    measure = hypermd.geometry.noise_levels
+    monkeypatch.setattr(hypermd.geometry, "noise_levels", lambda *a, **k: calls.append(1) or measure(*a, **k))
     save_mesh(tmp_path / "strong.obj", strong, f)
     assert denoise_main([str(tmp_path / "strong.obj"), "-o", str(tmp_path / "out.ply"), "--model", "hyper_md.power"]) == 0
     printed = capsys.readouterr().out
     assert "model hyper_md.wide" in printed and f"above 0.26 by its rms estimate ({estimate_noise(strong, f, spread='rms'):.2f})" in printed
+    assert len(calls) == 1
+    (tmp_path / "many").mkdir()
+    weak = add_gaussian_noise(v, f, 0.1, seed=3)
+    for name, mesh in (("strong", strong), ("weak", weak)):
+        save_mesh(tmp_path / "many" / f"{name}.obj", mesh, f)
+    assert denoise_main([str(tmp_path / "many"), "--output-dir", str(tmp_path / "out"), "--model", "hyper_md.power"]) == 0
+    assert len(calls) == 3
+    rows = {Path(r["file"]).stem: r for r in csv.DictReader(open(tmp_path / "out" / "summary.csv"))}
+    assert rows["strong"]["model"] == "hyper_md.wide" and rows["weak"]["model"] == "hyper_md.narrow"
+    assert float(rows["strong"]["noise"]) == pytest.approx(estimate_noise(strong, f), abs=5e-4)  # the Gaussian level
+    # the CLI's pick is the route's own: the same output as NoiseRoute.run
+    out, report = route.run(strong, f)
+    assert report.routed_to == "hyper_md.wide"
+    np.testing.assert_allclose(hypermd.geometry.load_mesh(tmp_path / "out" / "strong.obj")[0], out, atol=1e-5, rtol=0)
 
 
 def test_publish_cli_adds_measures_and_tables_a_route(two_models, ball, tmp_path, monkeypatch, capsys):

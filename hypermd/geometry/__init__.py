@@ -28,7 +28,7 @@ from .measures import (
     unique_edges,
     vertex_normals,
 )
-from .noise import add_gaussian_noise, add_impulsive_noise, estimate_noise
+from .noise import add_gaussian_noise, add_impulsive_noise, estimate_noise, noise_levels
 from .normalize import Normalization, fit_normalization, normalize_scale
 from .topology import (
     edge_faces,

@@ -155,6 +155,16 @@ def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2, spr
         Fewer than :data:`MIN_ESTIMATE_VERTICES` vertices with three or more neighbours (no spread to measure), or
         all edges of zero length.
     """
+    check_spread(spread)
+    return noise_levels(vertices, faces, smooth)[spread]
+
+
+def noise_levels(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2) -> dict[str, float]:
+    """:func:`estimate_noise` by every spread of :data:`SPREADS` from one pass over the mesh: ``{"robust": ..., "rms": ...}``.
+
+    The umbrella heights are computed once (a route by one spread that also reports the other, as the denoise
+    CLI does, measures the mesh once). Raises what :func:`estimate_noise` raises.
+    """
     import scipy.sparse as sp
 
     from .errors import MeshError
@@ -164,7 +174,6 @@ def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2, spr
     f = np.asarray(faces, dtype=np.int64)
     if smooth < 0:
         raise ValueError(f"smooth must be >= 0, got {smooth}")
-    check_spread(spread)
     if not np.isfinite(v).all():
         raise MeshError("<array>", f"cannot estimate the noise: {int((~np.isfinite(v)).any(axis=1).sum())} vertices have NaN or Inf coordinates")
     edges = unique_edges(f) if len(f) else np.zeros((0, 2), np.int64)
@@ -186,7 +195,12 @@ def estimate_noise(vertices: np.ndarray, faces: np.ndarray, smooth: int = 2, spr
     umbrella = v - (adjacency @ v) / np.maximum(valence, 1.0)[:, None]
     height = np.einsum("ij,ij->i", umbrella, normals)[inner]
     offset = height - np.median(height)
-    width = 1.4826 * float(np.median(np.abs(offset))) if spread == "robust" else float(np.sqrt(np.mean(offset**2)))
-    s = width / float(np.sqrt(np.median(1.0 + 1.0 / valence[inner])))
-    clean_rms = np.sqrt(max(mean_square - 2.0 * s**2, 0.25 * mean_square))
-    return float(s / (clean_rms * lengths.mean() / np.sqrt(mean_square)))
+    widths = {"robust": 1.4826 * float(np.median(np.abs(offset))), "rms": float(np.sqrt(np.mean(offset**2)))}
+    valence_term = float(np.sqrt(np.median(1.0 + 1.0 / valence[inner])))
+
+    def level(width: float) -> float:
+        s = width / valence_term
+        clean_rms = np.sqrt(max(mean_square - 2.0 * s**2, 0.25 * mean_square))
+        return float(s / (clean_rms * lengths.mean() / np.sqrt(mean_square)))
+
+    return {spread: level(widths[spread]) for spread in SPREADS}
