@@ -102,10 +102,13 @@ def main() -> None:
     known = zoo.entries()
     route = known[name].route if name in known else {}
     if route:  # e.g. the default: the phases are one network's schedule, the high side's (where lucy at 0.3 goes)
-        print(f"{name} routes by noise level; these are the phases of its high side, {route['high']}")
-        name = route["high"]
-    net = zoo.load(name)
-    defaults = dict(net.denoise_defaults)
+        spec = zoo.check_route(route, known, name)
+        print(f"{name} routes by noise level; these are the phases of its high side, {spec.high}, at its schedule in the route")
+        name = spec.high
+        net, defaults = zoo.load(name), spec.side_defaults("high", known)
+    else:
+        net = zoo.load(name)
+        defaults = dict(net.denoise_defaults)
     spinner = None
     if args.busy:
         spinner = mp.get_context("spawn").Process(target=_spin, daemon=True)

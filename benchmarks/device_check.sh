@@ -62,9 +62,11 @@ name = zoo.default_name()
 entry = zoo.entries()[name]
 rows = json.loads((zoo.ZOO_DIR / "index.json").read_text())
 if entry.route:  # a routed default's two sides are four model files; the device times one network: its high side
-    name = entry.route["high"]
-    entry = zoo.entries()[name]
-    rows = [{**row, "default": row["name"] == name} for row in rows]
+    known = zoo.entries()
+    spec = zoo.check_route(entry.route, known, name)
+    name, entry = spec.high, known[spec.high]
+    # at the schedule the route runs it at (the route's own for the side, where it sets one)
+    rows = [{**row, "default": row["name"] == name, **({"denoise": spec.side_defaults("high", known)} if row["name"] == name else {})} for row in rows]
     print(f"device_check pack: the default routes by noise; its high side {name} is the device's default")
 open(".device/zoo/index.json", "w").write(json.dumps(rows, indent=1))
 for file in filter(None, (entry.file, entry.second_file)):

@@ -403,6 +403,7 @@ def publish(
 def publish_route(
     low: str, high: str, tag: str, below: float, test_dir: Path | None, default: bool = False, notes: str = "",
     zoo_dir: Path | None = None, chosen: dict[str, Any] | None = None, spread: str = "robust",
+    schedules: dict[str, dict[str, Any]] | None = None,
 ) -> zoo.ZooEntry:
     """Add ``<high's arch>.<tag>``: a route by noise level to ``low`` below ``below``, else ``high``, measured on ``test_dir``.
 
@@ -410,7 +411,9 @@ def publish_route(
     the high side; :func:`hypermd.zoo.resolve` gives the route. ``chosen`` records how the threshold was chosen
     (e.g. the command of the held-out measurement); ``default`` makes the route the zoo's default; ``spread``
     is how the estimate measures the noise (:func:`hypermd.geometry.estimate_noise`; stored only when not the
-    robust default).
+    robust default). ``schedules``: ``{"low": {FIELD: VALUE}, "high": {...}}``, the schedule fields a side runs at
+    in this route over its stored ones (the schedule chosen on the noise the route sends it; either side may be
+    left out; stored only when given).
 
     Raises
     ------
@@ -423,8 +426,12 @@ def publish_route(
     route = {"low": low, "high": high, "below": float(below)}
     if spread != "robust":
         route["spread"] = spread
+    if schedules:
+        route["schedules"] = schedules
     try:
-        zoo.check_route(route, known, "--route")
+        route["schedules"] = zoo.check_route(route, known, "--route").schedules  # the fields, checked, in name order
+        if not route["schedules"]:
+            del route["schedules"]
     except zoo.ZooError as exc:
         raise ValueError(str(exc)) from None
     base = known[high]
@@ -616,7 +623,8 @@ def zoo_table(root: Path | None = None) -> str:
     """The Markdown table of the zoo, from ``zoo/index.json`` alone (the README's copy is made by this)."""
     from .models import model_info
 
-    rows = sorted(zoo.entries(root).values(), key=lambda e: (not e.default, e.name.rsplit(".", 1)[-1] != "wide_cpu", e.name))
+    known = zoo.entries(root)
+    rows = sorted(known.values(), key=lambda e: (not e.default, e.name.rsplit(".", 1)[-1] != "wide_cpu", e.name))
     lines = [
         "| zoo model | what | data | schedule (network + refinement) | training CPU-min | mean E_a, 5 published pairs |",
         "|---|---|---|---|---|---|",
@@ -628,7 +636,8 @@ def zoo_table(root: Path | None = None) -> str:
             lines.append(
                 f"| `{e.name}`{' (default)' if e.default else ''} | a route by estimated noise"
                 f"{' (its root mean square)' if e.route.get('spread', 'robust') == 'rms' else ''}: `{e.route['low']}` below "
-                f"{float(e.route['below']):g} mean edge lengths, else `{e.route['high']}` | its two models' | theirs | "
+                f"{float(e.route['below']):g} mean edge lengths, else `{e.route['high']}` | its two models' | "
+                f"{_route_schedule_text(e, known)} | "
                 f"{'-' if cpu is None else f'{cpu:.1f}'} (both{shared_text(e)}) | {'-' if mean is None else f'{mean:.2f}°'} |"
             )
             continue
@@ -639,6 +648,17 @@ def zoo_table(root: Path | None = None) -> str:
             f"{'-' if cpu is None else f'{cpu:.1f}'} | {'-' if mean is None else f'{mean:.2f}°'} |"
         )
     return "\n".join(lines)
+
+
+def _route_schedule_text(entry: zoo.ZooEntry, known: dict[str, zoo.ZooEntry]) -> str:
+    """A route's schedule column: "theirs", or each side's schedule in the route where the route sets its own."""
+    spec = zoo.check_route(entry.route, known, entry.name)
+    if not spec.schedules:
+        return "theirs"
+    return "; ".join(
+        f"{side} {_schedule_text(spec.side_defaults(side, known))}" + ("" if side in spec.schedules else " (its own)")
+        for side in ("low", "high")
+    )
 
 
 def write_table(readme: Path, root: Path | None = None) -> None:
@@ -705,6 +725,11 @@ def main(argv: list[str] | None = None) -> int:
         "--route-spread", choices=SPREADS, default=None,
         help="with --route: how the noise estimate measures the input (hypermd.geometry.estimate_noise's spread; default robust)",
     )
+    parser.add_argument(
+        "--route-schedules", metavar="FILE",
+        help="with --route: a JSON file {\"low\": {FIELD: VALUE}, \"high\": {...}}, the schedule each side runs at in the route "
+        "over its stored one (e.g. runs/route_schedule/schedules.json)",
+    )
     parser.add_argument("--test", help="test folder with noisy/ and clean/ (e.g. ../shared/meshes/test); omitted: no metrics")
     parser.add_argument("--default", action="store_true", help="make it the zoo's default model")
     parser.add_argument("--notes", default="", help="free text stored with the entry")
@@ -731,18 +756,27 @@ def main(argv: list[str] | None = None) -> int:
     test_dir = Path(args.test) if args.test else None
     if test_dir is not None and not (test_dir / "noisy").is_dir():
         fail(f"{test_dir}: no noisy/ folder")
-    if (args.below is not None or args.chosen_by or args.route_spread) and not args.route:
-        fail("--below, --chosen-by and --route-spread go with --route LOW HIGH")
+    if (args.below is not None or args.chosen_by or args.route_spread or args.route_schedules) and not args.route:
+        fail("--below, --chosen-by, --route-spread and --route-schedules go with --route LOW HIGH")
     if args.route:
         if args.tag is None or args.run_dir is not None or args.retune or args.remeasure:
             fail("--route LOW HIGH takes --tag (the route's name is HIGH's architecture.TAG), not a run directory, --retune or --remeasure")
         from .inference.route import DEFAULT_BELOW
 
         below = DEFAULT_BELOW if args.below is None else args.below
+        schedules = None
+        if args.route_schedules is not None:
+            try:
+                schedules = json.loads(Path(args.route_schedules).read_text())
+            except OSError as exc:
+                fail(f"--route-schedules {args.route_schedules}: cannot read it ({exc.strerror or exc})")
+            except json.JSONDecodeError as exc:
+                fail(f"--route-schedules {args.route_schedules}: not JSON ({exc.msg}, line {exc.lineno})")
         try:
             entry = publish_route(
                 *args.route, args.tag, below, test_dir, args.default, args.notes,
                 chosen={"by": args.chosen_by} if args.chosen_by else None, spread=args.route_spread or "robust",
+                schedules=schedules,
             )
         except ValueError as exc:
             fail(str(exc))
@@ -758,7 +792,7 @@ def main(argv: list[str] | None = None) -> int:
             if name not in known:
                 fail(f"{name}: not in the zoo (known: {', '.join(sorted(known))})")
             if known[name].route:
-                fail(f"{name} is a route: retune its two models ({known[name].route['low']}, {known[name].route['high']}), then publish the route again")
+                fail(f"{name} is a route: retune its two models ({known[name].route['low']}, {known[name].route['high']}), or give it side schedules of its own (publish the route again with --route-schedules)")
         if args.iterations is not None and min(args.iterations) < 1:
             fail(f"--iterations must be >= 1, got {' '.join(map(str, args.iterations))}")
         if args.grid and args.schedule_from:

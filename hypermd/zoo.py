@@ -14,7 +14,10 @@ A routed entry (``route``: ``{"low": NAME, "high": NAME, "below": T}``, optional
 --route LOW HIGH --tag TAG``) names two other entries and a noise threshold: :func:`resolve` gives a
 :class:`~hypermd.inference.NoiseRoute` that runs ``low`` on inputs whose estimated noise
 (:func:`~hypermd.geometry.estimate_noise`) is below ``T`` and ``high`` on the others. It shares ``high``'s
-files, so :func:`load` of a routed name gives the high side's network (a net alone cannot route).
+files, so :func:`load` of a routed name gives the high side's network (a net alone cannot route). A route may run
+a side at a schedule of its own (``"schedules": {"low": {...}, "high": {...}}``, schedule fields over that side's
+stored ones: the schedule chosen on the noise the route sends that side, ``publish --route-schedules``); the side's
+own entry keeps its schedule for inputs of every level.
 
 Loading reads the file with ``torch.load(..., weights_only=True)`` (a
 checkpoint never runs code), verifies the sha256 first, and raises
@@ -30,7 +33,7 @@ import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from ._resources import zoo_dir
 from .atomic import exclusive, sha256_of
@@ -70,7 +73,8 @@ class ZooEntry:
     #: a cascade's second network: its own file, bound to ``file`` (the first network) by ``sha256``; empty: none
     second_file: str = ""
     second_sha256: str = ""
-    #: a route by noise level: ``{"low": NAME, "high": NAME, "below": T}`` (two other entries); empty: none
+    #: a route by noise level: ``{"low": NAME, "high": NAME, "below": T}`` (two other entries; optionally ``spread``
+    #: and ``schedules``, see the module docstring); empty: none
     route: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -248,15 +252,30 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
     raise ZooError(f"cannot denoise with a {type(model).__name__}: give a zoo name, a model file, a baseline name or a net")
 
 
-def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route") -> tuple[str, str, float, str]:
-    """``route``'s (low, high, below, spread), checked against the index ``known`` (spread: ``"robust"`` when absent).
+class RouteSpec(NamedTuple):
+    """A checked route (:func:`check_route`)."""
+
+    low: str
+    high: str
+    below: float
+    spread: str
+    #: per side (``"low"`` / ``"high"``), the schedule fields the route runs it at over its stored ones; {}: none
+    schedules: dict[str, dict[str, Any]]
+
+    def side_defaults(self, side: str, known: dict[str, ZooEntry]) -> dict[str, Any]:
+        """The stored defaults ``side`` runs at in this route: its entry's, with the route's schedule for it on top."""
+        return {**known[getattr(self, side)].denoise, **self.schedules.get(side, {})}
+
+
+def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route") -> RouteSpec:
+    """``route`` checked against the index ``known``: its :class:`RouteSpec` (spread ``"robust"`` when absent).
 
     Raises
     ------
     ZooError
         A route that is not ``{"low": NAME, "high": NAME, "below": T}``, names a model the index does not hold or
-        another route (routes do not nest), names one model twice, has a threshold outside (0, 5) or an unknown
-        spread.
+        another route (routes do not nest), names one model twice, has a threshold outside (0, 5), an unknown
+        spread, or a side schedule that is not a mapping of valid schedule fields for a side.
     """
     if not isinstance(route, dict) or not {"low", "high", "below"} <= set(route):
         raise ZooError(f"{name}: a route is {{'low': NAME, 'high': NAME, 'below': T}}, got {route!r}")
@@ -275,7 +294,39 @@ def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route")
             raise ZooError(f"{name}: the route's {side} model {other!r} is not in the zoo")
         if known[other].route:
             raise ZooError(f"{name}: the route's {side} model {other!r} is itself a route (routes do not nest)")
-    return low, high, below, spread
+    spec = RouteSpec(low, high, below, spread, _route_schedules(route.get("schedules", {}), name))
+    for side in spec.schedules:
+        _check_side_schedule(spec.side_defaults(side, known), known[getattr(spec, side)], f"{name}: the route's {side} schedule")
+    return spec
+
+
+def _route_schedules(schedules: Any, name: str) -> dict[str, dict[str, Any]]:
+    """A route's side schedules as ``{side: fields}`` (each side's fields in name order), else a ZooError."""
+    from .inference import Schedule
+
+    if not isinstance(schedules, dict) or not set(schedules) <= {"low", "high"}:
+        raise ZooError(f"{name}: a route's schedules are {{'low': {{FIELD: VALUE}}, 'high': {{...}}}}, got {schedules!r}")
+    out = {}
+    for side, fields in schedules.items():
+        if not isinstance(fields, dict):
+            raise ZooError(f"{name}: the route's {side} schedule must map schedule fields to values, got {fields!r}")
+        unknown = sorted(set(fields) - set(Schedule.fields()))
+        if unknown:
+            raise ZooError(f"{name}: the route's {side} schedule sets unknown fields {unknown}; valid: {[*Schedule.fields()]}")
+        out[side] = Schedule.stored(fields)
+    return out
+
+
+def _check_side_schedule(defaults: dict[str, Any], entry: ZooEntry, what: str) -> None:
+    """A ZooError naming ``what`` where ``defaults`` is no schedule ``entry``'s networks can run."""
+    from .inference import Schedule
+
+    try:
+        schedule = Schedule.from_mapping(defaults)
+    except ValueError as exc:
+        raise ZooError(f"{what}: {exc}") from None
+    if schedule.cascade and not entry.second_file:
+        raise ZooError(f"{what}: cascade on, but {entry.name} has no second network")
 
 
 def _route_spread(route: dict[str, Any], name: str) -> str:
@@ -293,17 +344,18 @@ def _routed(entry: ZooEntry, known: dict[str, ZooEntry], zoo_dir: str | os.PathL
     """The :class:`~hypermd.inference.NoiseRoute` of a routed entry, its two sides loaded from the zoo."""
     from .inference import NoiseRoute
 
-    low, high, below, spread = check_route(entry.route, known, f"zoo model {entry.name!r}")
-    # checked above: two entries that do not route
-    sides = [_learned(_load(side, known, zoo_dir)) for side in (low, high)]
-    return NoiseRoute(*sides, below, label=entry.name, spread=spread)
+    spec = check_route(entry.route, known, f"zoo model {entry.name!r}")
+    # checked above: two entries that do not route, at schedules they can run
+    sides = [_learned(_load(getattr(spec, side), known, zoo_dir), spec.schedules.get(side)) for side in ("low", "high")]
+    return NoiseRoute(*sides, spec.below, label=entry.name, spread=spec.spread)
 
 
-def _learned(net: HyperMD) -> Denoiser:
-    """The :class:`~hypermd.inference.LearnedDenoiser` of a loaded zoo net, at its stored schedule."""
+def _learned(net: HyperMD, schedule: dict[str, Any] | None = None) -> Denoiser:
+    """The :class:`~hypermd.inference.LearnedDenoiser` of a loaded zoo net, at its stored schedule with ``schedule``'s
+    fields on top (a route's schedule for the side)."""
     from .inference import LearnedDenoiser
 
-    return LearnedDenoiser(net, net.denoise_defaults, net.zoo_name, net.cascade)
+    return LearnedDenoiser(net, {**net.denoise_defaults, **(schedule or {})}, net.zoo_name, net.cascade)
 
 
 def _index_lock(root: Path) -> contextlib.AbstractContextManager[None]:

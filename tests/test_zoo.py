@@ -102,7 +102,7 @@ def test_committed_zoo_index_is_complete():
             assert entry.denoise["cascade"] is True and zoo.load(name).cascade is not None
         assert entry.command.startswith("python -m hypermd.fit")
         if entry.route:  # a route shares its high side's files; both sides are entries that do not route
-            low, high, _, _ = zoo.check_route(entry.route, zoo.entries(), name)
+            high = zoo.check_route(entry.route, zoo.entries(), name).high
             assert (entry.file, entry.sha256) == (zoo.entries()[high].file, zoo.entries()[high].sha256)
         assert entry.denoise["iterations"] >= 1
         assert "mean_E_a" in entry.metrics

@@ -1,6 +1,7 @@
 """A zoo entry that routes by noise level: publish --route, zoo.resolve, load, the table, remeasure, evaluate, denoise."""
 
 import csv
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -173,12 +174,68 @@ def test_publish_cli_adds_measures_and_tables_a_route(two_models, ball, tmp_path
     assert "`hyper_md.narrow` below 0.3 mean edge lengths, else `hyper_md.wide`" in row and "30.0 (both)" in row
     assert f"{entry.metrics['mean_E_a']:.2f}°" in row
     for bad, message in (
-        (["--below", "0.3"], "--below, --chosen-by and --route-spread go with --route"),
-        (["--route-spread", "rms"], "--below, --chosen-by and --route-spread go with --route"),
+        (["--below", "0.3"], "--below, --chosen-by, --route-spread and --route-schedules go with --route"),
+        (["--route-spread", "rms"], "--below, --chosen-by, --route-spread and --route-schedules go with --route"),
+        (["--route-schedules", "x.json"], "--below, --chosen-by, --route-spread and --route-schedules go with --route"),
         (["--route", "hyper_md.narrow", "hyper_md.wide"], "--route LOW HIGH takes --tag"),
         (["--route", "hyper_md.narrow", "hyper_md.x", "--tag", "t"], "'hyper_md.x' is not in the zoo"),
         (["--retune", "hyper_md.routed"], "hyper_md.routed is a route: retune its two models"),
     ):
+        with pytest.raises(SystemExit) as info:
+            publish_main(bad)
+        assert info.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_a_route_runs_a_side_at_its_own_schedule(two_models, ball, tmp_path, monkeypatch, capsys):
+    root, _, _ = two_models
+    monkeypatch.setattr(zoo, "ZOO_DIR", root)
+    plain = publish_route("hyper_md.narrow", "hyper_md.wide", "plain", 0.26, None)
+    assert "schedules" not in plain.route
+    own = {"refine_iterations": 2, "iterations": 2, "refine_sigma_r": 0.1}
+    (tmp_path / "s.json").write_text(json.dumps({"low": own}))
+    argv = ["--route", "hyper_md.narrow", "hyper_md.wide", "--tag", "tuned", "--route-schedules", str(tmp_path / "s.json")]
+    assert publish_main(argv) == 0
+    entry = zoo.entries()["hyper_md.tuned"]
+    assert entry.route["schedules"] == {"low": dict(sorted(own.items()))}
+    assert zoo.entries()["hyper_md.narrow"].denoise == {"iterations": 1, "vertex_iterations": 3}  # the side's entry is untouched
+    route = zoo.resolve("hyper_md.tuned")
+    assert route.low.schedule.iterations == 2 and route.low.schedule.refine_iterations == 2 and route.low.schedule.vertex_iterations == 3
+    assert route.high.schedule == zoo.resolve("hyper_md.wide").schedule
+    v, f = ball
+    noisy = add_gaussian_noise(v, f, 0.1, seed=3)  # goes low
+    (out, _), report = denoise((noisy, f), route, return_report=True)
+    (alone, _), _ = denoise((noisy, f), "hyper_md.narrow", return_report=True, **own)
+    assert report.routed_to == "hyper_md.narrow" and report.iterations == 2
+    np.testing.assert_array_equal(out, alone)
+    # the CLI runs the same, and a CLI override still wins over the route's schedule
+    save_mesh(tmp_path / "quiet.obj", noisy, f)
+    assert denoise_main([str(tmp_path / "quiet.obj"), "-o", str(tmp_path / "out.ply"), "--model", "hyper_md.tuned"]) == 0
+    assert "2 iterations" in capsys.readouterr().out
+    assert denoise_main([str(tmp_path / "quiet.obj"), "-o", str(tmp_path / "out.ply"), "--model", "hyper_md.tuned", "--iterations", "1"]) == 0
+    assert "1 iterations" in capsys.readouterr().out
+    # evaluate: the side's identity carries the schedule it runs at; a route without schedules keeps its identity
+    (tuned,), (untuned,) = resolve_methods(["hyper_md.tuned"]), resolve_methods(["hyper_md.plain"])
+    assert tuned.identity["route"]["low"]["schedule"] == {"iterations": 2, "refine_iterations": 2, "refine_sigma_r": 0.1, "vertex_iterations": 3}
+    assert untuned.identity["route"]["low"]["schedule"] == {"iterations": 1, "vertex_iterations": 3}
+    assert tuned.identity["route"]["high"] == untuned.identity["route"]["high"]
+    assert tuned.runner.low.schedule == route.low.schedule
+    row = next(line for line in zoo_table(root).splitlines() if "`hyper_md.tuned`" in line)
+    assert "| low 2 + 2 (σ_r 0.1); high 1 + 0 (its own) |" in row
+    # refused with the reason, before anything is written
+    for schedules, message in (
+        ({"middle": {}}, "a route's schedules are"),
+        ({"low": {"iterationz": 2}}, r"low schedule sets unknown fields \['iterationz'\]"),
+        ({"low": {"iterations": -1}}, "the route's low schedule: iterations"),
+        ({"high": {"cascade": True}}, "cascade on, but hyper_md.wide has no second network"),
+        ({"low": [2]}, "must map schedule fields to values"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            publish_route("hyper_md.narrow", "hyper_md.wide", "bad", 0.26, None, schedules=schedules)
+    assert "hyper_md.bad" not in zoo.entries()
+    for content, message in (("{", "not JSON"), (None, "cannot read it")):
+        if content is not None:
+            (tmp_path / "bad.json").write_text(content)
+        bad = ["--route", "hyper_md.narrow", "hyper_md.wide", "--tag", "bad", "--route-schedules", str(tmp_path / ("bad.json" if content else "none.json"))]
         with pytest.raises(SystemExit) as info:
             publish_main(bad)
         assert info.value.code == 2 and message in capsys.readouterr().err

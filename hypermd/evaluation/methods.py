@@ -118,13 +118,19 @@ def _model_method(spec: str, iterations: int | None) -> Method:
     label, _, target = spec.rpartition(":")
     known = zoo.entries()
     if target in known and known[target].route:  # a route: both sides' identities and the threshold are its own
-        low, high, below, spread = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
-        sides = {side: _model_method(name, iterations) for side, name in (("low", low), ("high", high))}  # each side loaded once
-        route = {**{s: m.identity for s, m in sides.items()}, "below": below}
-        if spread != "robust":  # part of the identity only when set: the results of earlier routes stay theirs
-            route["spread"] = spread
+        spec = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
+        sides = {side: _model_method(getattr(spec, side), iterations) for side in ("low", "high")}  # each side loaded once
+        route: dict[str, Any] = {s: m.identity for s, m in sides.items()}
+        runners = {s: zoo.resolve(m.runner) for s, m in sides.items()}
+        for side, schedule in spec.schedules.items():  # a side at the route's own schedule: that schedule is its identity's
+            net = sides[side].runner
+            route[side] = {**route[side], "schedule": Schedule.stored({**net.denoise_defaults, **schedule})}
+            runners[side] = zoo._learned(net, schedule)
+        route["below"] = spec.below
+        if spec.spread != "robust":  # part of the identity only when set: the results of earlier routes stay theirs
+            route["spread"] = spec.spread
         identity = {"model": target, "route": route, "iterations": iterations}
-        runner = NoiseRoute(zoo.resolve(sides["low"].runner), zoo.resolve(sides["high"].runner), below, label=target, spread=spread)
+        runner = NoiseRoute(runners["low"], runners["high"], spec.below, label=target, spread=spec.spread)
         return Method(spec, label or target, _safe(label or target), "model", known[target].arch, identity, runner)
     if target in known:
         entry, net = known[target], zoo.load(target)
