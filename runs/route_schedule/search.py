@@ -10,6 +10,8 @@ held-out training meshes of data=mixed at the levels of its own part of the rang
     python runs/route_schedule/search.py low     (runs/route_schedule/low.json)
     python runs/route_schedule/search.py high    (runs/route_schedule/high.json)
     python runs/route_schedule/search.py table   (runs/route_schedule/table.txt; the rule in RULE.md)
+    python runs/route_schedule/search.py confirm        (the second rule of RULE.md: runs/route_schedule/confirm.json)
+    python runs/route_schedule/search.py confirm-table  (runs/route_schedule/confirm_table.txt)
 """
 import json
 import sys
@@ -20,8 +22,11 @@ import numpy as np
 import torch
 
 from hypermd import zoo
+from hypermd.geometry import noise_levels
+from hypermd.inference import Schedule
+from hypermd.inference.route import check_below
 from hypermd.publish import validation_meshes
-from hypermd.tune import choose_schedule, schedule_search
+from hypermd.tune import choose_schedule, noisy_cases, schedule_search
 
 OUT = Path("runs/route_schedule")
 ROUTE = "hyper_md.route_rms_mid_cascade"
@@ -65,8 +70,165 @@ def search(side: str) -> None:
     (OUT / f"{side}.json").write_text(json.dumps(result, indent=1) + "\n")
 
 
+#: The scored cases: the 42 of runs/noise_route/impulsive.py (route.py's 30 and impulsive 0.4 / 0.5) and Gaussian 0.7.
+SCORED = (
+    ("gaussian", 0.1), ("gaussian", 0.2), ("gaussian", 0.3), ("gaussian", 0.5), ("gaussian", 0.7),
+    ("impulsive", 0.3), ("impulsive", 0.4), ("impulsive", 0.5),
+)
+
+
+def row_of(search: dict, schedule: dict) -> dict:
+    for row in search["settings"]:
+        if all(row["schedule"].get(k) == v for k, v in schedule.items() if k in row["schedule"]):
+            return row
+    raise SystemExit(f"{search['model']}: schedule {schedule} is not in its search")
+
+
+def keep_meshes(search: dict, meshes: set) -> dict:
+    """The search as if run on ``meshes`` only (every row's per-case E_a of those meshes' cases)."""
+    cases = [(m, tuple(n)) for m in search["meshes"] for n in search["noise"]]
+    keep = [i for i, (m, _) in enumerate(cases) if m in meshes]
+    rows = []
+    for row in search["settings"]:
+        per = [row["per_case"][i] for i in keep]
+        rows.append({**row, "per_case": per, "mean_E_a": float(np.mean(per))})
+    return {**search, "meshes": [m for m in search["meshes"] if m in meshes], "settings": rows}
+
+
+def short(schedule: dict, stored: dict) -> str:
+    changed = {k: v for k, v in schedule.items() if stored.get(k) != v}
+    return ", ".join(f"{k} {v}" for k, v in sorted(changed.items())) or "the stored schedule"
+
+
+def table() -> None:
+    entries = zoo.entries()
+    route = entries[ROUTE].route
+    below, spread = check_below(route["below"]), route.get("spread", "robust")
+    assert (route["low"], route["high"]) == (SIDES["low"]["model"], SIDES["high"]["model"]), route
+    searches = {side: json.loads((OUT / f"{side}.json").read_text()) for side in SIDES}
+    meshes = validation_meshes(entries[route["high"]].config)
+    names = [m[0] for m in meshes]
+    lines = [f"Route-aware side schedules of {ROUTE} (runs/route_schedule/RULE.md); E_a in degrees, held-out training meshes", ""]
+    # every scored case, its estimate by the route's spread and the side it goes to
+    cases = []
+    for case in noisy_cases(meshes, SCORED):
+        estimate = noise_levels(case["noisy"], case["faces"])[spread]
+        side = "low" if estimate < below else "high"
+        key = (case["kind"], case["level"])
+        if [key[0], key[1]] not in searches[side]["noise"]:
+            raise SystemExit(f"{case['mesh']} {key}: routed {side} (estimate {estimate:.3f}) but not in that side's search")
+        cases.append({"mesh": case["mesh"], "kind": key[0], "level": key[1], "estimate": estimate, "side": side})
+    index = {side: {(m, n[0], n[1]): i for i, (m, n) in enumerate((m, n) for m in s["meshes"] for n in s["noise"])} for side, s in searches.items()}
+
+    def score(side: str, schedule: dict, case: dict) -> float:
+        return row_of(searches[side], schedule)["per_case"][index[side][(case["mesh"], case["kind"], case["level"])]]
+
+    result = {}
+    for side, search in searches.items():
+        stored = {k: v for k, v in Schedule.from_mapping(search["stored"]).asdict().items() if k in search["settings"][0]["schedule"]}
+        mine = [c for c in cases if c["side"] == side]
+        base = [score(side, stored, c) for c in mine]
+        folds, left_out = {}, []
+        for held in names:
+            chosen = choose_schedule(keep_meshes(search, set(names) - {held}))
+            folds[held] = chosen
+            left_out += [score(side, chosen, c) for c in mine if c["mesh"] == held]
+        base_by_mesh = [score(side, stored, c) for held in names for c in mine if c["mesh"] == held]
+        full = choose_schedule(search)
+        in_sample = [score(side, full, c) for c in mine]
+        replace = float(np.mean(left_out)) < float(np.mean(base_by_mesh))
+        result[side] = {"stored": stored, "full": full, "folds": folds, "replace": replace, "left_out": left_out, "base": base_by_mesh}
+        geo = float(np.exp(np.mean(np.log(np.array(left_out) / np.array(base_by_mesh)))))
+        lines += [
+            f"{side} side ({search['model']}, {len(mine)} routed cases; searched on {', '.join(f'{k} {l:g}' for k, l in search['noise'])},"
+            f" {len(search['settings'])} settings, {search['cpu_seconds'] / 60:.1f} CPU-minutes):",
+            f"  stored schedule            {np.mean(base):.4f}",
+            f"  left one mesh out          {np.mean(left_out):.4f}  (geometric mean of left-out / stored {geo:.4f})",
+            f"  chosen on all six          {np.mean(in_sample):.4f}  in-sample: {short(full, stored)}",
+        ]
+        for held, chosen in folds.items():
+            lines.append(f"    without {held:24s} {short(chosen, stored)}")
+        lines += [f"  rule: replaced {'YES' if replace else 'no'}", ""]
+    order = [(side, c) for held in names for side in SIDES for c in cases if c["side"] == side and c["mesh"] == held]
+    now = np.mean([score(side, result[side]["stored"], c) for side, c in order])
+    after = np.mean([score(side, result[side]["folds"][c["mesh"]] if result[side]["replace"] else result[side]["stored"], c) for side, c in order])
+    lines += [
+        f"route, all {len(cases)} cases: now {now:.4f}; with the replaced sides (left-out scores) {after:.4f}"
+        f" -> {'the new route becomes the default' if after < now and any(r['replace'] for r in result.values()) else 'no new default'}",
+        "",
+        "case                                      estimate  side   stored   chosen(all six)",
+    ]
+    for c in cases:
+        r = result[c["side"]]
+        lines.append(f"{c['mesh'] + ' ' + c['kind'] + ' ' + format(c['level'], 'g'):40s}  {c['estimate']:7.3f}  {c['side']:5s}"
+                     f"  {score(c['side'], r['stored'], c):7.3f}  {score(c['side'], r['full'], c):7.3f}")
+    text = "\n".join(lines) + "\n"
+    (OUT / "table.txt").write_text(text)
+    print(text)
+
+
+#: The second rule's confirmation set (RULE.md): shapes of a generator seed no run, search or benchmark uses.
+CONFIRM_SEED = 11
+CONFIRM_NOISE = SIDES["high"]["noise"]
+
+
+def confirm() -> None:
+    """The high side at its stored schedule and at 4 iterations on the confirmation shapes (the second rule)."""
+    from hypermd.publish import creased_shapes, procedural_shapes
+
+    torch.set_num_threads(2)
+    spec = SIDES["high"]
+    entry = zoo.entries()[spec["model"]]
+    stored = Schedule.from_mapping(entry.denoise)
+    grid = {k: (getattr(stored, k),) for k in spec["grid"]}  # the stored values alone: rows at 3 and 4 iterations
+    meshes = [*procedural_shapes(CONFIRM_SEED, 8, 15000), *creased_shapes(CONFIRM_SEED, 6)]
+    start = time.process_time()
+    result = schedule_search(spec["model"], meshes, iterations=(stored.iterations, 4), grid=grid, noise=CONFIRM_NOISE, progress=True)
+    result["cpu_seconds"] = round(time.process_time() - start, 1)
+    result["model"], result["sha256"], result["stored"] = spec["model"], entry.sha256, entry.denoise
+    cases = noisy_cases(meshes, CONFIRM_NOISE)
+    result["estimates"] = [noise_levels(c["noisy"], c["faces"])["rms"] for c in cases]
+    (OUT / "confirm.json").write_text(json.dumps(result, indent=1) + "\n")
+
+
+def confirm_table() -> None:
+    result = json.loads((OUT / "confirm.json").read_text())
+    below = check_below(zoo.entries()[ROUTE].route["below"])
+    stored = Schedule.from_mapping(result["stored"])
+    rows = {r["schedule"]["iterations"]: r for r in result["settings"]}
+    names = [(m, k, l) for m in result["meshes"] for k, l in result["noise"]]
+    high = [i for i, e in enumerate(result["estimates"]) if e >= below]
+    a = np.array([rows[stored.iterations]["per_case"][i] for i in high])
+    b = np.array([rows[4]["per_case"][i] for i in high])
+    geo = float(np.exp(np.mean(np.log(b / a))))
+    holds = b.mean() < a.mean() and geo < 1.0
+    lines = [
+        f"Second rule (RULE.md): {result['model']} at {stored.iterations} (stored) and 4 iterations on procedural shapes 0-7"
+        f" and creased shapes 0-5 of seed {CONFIRM_SEED}; {len(high)} of {len(names)} cases routed high (rms estimate >= {below:g});"
+        f" {result['cpu_seconds'] / 60:.1f} CPU-minutes",
+        f"  mean E_a: stored {a.mean():.4f}, 4 iterations {b.mean():.4f}; geometric mean of ratios {geo:.4f};"
+        f" lower on {int((b < a).sum())}, higher on {int((b > a).sum())}",
+        f"  conditions (1) and (2): {'hold' if holds else 'do not hold'} (condition (3), speed, by bench_denoise)",
+        "",
+        "case                                         rms   stored  4 iterations",
+    ]
+    for i, (m, k, l) in enumerate(names):
+        mark = "" if i in high else "  (low side)"
+        lines.append(f"{m + ' ' + k + ' ' + format(l, 'g'):42s} {result['estimates'][i]:6.3f}  "
+                     f"{rows[stored.iterations]['per_case'][i]:7.3f}  {rows[4]['per_case'][i]:7.3f}{mark}")
+    text = "\n".join(lines) + "\n"
+    (OUT / "confirm_table.txt").write_text(text)
+    print(text)
+
+
 if __name__ == "__main__":
     if sys.argv[1:] and sys.argv[1] in SIDES:
         search(sys.argv[1])
+    elif sys.argv[1:] == ["table"]:
+        table()
+    elif sys.argv[1:] == ["confirm"]:
+        confirm()
+    elif sys.argv[1:] == ["confirm-table"]:
+        confirm_table()
     else:
         raise SystemExit(__doc__)
