@@ -246,7 +246,7 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
         known = entries(zoo_dir)
         if isinstance(model, str) and model in known and known[model].route:
             return _routed(known[model], known, zoo_dir)
-        return _learned(_load(model, known, zoo_dir))
+        return learned(_load(model, known, zoo_dir))
     if callable(model):
         return BaselineDenoiser(model)
     raise ZooError(f"cannot denoise with a {type(model).__name__}: give a zoo name, a model file, a baseline name or a net")
@@ -346,11 +346,11 @@ def _routed(entry: ZooEntry, known: dict[str, ZooEntry], zoo_dir: str | os.PathL
 
     spec = check_route(entry.route, known, f"zoo model {entry.name!r}")
     # checked above: two entries that do not route, at schedules they can run
-    sides = [_learned(_load(getattr(spec, side), known, zoo_dir), spec.schedules.get(side)) for side in ("low", "high")]
+    sides = [learned(_load(getattr(spec, side), known, zoo_dir), spec.schedules.get(side)) for side in ("low", "high")]
     return NoiseRoute(*sides, spec.below, label=entry.name, spread=spec.spread)
 
 
-def _learned(net: HyperMD, schedule: dict[str, Any] | None = None) -> Denoiser:
+def learned(net: HyperMD, schedule: dict[str, Any] | None = None) -> Denoiser:
     """The :class:`~hypermd.inference.LearnedDenoiser` of a loaded zoo net, at its stored schedule with ``schedule``'s
     fields on top (a route's schedule for the side)."""
     from .inference import LearnedDenoiser

@@ -219,6 +219,7 @@ def test_a_route_runs_a_side_at_its_own_schedule(two_models, ball, tmp_path, mon
     assert untuned.identity["route"]["low"]["schedule"] == {"iterations": 1, "vertex_iterations": 3}
     assert tuned.identity["route"]["high"] == untuned.identity["route"]["high"]
     assert tuned.runner.low.schedule == route.low.schedule
+    assert (tuned.spec, tuned.label, untuned.spec) == ("hyper_md.tuned", "hyper_md.tuned", "hyper_md.plain")
     row = next(line for line in zoo_table(root).splitlines() if "`hyper_md.tuned`" in line)
     assert "| low 2 + 2 (σ_r 0.1); high 1 + 0 (its own) |" in row
     # refused with the reason, before anything is written

@@ -118,19 +118,19 @@ def _model_method(spec: str, iterations: int | None) -> Method:
     label, _, target = spec.rpartition(":")
     known = zoo.entries()
     if target in known and known[target].route:  # a route: both sides' identities and the threshold are its own
-        spec = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
-        sides = {side: _model_method(getattr(spec, side), iterations) for side in ("low", "high")}  # each side loaded once
+        route_spec = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
+        sides = {side: _model_method(getattr(route_spec, side), iterations) for side in ("low", "high")}  # each side loaded once
         route: dict[str, Any] = {s: m.identity for s, m in sides.items()}
         runners = {s: zoo.resolve(m.runner) for s, m in sides.items()}
-        for side, schedule in spec.schedules.items():  # a side at the route's own schedule: that schedule is its identity's
+        for side, schedule in route_spec.schedules.items():  # a side at the route's own schedule: that schedule is its identity's
             net = sides[side].runner
             route[side] = {**route[side], "schedule": Schedule.stored({**net.denoise_defaults, **schedule})}
-            runners[side] = zoo._learned(net, schedule)
-        route["below"] = spec.below
-        if spec.spread != "robust":  # part of the identity only when set: the results of earlier routes stay theirs
-            route["spread"] = spec.spread
+            runners[side] = zoo.learned(net, schedule)
+        route["below"] = route_spec.below
+        if route_spec.spread != "robust":  # part of the identity only when set: the results of earlier routes stay theirs
+            route["spread"] = route_spec.spread
         identity = {"model": target, "route": route, "iterations": iterations}
-        runner = NoiseRoute(runners["low"], runners["high"], spec.below, label=target, spread=spec.spread)
+        runner = NoiseRoute(runners["low"], runners["high"], route_spec.below, label=target, spread=route_spec.spread)
         return Method(spec, label or target, _safe(label or target), "model", known[target].arch, identity, runner)
     if target in known:
         entry, net = known[target], zoo.load(target)
