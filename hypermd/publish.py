@@ -407,8 +407,8 @@ def publish_route(
 ) -> zoo.ZooEntry:
     """Add ``<high's arch>.<tag>``: a route by noise level to ``low`` below ``below``, else ``high``, measured on ``test_dir``.
 
-    The entry shares ``high``'s files and records (its data, command, schedule), so loading it as a network gives
-    the high side; :func:`hypermd.zoo.resolve` gives the route. ``chosen`` records how the threshold was chosen
+    The entry shares ``high``'s files and records (its data, command, and schedule with the route's for the high
+    side on top), so loading it as a network gives the high side as the route runs it; :func:`hypermd.zoo.resolve` gives the route. ``chosen`` records how the threshold was chosen
     (e.g. the command of the held-out measurement); ``default`` makes the route the zoo's default; ``spread``
     is how the estimate measures the noise (:func:`hypermd.geometry.estimate_noise`; stored only when not the
     robust default). ``schedules``: ``{"low": {FIELD: VALUE}, "high": {...}}``, the schedule fields a side runs at
@@ -429,12 +429,14 @@ def publish_route(
     if schedules:
         route["schedules"] = schedules
     try:
-        route["schedules"] = zoo.check_route(route, known, "--route").schedules  # the fields, checked, in name order
-        if not route["schedules"]:
-            del route["schedules"]
+        spec = zoo.check_route(route, known, "--route")
     except zoo.ZooError as exc:
         raise ValueError(str(exc)) from None
-    base = known[high]
+    route["schedules"] = spec.schedules  # the fields, checked, in name order
+    if not route["schedules"]:
+        del route["schedules"]
+    # loaded as a network, the route is its high side: at the schedule the route runs it at
+    base = replace(known[high], denoise=spec.side_defaults("high", known))
     name = f"{base.arch}.{tag}"
     if name in known and not known[name].route:
         raise ValueError(f"{name} is already a zoo model (not a route); choose another --tag")

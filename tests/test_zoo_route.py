@@ -201,6 +201,10 @@ def test_a_route_runs_a_side_at_its_own_schedule(two_models, ball, tmp_path, mon
     route = zoo.resolve("hyper_md.tuned")
     assert route.low.schedule.iterations == 2 and route.low.schedule.refine_iterations == 2 and route.low.schedule.vertex_iterations == 3
     assert route.high.schedule == zoo.resolve("hyper_md.wide").schedule
+    # loaded as a network (a notebook's zoo.load), a route is its high side at the route's schedule for it
+    both = publish_route("hyper_md.narrow", "hyper_md.wide", "both", 0.26, None, schedules={"high": {"iterations": 3}, "low": own})
+    assert zoo.load("hyper_md.both").denoise_defaults == {"iterations": 3, "vertex_iterations": 3} == both.denoise
+    assert zoo.load("hyper_md.tuned").denoise_defaults == zoo.entries()["hyper_md.wide"].denoise
     v, f = ball
     noisy = add_gaussian_noise(v, f, 0.1, seed=3)  # goes low
     (out, _), report = denoise((noisy, f), route, return_report=True)
