@@ -45,7 +45,7 @@ import torch
 from hypermd import zoo
 from hypermd.baselines import create_baseline
 from hypermd.geometry import add_gaussian_noise, face_normals, load_mesh, normalize_scale
-from hypermd.inference import LearnedDenoiser
+from hypermd.inference import NoiseRoute
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_network  # noqa: E402  (the baseline importer, beside this file)
@@ -99,16 +99,11 @@ def main() -> None:
     path = Path(args.mesh) if args.mesh else root / "test" / "clean" / "lucy.obj"
     v, f = load_noisy(path, args.noise, args.big)
     name = args.model or zoo.default_name()
-    known = zoo.entries()
-    route = known[name].route if name in known else {}
-    if route:  # e.g. the default: the phases are one network's schedule, the high side's (where lucy at 0.3 goes)
-        spec = zoo.check_route(route, known, name)
-        print(f"{name} routes by noise level; these are the phases of its high side, {spec.high}, at its schedule in the route")
-        name = spec.high
-        net, defaults = zoo.load(name), spec.side_defaults("high", known)
-    else:
-        net = zoo.load(name)
-        defaults = dict(net.denoise_defaults)
+    runner = zoo.resolve(name)
+    if isinstance(runner, NoiseRoute):  # e.g. the default: the phases are one network's, the high side's (where lucy at 0.3 goes)
+        print(f"{name} routes by noise level; these are the phases of its high side, {runner.high.label}, at its schedule in the route")
+        runner, name = runner.high, runner.high.label
+    net, defaults = runner.net, dict(runner.defaults)
     spinner = None
     if args.busy:
         spinner = mp.get_context("spawn").Process(target=_spin, daemon=True)
@@ -119,7 +114,7 @@ def main() -> None:
             f"mesh {path.name}: {len(f)} faces, Gaussian {args.noise}; model {name} {defaults}, refine_iterations=0"
             + (f", iterations={args.iterations}" if args.iterations is not None else "")
         )
-        current = LearnedDenoiser(net, defaults, label=name)
+        current = runner  # as denoise runs it: a cascade's second network with it
         rows: dict[str, tuple] = {}
 
         def learned(denoiser):
@@ -138,10 +133,14 @@ def main() -> None:
             return
         if args.baseline:
             base = baseline_package(args.baseline)
-            base_net = base.models.create_model(net.arch)
-            base_net.load_state_dict(net.state_dict())
-            base_net.eval()
-            old = base.inference.LearnedDenoiser(base_net, defaults, label=name)
+            def rebuilt(source):  # the same architecture and weights in the revision's code
+                copy = base.models.create_model(net.arch, **net.model_kwargs)
+                copy.load_state_dict(source.state_dict())
+                return copy.eval()
+
+            # a cascade's second network goes along (a revision from before the cascade takes single networks only)
+            second = {"cascade": rebuilt(runner.cascade)} if runner.cascade is not None else {}
+            old = base.inference.LearnedDenoiser(rebuilt(net), defaults, label=name, **second)
             threads = args.threads
 
             def run_old():

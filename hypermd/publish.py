@@ -426,15 +426,12 @@ def publish_route(
     route = {"low": low, "high": high, "below": float(below)}
     if spread != "robust":
         route["spread"] = spread
-    if schedules:
-        route["schedules"] = schedules
     try:
-        spec = zoo.check_route(route, known, "--route")
+        spec = zoo.check_route({**route, "schedules": schedules or {}}, known, "--route")
     except zoo.ZooError as exc:
         raise ValueError(str(exc)) from None
-    route["schedules"] = spec.schedules  # the fields, checked, in name order
-    if not route["schedules"]:
-        del route["schedules"]
+    if spec.schedules:
+        route["schedules"] = spec.schedules  # the fields, checked, in name order
     # loaded as a network, the route is its high side: at the schedule the route runs it at
     base = replace(known[high], denoise=spec.side_defaults("high", known))
     name = f"{base.arch}.{tag}"

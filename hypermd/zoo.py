@@ -231,15 +231,14 @@ def resolve(model: Any = None, zoo_dir: str | os.PathLike | None = None) -> Deno
         A name that is neither a baseline nor a zoo model nor a usable file.
     """
     from .baselines import create_baseline, list_baselines
-    from .inference import BaselineDenoiser, Denoiser, LearnedDenoiser
+    from .inference import BaselineDenoiser, Denoiser
 
     if model is None:
         model = default_name(zoo_dir)
     if isinstance(model, Denoiser):
         return model
     if isinstance(model, HyperMD):
-        defaults, label = getattr(model, "denoise_defaults", {}), getattr(model, "zoo_name", "model")
-        return LearnedDenoiser(model, defaults, label, getattr(model, "cascade", None))
+        return learned(model)
     if isinstance(model, (str, os.PathLike)):
         if isinstance(model, str) and model in list_baselines():
             return BaselineDenoiser(create_baseline(model))
@@ -294,39 +293,31 @@ def check_route(route: Any, known: dict[str, ZooEntry], name: str = "the route")
             raise ZooError(f"{name}: the route's {side} model {other!r} is not in the zoo")
         if known[other].route:
             raise ZooError(f"{name}: the route's {side} model {other!r} is itself a route (routes do not nest)")
-    spec = RouteSpec(low, high, below, spread, _route_schedules(route.get("schedules", {}), name))
-    for side in spec.schedules:
-        _check_side_schedule(spec.side_defaults(side, known), known[getattr(spec, side)], f"{name}: the route's {side} schedule")
-    return spec
+    sides = {"low": known[low], "high": known[high]}
+    return RouteSpec(low, high, below, spread, _route_schedules(route.get("schedules", {}), sides, name))
 
 
-def _route_schedules(schedules: Any, name: str) -> dict[str, dict[str, Any]]:
-    """A route's side schedules as ``{side: fields}`` (each side's fields in name order), else a ZooError."""
+def _route_schedules(schedules: Any, sides: dict[str, ZooEntry], name: str) -> dict[str, dict[str, Any]]:
+    """A route's side schedules as ``{side: fields}`` (fields in name order; a null field is not set), each checked
+    as the schedule that side's networks would run (:meth:`Schedule.from_mapping <hypermd.inference.Schedule.from_mapping>`
+    over the side's stored one), else a ZooError naming ``name``."""
     from .inference import Schedule
 
-    if not isinstance(schedules, dict) or not set(schedules) <= {"low", "high"}:
+    if not isinstance(schedules, dict) or not set(schedules) <= set(sides):
         raise ZooError(f"{name}: a route's schedules are {{'low': {{FIELD: VALUE}}, 'high': {{...}}}}, got {schedules!r}")
     out = {}
     for side, fields in schedules.items():
+        what, entry = f"{name}: the route's {side} schedule", sides[side]
         if not isinstance(fields, dict):
-            raise ZooError(f"{name}: the route's {side} schedule must map schedule fields to values, got {fields!r}")
-        unknown = sorted(set(fields) - set(Schedule.fields()))
-        if unknown:
-            raise ZooError(f"{name}: the route's {side} schedule sets unknown fields {unknown}; valid: {[*Schedule.fields()]}")
-        out[side] = Schedule.stored(fields)
+            raise ZooError(f"{what} must map schedule fields to values, got {fields!r}")
+        try:
+            schedule = Schedule.from_mapping(entry.denoise, **fields)
+        except ValueError as exc:  # an unknown field or a value out of range
+            raise ZooError(f"{what}: {exc}") from None
+        if schedule.cascade and not entry.second_file:
+            raise ZooError(f"{what}: cascade on, but {entry.name} has no second network")
+        out[side] = Schedule.stored({k: v for k, v in fields.items() if v is not None})
     return out
-
-
-def _check_side_schedule(defaults: dict[str, Any], entry: ZooEntry, what: str) -> None:
-    """A ZooError naming ``what`` where ``defaults`` is no schedule ``entry``'s networks can run."""
-    from .inference import Schedule
-
-    try:
-        schedule = Schedule.from_mapping(defaults)
-    except ValueError as exc:
-        raise ZooError(f"{what}: {exc}") from None
-    if schedule.cascade and not entry.second_file:
-        raise ZooError(f"{what}: cascade on, but {entry.name} has no second network")
 
 
 def _route_spread(route: dict[str, Any], name: str) -> str:
@@ -351,11 +342,13 @@ def _routed(entry: ZooEntry, known: dict[str, ZooEntry], zoo_dir: str | os.PathL
 
 
 def learned(net: HyperMD, schedule: dict[str, Any] | None = None) -> Denoiser:
-    """The :class:`~hypermd.inference.LearnedDenoiser` of a loaded zoo net, at its stored schedule with ``schedule``'s
-    fields on top (a route's schedule for the side)."""
+    """The :class:`~hypermd.inference.LearnedDenoiser` of a net, at its stored schedule with ``schedule``'s fields
+    on top (a route's schedule for the side); a net not loaded from the zoo or a file (e.g.
+    :func:`~hypermd.models.create_model`'s) runs the :class:`~hypermd.inference.Schedule` defaults as ``"model"``."""
     from .inference import LearnedDenoiser
 
-    return LearnedDenoiser(net, {**net.denoise_defaults, **(schedule or {})}, net.zoo_name, net.cascade)
+    defaults = {**getattr(net, "denoise_defaults", {}), **(schedule or {})}
+    return LearnedDenoiser(net, defaults, getattr(net, "zoo_name", "model"), getattr(net, "cascade", None))
 
 
 def _index_lock(root: Path) -> contextlib.AbstractContextManager[None]:

@@ -229,7 +229,7 @@ def test_a_route_runs_a_side_at_its_own_schedule(two_models, ball, tmp_path, mon
     # refused with the reason, before anything is written
     for schedules, message in (
         ({"middle": {}}, "a route's schedules are"),
-        ({"low": {"iterationz": 2}}, r"low schedule sets unknown fields \['iterationz'\]"),
+        ({"low": {"iterationz": 2}}, r"the route's low schedule: unknown schedule settings \['iterationz'\]"),
         ({"low": {"iterations": -1}}, "the route's low schedule: iterations"),
         ({"high": {"cascade": True}}, "cascade on, but hyper_md.wide has no second network"),
         ({"low": [2]}, "must map schedule fields to values"),

@@ -120,12 +120,10 @@ def _model_method(spec: str, iterations: int | None) -> Method:
     if target in known and known[target].route:  # a route: both sides' identities and the threshold are its own
         route_spec = zoo.check_route(known[target].route, known, f"zoo model {target!r}")
         sides = {side: _model_method(getattr(route_spec, side), iterations) for side in ("low", "high")}  # each side loaded once
+        runners = {s: zoo.learned(m.runner, route_spec.schedules.get(s)) for s, m in sides.items()}
         route: dict[str, Any] = {s: m.identity for s, m in sides.items()}
-        runners = {s: zoo.resolve(m.runner) for s, m in sides.items()}
-        for side, schedule in route_spec.schedules.items():  # a side at the route's own schedule: that schedule is its identity's
-            net = sides[side].runner
-            route[side] = {**route[side], "schedule": Schedule.stored({**net.denoise_defaults, **schedule})}
-            runners[side] = zoo.learned(net, schedule)
+        for side in route_spec.schedules:  # a side at the route's own schedule: that schedule is its identity's
+            route[side] = {**route[side], "schedule": Schedule.stored(runners[side].defaults)}
         route["below"] = route_spec.below
         if route_spec.spread != "robust":  # part of the identity only when set: the results of earlier routes stay theirs
             route["spread"] = route_spec.spread

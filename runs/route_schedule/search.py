@@ -26,7 +26,10 @@ from hypermd.geometry import noise_levels
 from hypermd.inference import Schedule
 from hypermd.inference.route import check_below
 from hypermd.publish import validation_meshes
-from hypermd.tune import choose_schedule, noisy_cases, schedule_search
+from hypermd.tune import choose_schedule, noisy_cases, schedule_search, search_of_meshes
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+from heldout_filters import row_cases, schedule_row  # noqa: E402
 
 OUT = Path("runs/route_schedule")
 ROUTE = "hyper_md.route_rms_mid_cascade"
@@ -78,21 +81,10 @@ SCORED = (
 
 
 def row_of(search: dict, schedule: dict) -> dict:
-    for row in search["settings"]:
-        if all(row["schedule"].get(k) == v for k, v in schedule.items() if k in row["schedule"]):
-            return row
-    raise SystemExit(f"{search['model']}: schedule {schedule} is not in its search")
-
-
-def keep_meshes(search: dict, meshes: set) -> dict:
-    """The search as if run on ``meshes`` only (every row's per-case E_a of those meshes' cases)."""
-    cases = [(m, tuple(n)) for m in search["meshes"] for n in search["noise"]]
-    keep = [i for i, (m, _) in enumerate(cases) if m in meshes]
-    rows = []
-    for row in search["settings"]:
-        per = [row["per_case"][i] for i in keep]
-        rows.append({**row, "per_case": per, "mean_E_a": float(np.mean(per))})
-    return {**search, "meshes": [m for m in search["meshes"] if m in meshes], "settings": rows}
+    row = schedule_row(search, schedule)
+    if row is None:
+        raise SystemExit(f"{search['model']}: schedule {schedule} is not in its search")
+    return row
 
 
 def short(schedule: dict, stored: dict) -> str:
@@ -118,10 +110,9 @@ def table() -> None:
         if [key[0], key[1]] not in searches[side]["noise"]:
             raise SystemExit(f"{case['mesh']} {key}: routed {side} (estimate {estimate:.3f}) but not in that side's search")
         cases.append({"mesh": case["mesh"], "kind": key[0], "level": key[1], "estimate": estimate, "side": side})
-    index = {side: {(m, n[0], n[1]): i for i, (m, n) in enumerate((m, n) for m in s["meshes"] for n in s["noise"])} for side, s in searches.items()}
-
     def score(side: str, schedule: dict, case: dict) -> float:
-        return row_of(searches[side], schedule)["per_case"][index[side][(case["mesh"], case["kind"], case["level"])]]
+        search = searches[side]
+        return row_cases(search, row_of(search, schedule), side)[(case["mesh"], case["kind"], round(case["level"], 6))]
 
     result = {}
     for side, search in searches.items():
@@ -130,7 +121,7 @@ def table() -> None:
         base = [score(side, stored, c) for c in mine]
         folds, left_out = {}, []
         for held in names:
-            chosen = choose_schedule(keep_meshes(search, set(names) - {held}))
+            chosen = choose_schedule(search_of_meshes(search, [m for m in names if m != held]))
             folds[held] = chosen
             left_out += [score(side, chosen, c) for c in mine if c["mesh"] == held]
         base_by_mesh = [score(side, stored, c) for held in names for c in mine if c["mesh"] == held]
