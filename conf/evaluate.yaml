@@ -1,4 +1,4 @@
-# python -m hypermd.evaluate [methods=[noisy,bnf,gnf,hyper_md.shared_cpu]] [tune=grid] [max_faces=30000] [report=docs/results.md]
+# python -m hypermd.evaluate [methods=[noisy,bnf,gnf,hyper_md.shared_cpu]] [tune=grid|search] [max_faces=30000] [report=docs/results.md]
 # Runs every method on every test case, writes the paper's tables (Markdown + CSV), the denoised
 # meshes and pictures to run_dir; rerunning with the same run_dir skips every finished result.
 defaults:
@@ -19,9 +19,11 @@ methods: null
 levels: [0.1, 0.2, 0.3]
 noise_direction: normal
 seed: 0
-# none | grid: oracle-tune baselines per case against the ground truth (marked with a dagger in every table).
+# none | grid | search: oracle-tune baselines per case against the ground truth (marked with a dagger in every
+# table): grid keeps the best of each baseline's grid; search goes on from it along each axis whose end it picked,
+# within the baseline's bounds (hypermd/evaluation/oracle.py), reusing a stored grid result of the same case.
 tune: none
-# Baselines to tune when tune=grid (null: every baseline among the methods).
+# Baselines to tune when tune=grid or search (null: every baseline among the methods).
 tuned_methods: null
 # Grid overrides, e.g. {bnf: {sigma_r: [0.25, 0.35], outer_iterations: [10, 20]}}; default: each baseline's own grid.
 grids: null
@@ -79,6 +81,7 @@ hydra:
       Common overrides:
         methods=[noisy,gnf,hyper_md.shared_cpu,my:PATH/model.pt]   what to compare (default: all)
         tune=grid                     oracle-tune the baselines per case (marked with a dagger)
+        tune=search                   ... and carry each grid axis past its end while the best sits there
         max_faces=30000 meshes=[block]   quick runs
         jobs=4                        compute 4 results at a time in local worker processes (auto: one per core)
         meshes_root=DIR               where test/clean and test/noisy are (or HYPERMD_MESHES)

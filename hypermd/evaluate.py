@@ -4,6 +4,7 @@ Examples::
 
     python -m hypermd.evaluate                                   # noisy + core baselines + the whole zoo
     python -m hypermd.evaluate tune=grid report=docs/results.md  # oracle-tuned baselines, results page
+    python -m hypermd.evaluate tune=search report=docs/results.md  # ... each grid axis carried past its end
     python -m hypermd.evaluate methods=[noisy,bnf,mine:outputs/fit/hyper_md/X/model.pt] max_faces=30000
     python -m hypermd.evaluate run_dir=outputs/evaluate/2026-12-12_08-00-00   # resume
     python -m hypermd.evaluate -m tune=none,grid                 # Hydra multirun: one run dir per job

@@ -68,7 +68,9 @@ def bilateral_offsets(
     return np.bincount(rows, w * h, minlength=n_vertices) / np.bincount(rows, w, minlength=n_vertices)
 
 
-@register_baseline("bmf", grid={"sigma_c": (0.75, 1.0, 1.25, 1.5), "iterations": (3, 5, 10)})
+@register_baseline(
+    "bmf", grid={"sigma_c": (0.75, 1.0, 1.25, 1.5), "iterations": (3, 5, 10)}, bounds={"sigma_c": (0.25, 4.0), "iterations": (1, 40)}
+)
 def bilateral_mesh_filtering(vertices: np.ndarray, faces: np.ndarray, *, sigma_c: float = 1.0, iterations: int = 5) -> np.ndarray:
     """Bilateral mesh denoising.
 

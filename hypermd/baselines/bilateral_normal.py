@@ -160,7 +160,11 @@ def first_order_joint_bilateral_normals(
     return normalize_rows(out, fallback=normals)
 
 
-@register_baseline("bnf", grid={"sigma_r": (0.25, 0.35, 0.5), "outer_iterations": (5, 10, 20, 40)})
+@register_baseline(
+    "bnf",
+    grid={"sigma_r": (0.25, 0.35, 0.5), "outer_iterations": (5, 10, 20, 40)},
+    bounds={"sigma_r": (0.05, 1.5), "outer_iterations": (1, 160)},
+)
 def bilateral_normal_filtering(
     vertices: np.ndarray,
     faces: np.ndarray,

@@ -90,7 +90,7 @@ def mean_dihedral_angle(vertices: np.ndarray, faces: np.ndarray, quad_faces: np.
     return float(np.radians(normal_angles(n[quad_faces[:, 0]], n[quad_faces[:, 1]])).mean())
 
 
-@register_baseline("l0", grid={"lambda_scale": (0.05, 0.1, 0.2, 0.4, 0.8, 1.6)})
+@register_baseline("l0", grid={"lambda_scale": (0.05, 0.1, 0.2, 0.4, 0.8, 1.6)}, bounds={"lambda_scale": (0.005, 12.8)})
 def l0_minimization(
     vertices: np.ndarray,
     faces: np.ndarray,

@@ -3,7 +3,9 @@
 A baseline is a plain function ``fn(vertices, faces, **params) -> vertices``
 whose keyword defaults are its paper's parameters. Registering it also gives a
 small parameter grid for oracle tuning (the paper compares against "fine-tuned
-parameters on each mesh"): a dict of value lists whose product is the grid.
+parameters on each mesh"): a dict of value lists whose product is the grid,
+and optionally the range each grid axis may be extended to by an oracle search
+(``bounds``; :func:`hypermd.evaluation.oracle.coordinate_search`).
 :class:`Baseline` binds a function to one parameter setting and enforces the
 contract every caller relies on: float64 ``(V, 3)`` out, same vertex order, the
 input never modified.
@@ -33,6 +35,7 @@ class _Entry:
     fn: BaselineFn
     defaults: dict[str, Any]
     grid: dict[str, tuple[Any, ...]]
+    bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 _REGISTRY: dict[str, _Entry] = {}
@@ -49,7 +52,9 @@ def _keyword_defaults(fn: BaselineFn) -> dict[str, Any]:
     return out
 
 
-def register_baseline(name: str, grid: Mapping[str, Sequence[Any]] | None = None) -> Callable[[BaselineFn], BaselineFn]:
+def register_baseline(
+    name: str, grid: Mapping[str, Sequence[Any]] | None = None, bounds: Mapping[str, tuple[float, float]] | None = None
+) -> Callable[[BaselineFn], BaselineFn]:
     """Decorator: register ``fn(vertices, faces, *, **params) -> vertices`` under ``name``.
 
     Parameters
@@ -59,8 +64,16 @@ def register_baseline(name: str, grid: Mapping[str, Sequence[Any]] | None = None
     grid
         Values to try per parameter for oracle tuning; the grid is their product
         (at most :data:`MAX_GRID` settings). Parameters not named keep their value.
+    bounds
+        ``{param: (low, high)}``: how far an oracle search (``evaluate tune=search``)
+        may carry a grid axis past its grid when the best setting sits at the
+        axis's end; the range where the method stays meaningful (a step size
+        below 1, at least one iteration). Every named parameter must be a grid
+        axis of at least two numbers, all inside the range. Axes without
+        bounds keep their grid values.
     """
     grid = {k: tuple(v) for k, v in (grid or {}).items()}
+    bounds = {k: (lo, hi) for k, (lo, hi) in (bounds or {}).items()}
 
     def decorator(fn: BaselineFn) -> BaselineFn:
         if name in _REGISTRY:
@@ -72,7 +85,13 @@ def register_baseline(name: str, grid: Mapping[str, Sequence[Any]] | None = None
         size = int(np.prod([len(v) for v in grid.values()])) if grid else 1
         if size > MAX_GRID:
             raise ValueError(f"grid of baseline {name!r} has {size} settings, more than {MAX_GRID}")
-        _REGISTRY[name] = _Entry(fn=fn, defaults=defaults, grid=grid)
+        for key, (lo, hi) in bounds.items():
+            values = grid.get(key, ())
+            if len(values) < 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in values):
+                raise TypeError(f"bounds of baseline {name!r}: {key!r} is not a grid axis of two or more numbers")
+            if not lo < hi or not all(lo <= x <= hi for x in values):
+                raise ValueError(f"bounds of baseline {name!r}: {key!r} range {(lo, hi)} does not hold its grid {values}")
+        _REGISTRY[name] = _Entry(fn=fn, defaults=defaults, grid=grid, bounds=bounds)
         return fn
 
     return decorator
@@ -129,6 +148,10 @@ class Baseline:
         spec = _REGISTRY[self.name].grid
         keys = list(spec)
         return [{**self.params, **dict(zip(keys, values))} for values in itertools.product(*spec.values())]
+
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        """The range an oracle search may extend each bounded grid axis to (``register_baseline``'s ``bounds``)."""
+        return dict(_REGISTRY[self.name].bounds)
 
 
 def create_baseline(name: str, **params: Any) -> Baseline:

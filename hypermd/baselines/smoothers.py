@@ -37,7 +37,9 @@ def _with_trimesh(vertices: np.ndarray, faces: np.ndarray, smooth: Callable[[tri
     return out
 
 
-@register_baseline("laplacian", grid={"lamb": (0.3, 0.5, 0.7), "iterations": (1, 3, 10, 30)})
+@register_baseline(
+    "laplacian", grid={"lamb": (0.3, 0.5, 0.7), "iterations": (1, 3, 10, 30)}, bounds={"lamb": (0.05, 1.0), "iterations": (1, 300)}
+)
 def laplacian_smoothing(
     vertices: np.ndarray, faces: np.ndarray, *, lamb: float = 0.5, iterations: int = 10, volume_constraint: bool = True
 ) -> np.ndarray:
@@ -62,7 +64,9 @@ def laplacian_smoothing(
     return _with_trimesh(vertices, faces, smooth)
 
 
-@register_baseline("taubin", grid={"lamb": (0.3, 0.5, 0.7), "iterations": (1, 3, 10, 30)})
+@register_baseline(
+    "taubin", grid={"lamb": (0.3, 0.5, 0.7), "iterations": (1, 3, 10, 30)}, bounds={"lamb": (0.05, 1.0), "iterations": (1, 300)}
+)
 def taubin_smoothing(
     vertices: np.ndarray, faces: np.ndarray, *, lamb: float = 0.5, nu: float = 0.5, iterations: int = 10
 ) -> np.ndarray:

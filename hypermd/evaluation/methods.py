@@ -9,7 +9,11 @@ parameters on each mesh". A tuned baseline runs every setting of its grid
 (:meth:`hypermd.baselines.Baseline.grid`, or the config's ``grids`` override)
 on each case and keeps the one with the lowest E_a against the ground truth.
 Its label carries :data:`ORACLE_MARK`, since no user without the clean mesh
-can do this.
+can do this. ``tune=search`` starts from the same grid and carries each axis
+past its end while the best setting sits there, within the baseline's
+registered bounds (:mod:`hypermd.evaluation.oracle`); its results are stored
+under ``NAME+search`` and reuse the case's ``NAME+grid`` result for the grid
+part when one is stored (same input, same grid).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from ..data.sources import resolve_path
 from ..export import read_model_file
 from ..inference import NoiseRoute, Schedule
 from ..metrics import angular_error
+from .oracle import MAX_EXTRA, coordinate_search, setting_key
 
 ORACLE_MARK = "\u2020"
 ORACLE_NOTE = (
@@ -60,6 +65,9 @@ class Method:
         The :class:`~hypermd.baselines.Baseline` or net; None for ``noisy``.
     grid
         Parameter settings tried by oracle tuning; None when not tuned.
+    bounds
+        With ``tune=search``: the range each grid axis may be extended to
+        (:meth:`hypermd.baselines.Baseline.bounds`); None for a plain grid.
     """
 
     spec: str
@@ -70,10 +78,17 @@ class Method:
     identity: dict[str, Any]
     runner: Any = None
     grid: list[dict[str, Any]] | None = None
+    bounds: dict[str, tuple[float, float]] | None = None
 
     @property
     def oracle(self) -> bool:
         return self.grid is not None
+
+    def grid_identity(self) -> dict[str, Any] | None:
+        """A searched baseline's identity as a plain grid (``tune=grid``), whose stored result holds its grid part."""
+        if self.bounds is None:
+            return None
+        return {k: v for k, v in self.identity.items() if k != "search"}
 
 
 @dataclass
@@ -159,7 +174,8 @@ def resolve_methods(
     specs
         Method names (module docstring); None: :func:`default_methods`.
     tune
-        ``none`` or ``grid`` (oracle tuning of baselines).
+        ``none``, ``grid`` (oracle tuning of baselines on their grid) or
+        ``search`` (the grid, then a coordinate search within the bounds).
     tuned
         Baselines to tune when ``tune=grid``; None: all of them.
     grids
@@ -172,12 +188,12 @@ def resolve_methods(
     ValueError
         Unknown ``tune`` value, unknown or duplicate method, or a model that cannot be loaded.
     """
-    if tune not in ("none", "grid"):
-        raise ValueError(f"tune must be 'none' or 'grid', got {tune!r}")
+    if tune not in ("none", "grid", "search"):
+        raise ValueError(f"tune must be 'none', 'grid' or 'search', got {tune!r}")
     baselines = set(list_baselines())
     specs = default_methods() if specs is None else [str(s) for s in specs]
     stray = sorted((set(tuned or ()) | set(grids or {})) - (baselines & set(specs)))
-    if tune == "grid" and stray:
+    if tune != "none" and stray:
         raise ValueError(f"tuned_methods / grids name {stray}, which are not baselines among the methods {specs}")
     methods = []
     for spec in specs:
@@ -185,11 +201,16 @@ def resolve_methods(
             methods.append(Method(spec, "noisy", "noisy", "noisy", None, {"method": "noisy"}))
         elif spec in baselines:
             runner = create_baseline(spec)
-            oracle = tune == "grid" and (tuned is None or spec in tuned)
+            oracle = tune != "none" and (tuned is None or spec in tuned)
             grid = _grid(spec, (grids or {}).get(spec)) if oracle else None
             label = spec + (ORACLE_MARK if oracle else "")
             identity = {"baseline": spec, "params": runner.params, "grid": grid}
-            methods.append(Method(spec, label, spec + ("+grid" if oracle else ""), "baseline", None, identity, runner, grid))
+            bounds = None
+            if oracle and tune == "search":
+                bounds = runner.bounds()
+                identity["search"] = {"bounds": bounds, "max_extra": MAX_EXTRA}
+            key = spec + (f"+{tune}" if oracle else "")
+            methods.append(Method(spec, label, key, "baseline", None, identity, runner, grid, bounds))
         else:
             try:
                 methods.append(_model_method(spec, iterations))
@@ -203,8 +224,23 @@ def resolve_methods(
     return methods
 
 
-def run_method(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.ndarray | None, device: str | None = None) -> Outcome:
-    """Denoise one input; an oracle-tuned baseline runs its whole grid and keeps the best (needs ``clean``)."""
+def run_method(
+    method: Method,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    clean: np.ndarray | None,
+    device: str | None = None,
+    prior: Sequence[Mapping[str, Any]] | None = None,
+) -> Outcome:
+    """Denoise one input; an oracle-tuned baseline runs its whole grid and keeps the best (needs ``clean``).
+
+    A searched baseline (``tune=search``) goes on from its grid by
+    :func:`~hypermd.evaluation.oracle.coordinate_search`; ``prior``, the tuning
+    trace of the same grid on the same input (a stored ``tune=grid`` result),
+    gives the scores of the settings it holds without running them (they are
+    in the returned trace marked ``reused``); the chosen setting is run again
+    when its mesh came from there.
+    """
     if method.kind == "noisy":
         return Outcome(np.asarray(vertices, dtype=np.float64), 0.0, 0, "none")
     if method.kind == "model":
@@ -213,6 +249,8 @@ def run_method(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: n
     if method.grid is None or clean is None:
         out, report = zoo.resolve(method.runner).run(vertices, faces)
         return Outcome(out, report.seconds, report.iterations, report.device, params=dict(method.runner.params))
+    if method.bounds is not None:
+        return _search(method, vertices, faces, clean, prior or ())
     best, best_e_a, trace = None, np.inf, []
     for setting in method.grid:
         out, report = zoo.resolve(create_baseline(method.spec, **setting)).run(vertices, faces)
@@ -222,3 +260,29 @@ def run_method(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: n
             best, best_e_a = Outcome(out, report.seconds, report.iterations, report.device, params=dict(setting)), e_a
     best.tuning = trace
     return best
+
+
+def _search(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.ndarray, prior: Sequence[Mapping[str, Any]]) -> Outcome:
+    known = {setting_key(t["params"]): t for t in prior}
+    trace: list[dict[str, Any]] = []
+    kept: dict[str, Any] = {"e_a": np.inf, "outcome": None, "key": None}
+
+    def run(setting: dict[str, Any]) -> tuple[Outcome, float]:
+        out, report = zoo.resolve(create_baseline(method.spec, **setting)).run(vertices, faces)
+        return Outcome(out, report.seconds, report.iterations, report.device, params=dict(setting)), angular_error(out, faces, clean)
+
+    def score(setting: dict[str, Any]) -> float:
+        key = setting_key(setting)
+        if key in known:
+            trace.append({**known[key], "params": setting, "reused": True})
+            return float(known[key]["E_a"])
+        outcome, e_a = run(setting)
+        trace.append({"params": setting, "E_a": e_a, "seconds": outcome.seconds})
+        if e_a < kept["e_a"]:  # only the best mesh run so far is kept
+            kept.update(e_a=e_a, outcome=outcome, key=key)
+        return e_a
+
+    best, _, _ = coordinate_search(method.grid, method.bounds, score)
+    outcome = kept["outcome"] if kept["key"] == setting_key(best) else run(best)[0]
+    outcome.tuning = trace
+    return outcome

@@ -112,8 +112,22 @@ def compute_result(
     return record
 
 
+def grid_prior(case: Case, method: Method, run_dir: Path, surface: bool) -> list[dict[str, Any]]:
+    """The tuning trace of the case's stored ``tune=grid`` result of a searched baseline (same grid, same input); [] if none."""
+    grid_identity = method.grid_identity()
+    if grid_identity is None:
+        return []
+    path = run_dir / "results" / case.testset / case.name / f"{method.spec}+grid.json"
+    record = load_result(path, {"method": grid_identity, "input": case.identity, "surface": surface})
+    return list(record["tuning"]) if record else []
+
+
+def _outcome(case: Case, method: Method, run_dir: Path, surface: bool, device: str | None) -> Any:
+    return run_method(method, case.vertices, case.faces, case.clean, device, prior=grid_prior(case, method, run_dir, surface))
+
+
 def _run(case: Case, method: Method, run_dir: Path, identity: dict, category: Any, surface: bool, device: str | None) -> dict[str, Any]:
-    outcome = run_method(method, case.vertices, case.faces, case.clean, device)
+    outcome = _outcome(case, method, run_dir, surface, device)
     target = mesh_path(run_dir, case, method)
     stored = _store_mesh(target, outcome.vertices, case.faces)
     record: dict[str, Any] = {
@@ -176,7 +190,8 @@ def restore_meshes(
         method = by_key[record["method"]]
         where = unit_name(case.testset, case.name, method.label)
         try:
-            stored = _store_mesh(target, run_method(method, case.vertices, case.faces, case.clean, device).vertices, case.faces)
+            surface = bool(record.get("identity", {}).get("surface", False))
+            stored = _store_mesh(target, _outcome(case, method, run_dir, surface, device).vertices, case.faces)
         except Exception as exc:
             raise failure(where, exc) from exc
         if case.clean is not None:

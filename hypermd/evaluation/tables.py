@@ -13,7 +13,7 @@ meshes of a kind at one noise level; ``ave`` is the mean of the level means.
 * Noise levels: E_a per synthetic test set and level, and their mean (the high-noise table with ``testsets=high_noise``).
 * Grid edges: oracle-tuned choices that sit at the smallest or largest value
   of a grid axis, where a wider grid might have done better (the row
-  understates the method there).
+  understates the method there); after ``tune=search``, of the values it tried.
 """
 
 from __future__ import annotations
@@ -208,7 +208,9 @@ def grid_edge_tables(records: Sequence[Mapping], methods: Sequence[Method]) -> t
     rows = [[label, s["cases"], s["hits"], ", ".join(f"{k}: {n}" for k, n in sorted(s["values"].items()))] for label, s in summary.items()]
     note = (
         "A choice at the smallest or largest value of a grid axis may not be the method's best (with three values an axis, two are edges): "
-        "widen the grid with `grids={METHOD: {PARAM: [...]}}`. Every case is listed in grid_edges_detail.csv."
+        "`tune=search` carries such an axis on to the baseline's bounds, or widen the grid with `grids={METHOD: {PARAM: [...]}}`. "
+        "After a search the values are those it tried: a choice still at an edge sits at the parameter's bound or where the "
+        "search stopped. Every case is listed in grid_edges_detail.csv."
     )
     return (
         Table("grid_edges", "Oracle choices at the edge of their grid", ["method", "tuned cases", "at an edge", "chosen edge values (cases)"], rows, [note]),

@@ -1,0 +1,141 @@
+"""Oracle search: a baseline's grid, then each axis carried past its end while the best setting sits there.
+
+``evaluate tune=grid`` keeps the best setting of a baseline's fixed grid. On
+the paper's test sets that best often lies at the end of an axis (every one of
+the 23 BNF cases at the end of ``sigma_r`` or ``outer_iterations`` in
+``docs/results.md``, 2026-12-25), so the grid understates the method: a
+reviewer asks for the oracle to be an oracle. ``tune=search`` starts from the
+same grid and then runs a coordinate search (:func:`coordinate_search`): for
+each bounded axis (``register_baseline(..., bounds=...)``) it tries the best
+setting's two neighbours on that axis, the other parameters held; past the
+last value tried it steps on geometrically (the ratio of the axis's two
+outermost values there; integers at least by one), clamped to the axis's
+bounds; it moves to a neighbour that scores lower and repeats until no
+neighbour does, an axis reaches its bound, or ``max_extra`` settings beyond the
+grid have run. The result is a local minimum of E_a on the ladder of values,
+so a choice left at the end of what was tried sits at a bound or at the cap
+(the grid-edge table of the report lists them).
+
+Choices (the paper is silent beyond "fine-tuned parameters on each mesh"):
+coordinate moves rather than a denser product, because a product grows with
+the power of the axes while the best setting of these filters moves along one
+axis at a time (the iterations at high noise, the range sigma on sharp
+shapes); ties keep the setting found first (the grid's order), so a search
+never changes a grid result it cannot improve.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+#: Settings a search may run beyond its grid, per case (the grids hold 12): bounds the cost of an axis with no minimum in range.
+MAX_EXTRA = 12
+#: Significant digits of an extended float value (0.1786, not 0.17857142857142858).
+DIGITS = 4
+
+
+def setting_key(setting: Mapping[str, Any]) -> tuple:
+    """A hashable, order-free key of a parameter setting."""
+    return tuple(sorted(setting.items()))
+
+
+def _numeric(values: Sequence[Any]) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def extend(ladder: Sequence[float], bounds: tuple[float, float], up: bool) -> float | None:
+    """The next value past the end of a sorted ``ladder`` (``up``: past its largest), or None at the bound.
+
+    The step is geometric, the ratio of the two outermost values at that end
+    (``(5, 10, 20, 40)`` goes on to 80 and down to 2); an all-integer ladder
+    stays integer and moves by at least one; the value is clamped to
+    ``bounds``, and a ladder already at its bound gives None.
+    """
+    if len(ladder) < 2:
+        return None
+    lo, hi = bounds
+    end, inner = (ladder[-1], ladder[-2]) if up else (ladder[0], ladder[1])
+    if end <= 0 or inner <= 0:  # geometric steps need positive values; an additive step of the end gap then
+        value = end + (end - inner)
+    else:
+        value = end * (end / inner)
+    if _numeric(ladder) and all(isinstance(v, int) for v in ladder):
+        value = max(end + 1, round(value)) if up else min(end - 1, round(value))
+        value = int(min(max(value, math.ceil(lo)), math.floor(hi)))
+    else:
+        value = min(max(value, lo), hi)
+        value = float(f"{value:.{DIGITS}g}")
+    if (up and value <= end) or (not up and value >= end):
+        return None
+    return value
+
+
+def coordinate_search(
+    grid: Sequence[Mapping[str, Any]],
+    bounds: Mapping[str, tuple[float, float]],
+    score: Callable[[dict[str, Any]], float],
+    max_extra: int = MAX_EXTRA,
+) -> tuple[dict[str, Any], float, int]:
+    """The best setting found from ``grid`` by coordinate moves on the ``bounds`` axes (module docstring).
+
+    Parameters
+    ----------
+    grid
+        Full parameter settings, scored first in their order.
+    bounds
+        ``{param: (low, high)}`` of the axes the search may extend; other parameters keep the values the grid gives.
+    score
+        E_a of a setting (lower is better); called once per distinct setting.
+    max_extra
+        Most settings scored beyond the grid.
+
+    Returns
+    -------
+    best, its score, the number of settings scored beyond the grid.
+    """
+    if not grid:
+        raise ValueError("an oracle search needs at least one grid setting")
+    scores: dict[tuple, float] = {}
+
+    def scored(setting: dict[str, Any]) -> float:
+        key = setting_key(setting)
+        if key not in scores:
+            scores[key] = float(score(dict(setting)))
+        return scores[key]
+
+    best = dict(grid[0])
+    for setting in grid:
+        if scored(dict(setting)) < scored(best):
+            best = dict(setting)
+    axes = [a for a in bounds if a in best and _numeric([s[a] for s in grid]) and len({s[a] for s in grid}) > 1]
+    ladders = {a: sorted({s[a] for s in grid}) for a in axes}
+    extra, moved = 0, True
+    while moved:
+        moved = False
+        for axis in axes:
+            ladder = ladders[axis]
+            at = ladder.index(best[axis])
+            for up in (False, True):
+                step = at + (1 if up else -1)
+                if 0 <= step < len(ladder):
+                    value = ladder[step]
+                else:
+                    value = extend(ladder, bounds[axis], up)
+                    if value is None:
+                        continue
+                candidate = {**best, axis: value}
+                if setting_key(candidate) not in scores:
+                    if extra >= max_extra:
+                        continue
+                    extra += 1
+                    if value not in ladder:
+                        bisect.insort(ladder, value)
+                if scored(candidate) < scored(best):
+                    best, moved = candidate, True
+                    break  # re-read the ladder around the new best
+            if moved:
+                break
+    return best, scores[setting_key(best)], extra
