@@ -254,6 +254,26 @@ def test_second_run_reuses_everything_and_a_changed_grid_recomputes_only_its_met
     assert all(p.stat().st_mtime_ns > drawn[p] for p in drawn)
 
 
+def test_a_search_goes_on_from_the_stored_grid_results(folder, run, tmp_path):
+    run_dir = tmp_path / "copy"
+    shutil.copytree(run[0], run_dir)
+    grid = {(r["testset"], r["mesh"], r["level"]): r for r in run[1]["records"] if r["method"] == "laplacian+grid"}
+    searched = evaluate(eval_cfg(folder, run_dir, "tune=search", "methods=[noisy,laplacian]", "pictures=false"))
+    assert searched["computed"] == len(grid)  # the searches only; noisy reused
+    for record in (r for r in searched["records"] if r["method"] == "laplacian+search"):
+        before = grid[(record["testset"], record["mesh"], record["level"])]
+        head = record["tuning"][: len(before["tuning"])]
+        assert [t["params"] for t in head] == [t["params"] for t in before["tuning"]] and all(t["reused"] for t in head)
+        assert [t["E_a"] for t in head] == [t["E_a"] for t in before["tuning"]]
+        assert record["E_a"] <= before["E_a"] + 1e-9 and record["label"] == f"laplacian{ORACLE_MARK}"
+        tried = {t["params"]["iterations"] for t in record["tuning"]}
+        assert tried == ({1, 3} if before["params"]["iterations"] == 1 else tried | {9})  # past the grid [1, 3] only from its top
+        assert record["identity"]["method"]["search"]["bounds"]["iterations"] in ([1, 300], (1, 300))
+        assert record["params"]["iterations"] not in (1, 3) or record["E_a"] == before["E_a"]
+    _, rows = read_csv(run_dir / "tables" / "grid_edges.csv")
+    assert int(rows[f"laplacian{ORACLE_MARK}"]["tuned cases"]) == len(grid)
+
+
 def test_results_without_their_meshes_keep_their_pictures_or_are_left_out(folder, run, tmp_path, caplog):
     """A run folder whose records outlived their denoised meshes (a clone of committed records) reuses them:
     its pictures are kept, or drawn without those methods when forced, never a crash on the missing files."""
