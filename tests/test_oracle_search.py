@@ -138,3 +138,25 @@ def test_a_searched_baseline_goes_on_from_its_grid_and_reuses_a_stored_grid(nois
     assert tried - {0.3, 0.5, 1, 3}  # something beyond the grid was tried
     with pytest.raises(ValueError, match="'none', 'grid' or 'search'"):
         resolve_methods(["bnf"], tune="widest")
+
+
+def test_a_setting_that_breaks_the_filter_is_skipped_with_a_warning(noisy_box, caplog):
+    noisy, clean, f = noisy_box
+
+    def fragile(vertices, faces, *, steps: int = 1):
+        if steps > 4:  # past the grid the filter breaks: a bug the search reports and steps over
+            return np.full_like(vertices, np.nan)
+        return clean + (vertices - clean) / steps  # better with every step up to there
+
+    try:
+        register_baseline("_test_fragile", grid={"steps": (1, 2)}, bounds={"steps": (1, 100)})(fragile)
+        (method,) = resolve_methods(["_test_fragile"], tune="search")
+        with caplog.at_level("WARNING"):
+            out = run_method(method, noisy, f, clean)
+    finally:
+        registry_module._REGISTRY.pop("_test_fragile", None)
+    tried = {t["params"]["steps"]: t for t in out.tuning}
+    assert set(tried) >= {1, 2, 4} and out.params["steps"] <= 4 and np.isfinite(out.vertices).all()
+    broken = [t for t in out.tuning if t.get("error")]
+    assert broken and all(t["E_a"] is None and t["params"]["steps"] > 4 for t in broken)
+    assert "oracle search of _test_fragile" in caplog.text and "non-finite" in caplog.text

@@ -19,7 +19,9 @@ part when one is stored (same input, same grid).
 from __future__ import annotations
 
 import itertools
+import logging
 import re
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -33,6 +35,8 @@ from ..export import read_model_file
 from ..inference import NoiseRoute, Schedule
 from ..metrics import angular_error
 from .oracle import MAX_EXTRA, coordinate_search, setting_key
+
+log = logging.getLogger(__name__)
 
 ORACLE_MARK = "\u2020"
 ORACLE_NOTE = (
@@ -276,7 +280,13 @@ def _search(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.n
         if key in known:
             trace.append({**known[key], "params": setting, "reused": True})
             return float(known[key]["E_a"])
-        outcome, e_a = run(setting)
+        start = time.perf_counter()
+        try:
+            outcome, e_a = run(setting)
+        except FloatingPointError as exc:  # a setting past the grid that breaks the filter: a bug to report, not a stop
+            log.warning("oracle search of %s: %s; the setting is skipped", method.spec, exc)
+            trace.append({"params": setting, "E_a": None, "seconds": time.perf_counter() - start, "error": str(exc)})
+            return float("inf")
         trace.append({"params": setting, "E_a": e_a, "seconds": outcome.seconds})
         if e_a < kept["e_a"]:  # only the best mesh run so far is kept
             kept.update(e_a=e_a, outcome=outcome, key=key)
