@@ -268,7 +268,7 @@ def test_a_search_goes_on_from_the_stored_grid_results(folder, run, tmp_path):
         assert record["E_a"] <= before["E_a"] + 1e-9 and record["label"] == f"laplacian{ORACLE_MARK}"
         tried = {t["params"]["iterations"] for t in record["tuning"]}
         assert tried == ({1, 3} if before["params"]["iterations"] == 1 else tried | {9})  # past the grid [1, 3] only from its top
-        assert record["identity"]["method"]["search"]["bounds"]["iterations"] in ([1, 300], (1, 300))
+        assert record["identity"]["method"]["search"]["bounds"]["iterations"] == [1, 300]
         assert record["params"]["iterations"] not in (1, 3) or record["E_a"] == before["E_a"]
     _, rows = read_csv(run_dir / "tables" / "grid_edges.csv")
     assert int(rows[f"laplacian{ORACLE_MARK}"]["tuned cases"]) == len(grid)

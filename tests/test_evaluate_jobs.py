@@ -147,6 +147,21 @@ def test_a_pooled_rerun_of_a_serial_run_computes_nothing(folder, serial, tmp_pat
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
 
 
+def test_a_search_in_workers_reuses_the_grid_and_gives_the_serial_search(folder, serial, tmp_path):
+    dirs = {}
+    for name, extra in (("serial", ()), ("pooled", ("jobs=2",))):
+        dirs[name] = tmp_path / name
+        shutil.copytree(serial[0], dirs[name])
+        summary = evaluate(cfg(folder, dirs[name], "tune=search", "methods=[noisy,laplacian]", *extra))
+        searched = [r for r in summary["records"] if r["method"] == "laplacian+search"]
+        # the searches and the scan's row (a scan has no clean mesh: its defaults, under the new key); noisy is stored
+        assert summary["computed"] == len(searched) + 1 and len(searched) == 4
+        assert [r["tuning"] for r in summary["scans"] if r["method"] == "laplacian+search"] == [[]]
+        assert all(t["reused"] for r in searched for t in r["tuning"][:2])  # the grid part came from the stored grid
+        dirs[name] = searched
+    assert [without_times(r) for r in dirs["pooled"]] == [without_times(r) for r in dirs["serial"]]
+
+
 def blocked(folder: Path, run_dir: Path) -> Path:
     """Make the mesh file of (synthetic/box_0.2, taubin) unwritable: a folder stands where it goes."""
     target = run_dir / "meshes" / "synthetic" / "box_0.2" / "taubin.ply"

@@ -121,7 +121,7 @@ def test_a_searched_baseline_goes_on_from_its_grid_and_reuses_a_stored_grid(nois
     (grid,) = resolve_methods(["laplacian"], tune="grid", grids=grids)
     (search,) = resolve_methods(["laplacian"], tune="search", grids=grids)
     assert (grid.key, search.key) == ("laplacian+grid", "laplacian+search")
-    assert search.identity["search"]["bounds"] == {"lamb": (0.05, 1.0), "iterations": (1, 300)}
+    assert search.identity["search"]["bounds"] == {"lamb": [0.05, 1.0], "iterations": [1, 300]}
     assert search.grid_identity() == grid.identity and grid.grid_identity() is None
     plain = run_method(grid, noisy, f, clean)
     alone = run_method(search, noisy, f, clean)

@@ -212,7 +212,7 @@ def resolve_methods(
             bounds = None
             if oracle and tune == "search":
                 bounds = runner.bounds()
-                identity["search"] = {"bounds": bounds, "max_extra": MAX_EXTRA}
+                identity["search"] = {"bounds": {k: list(v) for k, v in bounds.items()}, "max_extra": MAX_EXTRA}  # as JSON stores it
             key = spec + (f"+{tune}" if oracle else "")
             methods.append(Method(spec, label, key, "baseline", None, identity, runner, grid, bounds))
         else:
