@@ -274,6 +274,24 @@ def test_a_search_goes_on_from_the_stored_grid_results(folder, run, tmp_path):
     assert int(rows[f"laplacian{ORACLE_MARK}"]["tuned cases"]) == len(grid)
 
 
+def test_a_search_with_other_bounds_reuses_the_settings_an_earlier_search_ran(folder, run, tmp_path, monkeypatch):
+    run_dir = tmp_path / "copy"
+    shutil.copytree(run[0], run_dir)
+    overrides = ("tune=search", "methods=[noisy,laplacian]", "pictures=false")
+    first = {(r["testset"], r["mesh"], r["level"]): r for r in evaluate(eval_cfg(folder, run_dir, *overrides))["records"] if r["tuning"]}
+    monkeypatch.setattr("hypermd.evaluation.methods.MAX_EXTRA", 40)  # another identity: every search runs again
+    runs = []
+    real = create_baseline("laplacian").__class__.__call__
+    monkeypatch.setattr("hypermd.baselines.registry.Baseline.__call__", lambda self, v, f: runs.append(self.params) or real(self, v, f))
+    again = evaluate(eval_cfg(folder, run_dir, *overrides))
+    assert again["computed"] == len(first)
+    for record in (r for r in again["records"] if r["tuning"]):
+        before = first[(record["testset"], record["mesh"], record["level"])]
+        assert [t["params"] for t in record["tuning"]] == [t["params"] for t in before["tuning"]]  # no new setting: the cap was not reached
+        assert all(t["reused"] for t in record["tuning"]) and record["E_a"] == before["E_a"]
+    assert len(runs) == len(first)  # only each chosen setting, run again for its mesh
+
+
 def test_results_without_their_meshes_keep_their_pictures_or_are_left_out(folder, run, tmp_path, caplog):
     """A run folder whose records outlived their denoised meshes (a clone of committed records) reuses them:
     its pictures are kept, or drawn without those methods when forced, never a crash on the missing files."""

@@ -163,7 +163,7 @@ def first_order_joint_bilateral_normals(
 @register_baseline(
     "bnf",
     grid={"sigma_r": (0.25, 0.35, 0.5), "outer_iterations": (5, 10, 20, 40)},
-    bounds={"sigma_r": (0.05, 1.5), "outer_iterations": (1, 160)},
+    bounds={"sigma_r": (0.05, 1.5), "outer_iterations": (1, 640)},
 )
 def bilateral_normal_filtering(
     vertices: np.ndarray,

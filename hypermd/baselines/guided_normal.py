@@ -130,7 +130,7 @@ def guidance_normals(
 @register_baseline(
     "gnf",
     grid={"sigma_r": (0.25, 0.35, 0.5), "iterations": (10, 20, 40, 60)},
-    bounds={"sigma_r": (0.05, 1.5), "iterations": (1, 240)},
+    bounds={"sigma_r": (0.05, 1.5), "iterations": (1, 960)},
 )
 def guided_normal_filtering(
     vertices: np.ndarray,

@@ -292,7 +292,7 @@ def _search(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.n
             kept.update(e_a=e_a, outcome=outcome, key=key)
         return e_a
 
-    best, _, _ = coordinate_search(method.grid, method.bounds, score)
+    best, _, _ = coordinate_search(method.grid, method.bounds, score, max_extra=method.identity["search"]["max_extra"])
     outcome = kept["outcome"] if kept["key"] == setting_key(best) else run(best)[0]
     outcome.tuning = trace
     return outcome

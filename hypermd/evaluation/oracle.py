@@ -31,8 +31,9 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-#: Settings a search may run beyond its grid, per case (the grids hold 12): bounds the cost of an axis with no minimum in range.
-MAX_EXTRA = 12
+#: Settings a search may run beyond its grid, per case (the grids hold 12): bounds the cost of an axis with no minimum
+#: in range (12 stopped 9 of the paper sets' 92 searches, 2026-12-25; CAD parts want hundreds of filter iterations).
+MAX_EXTRA = 24
 #: Significant digits of an extended float value (0.1786, not 0.17857142857142858).
 DIGITS = 4
 

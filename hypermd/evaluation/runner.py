@@ -17,6 +17,7 @@ worker process of ``jobs=N`` (:mod:`hypermd.evaluation.jobs`).
 
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,7 +28,7 @@ from ..geometry import facet_angles, load_mesh, save_mesh
 from ..metrics import angular_error, face_angle_errors, mesh_errors
 from .methods import Method, run_method
 from .pictures import crop, render_panels
-from .results import category_errors, load_result, mesh_path, result_path, save_result
+from .results import canonical, category_errors, load_result, mesh_path, result_path, save_result
 from .testsets import Case
 
 log = logging.getLogger("hypermd.evaluate")
@@ -113,13 +114,31 @@ def compute_result(
 
 
 def grid_prior(case: Case, method: Method, run_dir: Path, surface: bool) -> list[dict[str, Any]]:
-    """The tuning trace of the case's stored ``tune=grid`` result of a searched baseline (same grid, same input); [] if none."""
+    """Settings a searched baseline has already run on this input, from the case's stored records: the ``tune=grid``
+    result of the same grid and the searched one of an earlier search (other bounds or cap, same grid); [] if none.
+
+    A setting's E_a depends only on the baseline, the setting and the input, so the scores are reused (settings that
+    broke the filter are not); the two records are read before the search overwrites the second.
+    """
     grid_identity = method.grid_identity()
     if grid_identity is None:
         return []
-    path = run_dir / "results" / case.testset / case.name / f"{method.spec}+grid.json"
-    record = load_result(path, {"method": grid_identity, "input": case.identity, "surface": surface})
-    return list(record["tuning"]) if record else []
+    folder = run_dir / "results" / case.testset / case.name
+    wanted = canonical({"input": case.identity, "surface": surface})
+    grid = load_result(folder / f"{method.spec}+grid.json", {"method": grid_identity, **wanted})
+    earlier = _earlier_search(folder / f"{method.key}.json", canonical(grid_identity), wanted)
+    trials = [t for record in (grid, earlier) if record for t in record.get("tuning", [])]
+    return [t for t in trials if isinstance(t.get("E_a"), (int, float)) and not t.get("error")]
+
+
+def _earlier_search(path: Path, grid_identity: dict, wanted: dict) -> dict[str, Any] | None:
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+        identity = record["identity"]
+        same = {k: v for k, v in identity["method"].items() if k != "search"} == grid_identity
+        return record if same and all(identity.get(k) == v for k, v in wanted.items()) else None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
 
 
 def _outcome(case: Case, method: Method, run_dir: Path, surface: bool, device: str | None) -> Any:
