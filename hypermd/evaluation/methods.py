@@ -12,8 +12,9 @@ Its label carries :data:`ORACLE_MARK`, since no user without the clean mesh
 can do this. ``tune=search`` starts from the same grid and carries each axis
 past its end while the best setting sits there, within the baseline's
 registered bounds (:mod:`hypermd.evaluation.oracle`); its results are stored
-under ``NAME+search`` and reuse the case's ``NAME+grid`` result for the grid
-part when one is stored (same input, same grid).
+under ``NAME+search`` and reuse the scores of the settings the case's stored
+``NAME+grid`` result and an earlier search of the same grid already ran
+(:func:`hypermd.evaluation.runner.grid_prior`).
 """
 
 from __future__ import annotations
@@ -239,11 +240,11 @@ def run_method(
     """Denoise one input; an oracle-tuned baseline runs its whole grid and keeps the best (needs ``clean``).
 
     A searched baseline (``tune=search``) goes on from its grid by
-    :func:`~hypermd.evaluation.oracle.coordinate_search`; ``prior``, the tuning
-    trace of the same grid on the same input (a stored ``tune=grid`` result),
-    gives the scores of the settings it holds without running them (they are
-    in the returned trace marked ``reused``); the chosen setting is run again
-    when its mesh came from there.
+    :func:`~hypermd.evaluation.oracle.coordinate_search`; ``prior``, tuning
+    trace entries of the same baseline on the same input (a stored ``tune=grid``
+    result, an earlier search), gives the scores of the settings it holds
+    without running them (they are in the returned trace marked ``reused``);
+    the chosen setting is run again when its mesh came from there.
     """
     if method.kind == "noisy":
         return Outcome(np.asarray(vertices, dtype=np.float64), 0.0, 0, "none")

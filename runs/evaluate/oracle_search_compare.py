@@ -2,7 +2,8 @@
 
 Reads both records of every case from runs/evaluate/wide (bash runs/evaluate/oracle_search.sh made the searched
 ones) and prints, per baseline and set, the mean E_a of each (every case weighs the same here; docs/results.md weighs
-meshes within a level, which for these sets is the same), the largest drop and the settings run beyond the grid.
+meshes within a level, which for these sets is the same), the largest drop and the settings run beyond the grid
+(the search's trace starts with the grid's settings, reused from the grid record).
 
     python runs/evaluate/oracle_search_compare.py
 """
@@ -26,8 +27,8 @@ def main() -> None:
         for name, (testsets, kind) in SETS.items():
             testsets = (testsets,) if isinstance(testsets, str) else testsets
             if search["testset"] in testsets and kind in (None, search["kind"]):
-                extra = [t for t in search["tuning"] if not t.get("reused")]
-                rows[(search["method"].split("+")[0], name)].append((grid["E_a"], search["E_a"], len(extra), search["mesh"], search["level"]))
+                extra = len(search["tuning"]) - len(grid["tuning"])  # the trace starts with the grid's settings
+                rows[(search["method"].split("+")[0], name)].append((grid["E_a"], search["E_a"], extra, search["mesh"], search["level"]))
     print(f"{'baseline':10} {'set':18} {'cases':>5} {'grid':>6} {'search':>6} {'drop':>5}  largest drop (case)            extra runs")
     for (baseline, name), cases in sorted(rows.items()):
         g = sum(c[0] for c in cases) / len(cases)
