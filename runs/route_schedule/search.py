@@ -12,6 +12,8 @@ held-out training meshes of data=mixed at the levels of its own part of the rang
     python runs/route_schedule/search.py table   (runs/route_schedule/table.txt; the rule in RULE.md)
     python runs/route_schedule/search.py confirm        (the second rule of RULE.md: runs/route_schedule/confirm.json)
     python runs/route_schedule/search.py confirm-table  (runs/route_schedule/confirm_table.txt)
+    python runs/route_schedule/search.py extend-low | extend-high | extend-table   (the third rule: extend_*.json,
+                                                                                    extend_table.txt)
 """
 import json
 import sys
@@ -61,16 +63,35 @@ SIDES = {
 }
 
 
-def search(side: str) -> None:
+#: The third rule (RULE.md): one step past each grid end rule 1's searches chose, the other fields at the route's current
+#: side schedule (the high side runs 4 iterations in hyper_md.route_rms_high4_cascade).
+EXTEND_ROUTE = "hyper_md.route_rms_high4_cascade"
+EXTENDED = {
+    "low": {
+        **SIDES["low"],
+        "iterations": (3, 4),
+        "grid": {"refine_iterations": (8, 16, 32), "refine_sigma_r": (0.1,), "refine_flat_angle": (5.0,),
+                 "refine_light_ratio": (2.75,), "network_light_ratio": (4.0,)},
+    },
+    "high": {
+        **SIDES["high"],
+        "iterations": (4, 5),
+        "grid": {"refine_iterations": (16,), "refine_sigma_r": (0.07, 0.1), "refine_flat_angle": (5.0,),
+                 "refine_light_ratio": (2.75,), "network_light_ratio": (4.0,)},
+    },
+}
+
+
+def search(side: str, sides: dict = SIDES, name: str = "{side}.json") -> None:
     torch.set_num_threads(1)
-    spec = SIDES[side]
+    spec = sides[side]
     entry = zoo.entries()[spec["model"]]
     meshes = validation_meshes(entry.config)
     start = time.process_time()
     result = schedule_search(spec["model"], meshes, iterations=spec["iterations"], grid=spec["grid"], noise=spec["noise"], progress=True)
     result["cpu_seconds"] = round(time.process_time() - start, 1)
     result["model"], result["sha256"], result["stored"] = spec["model"], entry.sha256, entry.denoise
-    (OUT / f"{side}.json").write_text(json.dumps(result, indent=1) + "\n")
+    (OUT / name.format(side=side)).write_text(json.dumps(result, indent=1) + "\n")
 
 
 #: The scored cases: the 42 of runs/noise_route/impulsive.py (route.py's 30 and impulsive 0.4 / 0.5) and Gaussian 0.7.
@@ -92,15 +113,18 @@ def short(schedule: dict, stored: dict) -> str:
     return ", ".join(f"{k} {v}" for k, v in sorted(changed.items())) or "the stored schedule"
 
 
-def table() -> None:
+def table(route_name: str = ROUTE, name: str = "{side}.json", out: str = "table.txt") -> None:
+    """Rule 1 (or, with ``extend-table``, rule 3): each side's leave-one-mesh-out choice against the route's current side
+    schedule (a side's stored schedule with the route's own schedule for that side on top)."""
     entries = zoo.entries()
-    route = entries[ROUTE].route
+    route = entries[route_name].route
     below, spread = check_below(route["below"]), route.get("spread", "robust")
     assert (route["low"], route["high"]) == (SIDES["low"]["model"], SIDES["high"]["model"]), route
-    searches = {side: json.loads((OUT / f"{side}.json").read_text()) for side in SIDES}
+    searches = {side: json.loads((OUT / name.format(side=side)).read_text()) for side in SIDES}
+    current = route.get("schedules", {})
     meshes = validation_meshes(entries[route["high"]].config)
     names = [m[0] for m in meshes]
-    lines = [f"Route-aware side schedules of {ROUTE} (runs/route_schedule/RULE.md); E_a in degrees, held-out training meshes", ""]
+    lines = [f"Route-aware side schedules of {route_name} (runs/route_schedule/RULE.md); E_a in degrees, held-out training meshes", ""]
     # every scored case, its estimate by the route's spread and the side it goes to
     cases = []
     for case in noisy_cases(meshes, SCORED):
@@ -116,7 +140,8 @@ def table() -> None:
 
     result = {}
     for side, search in searches.items():
-        stored = {k: v for k, v in Schedule.from_mapping(search["stored"]).asdict().items() if k in search["settings"][0]["schedule"]}
+        at = Schedule.from_mapping({**search["stored"], **current.get(side, {})}).asdict()
+        stored = {k: v for k, v in at.items() if k in search["settings"][0]["schedule"]}
         mine = [c for c in cases if c["side"] == side]
         base = [score(side, stored, c) for c in mine]
         folds, left_out = {}, []
@@ -154,7 +179,7 @@ def table() -> None:
         lines.append(f"{c['mesh'] + ' ' + c['kind'] + ' ' + format(c['level'], 'g'):40s}  {c['estimate']:7.3f}  {c['side']:5s}"
                      f"  {score(c['side'], r['stored'], c):7.3f}  {score(c['side'], r['full'], c):7.3f}")
     text = "\n".join(lines) + "\n"
-    (OUT / "table.txt").write_text(text)
+    (OUT / out).write_text(text)
     print(text)
 
 
@@ -215,8 +240,12 @@ def confirm_table() -> None:
 if __name__ == "__main__":
     if sys.argv[1:] and sys.argv[1] in SIDES:
         search(sys.argv[1])
+    elif sys.argv[1:] and sys.argv[1].startswith("extend-") and sys.argv[1][7:] in EXTENDED:
+        search(sys.argv[1][7:], EXTENDED, "extend_{side}.json")
     elif sys.argv[1:] == ["table"]:
         table()
+    elif sys.argv[1:] == ["extend-table"]:
+        table(EXTEND_ROUTE, "extend_{side}.json", "extend_table.txt")
     elif sys.argv[1:] == ["confirm"]:
         confirm()
     elif sys.argv[1:] == ["confirm-table"]:
