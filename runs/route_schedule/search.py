@@ -14,6 +14,8 @@ held-out training meshes of data=mixed at the levels of its own part of the rang
     python runs/route_schedule/search.py confirm-table  (runs/route_schedule/confirm_table.txt)
     python runs/route_schedule/search.py extend-low | extend-high | extend-table   (the third rule: extend_*.json,
                                                                                     extend_table.txt)
+    python runs/route_schedule/search.py extend-confirm SIDE '{"FIELD": VALUE}'; extend-confirm-table SIDE
+                                          (its confirmation on seed 13: extend_confirm_SIDE.json / .txt)
 """
 import json
 import sys
@@ -237,6 +239,69 @@ def confirm_table() -> None:
     print(text)
 
 
+#: The third rule's confirmation set: shapes of a generator seed no run of the project uses.
+EXTEND_CONFIRM_SEED = 13
+
+
+def _current(side: str) -> dict:
+    """The route's current schedule of a side: its stored schedule with the route's own for that side on top."""
+    entries = zoo.entries()
+    route = entries[EXTEND_ROUTE].route
+    model = route[side]
+    return Schedule.from_mapping({**entries[model].denoise, **route.get("schedules", {}).get(side, {})}).asdict()
+
+
+def extend_confirm(side: str, change: dict) -> None:
+    """A side at its current schedule and with ``change`` on top, on the seed-13 shapes at its own noise (rule 3)."""
+    from hypermd.publish import creased_shapes, procedural_shapes
+
+    torch.set_num_threads(2)
+    spec, now = EXTENDED[side], _current(side)
+    entry = zoo.entries()[spec["model"]]
+    grid = {k: tuple(sorted({now[k], change.get(k, now[k])})) for k in spec["grid"]}
+    iterations = tuple(sorted({now["iterations"], change.get("iterations", now["iterations"])}))
+    meshes = [*procedural_shapes(EXTEND_CONFIRM_SEED, 8, 15000), *creased_shapes(EXTEND_CONFIRM_SEED, 6)]
+    start = time.process_time()
+    result = schedule_search(spec["model"], meshes, iterations=iterations, grid=grid, noise=spec["noise"], progress=True)
+    result["cpu_seconds"] = round(time.process_time() - start, 1)
+    result.update(model=spec["model"], sha256=entry.sha256, current=now, change=change)
+    result["estimates"] = [noise_levels(c["noisy"], c["faces"])["rms"] for c in noisy_cases(meshes, spec["noise"])]
+    (OUT / f"extend_confirm_{side}.json").write_text(json.dumps(result, indent=1) + "\n")
+
+
+def extend_confirm_table(side: str) -> None:
+    result = json.loads((OUT / f"extend_confirm_{side}.json").read_text())
+    below = check_below(zoo.entries()[EXTEND_ROUTE].route["below"])
+    now, change = result["current"], result["change"]
+    def row(schedule: dict) -> list:
+        fields = result["settings"][0]["schedule"]
+        want = {k: schedule[k] for k in fields}
+        (hit,) = [r for r in result["settings"] if r["schedule"] == want]
+        return hit["per_case"]
+    names = [(m, k, l) for m in result["meshes"] for k, l in result["noise"]]
+    routed = [i for i, e in enumerate(result["estimates"]) if (e < below) == (side == "low")]
+    a, b = np.array(row(now))[routed], np.array(row({**now, **change}))[routed]
+    geo = float(np.exp(np.mean(np.log(b / a))))
+    holds = b.mean() < a.mean() and geo < 1.0
+    lines = [
+        f"Third rule (RULE.md), {side} side {result['model']}: current schedule against {change} on procedural shapes 0-7 and"
+        f" creased shapes 0-5 of seed {EXTEND_CONFIRM_SEED}; {len(routed)} of {len(names)} cases routed {side}; "
+        f"{result['cpu_seconds'] / 60:.1f} CPU-minutes",
+        f"  mean E_a: current {a.mean():.4f}, changed {b.mean():.4f}; geometric mean of ratios {geo:.4f};"
+        f" lower on {int((b < a).sum())}, higher on {int((b > a).sum())}",
+        f"  mean and geometric mean both lower: {'yes' if holds else 'no'} (speed by bench_denoise)",
+        "",
+        "case                                         rms   current  changed",
+    ]
+    full_a, full_b = row(now), row({**now, **change})
+    for i, (m, k, l) in enumerate(names):
+        mark = "" if i in routed else "  (other side)"
+        lines.append(f"{m + ' ' + k + ' ' + format(l, 'g'):42s} {result['estimates'][i]:6.3f}  {full_a[i]:7.3f}  {full_b[i]:7.3f}{mark}")
+    text = "\n".join(lines) + "\n"
+    (OUT / f"extend_confirm_{side}.txt").write_text(text)
+    print(text)
+
+
 if __name__ == "__main__":
     if sys.argv[1:] and sys.argv[1] in SIDES:
         search(sys.argv[1])
@@ -246,6 +311,10 @@ if __name__ == "__main__":
         table()
     elif sys.argv[1:] == ["extend-table"]:
         table(EXTEND_ROUTE, "extend_{side}.json", "extend_table.txt")
+    elif len(sys.argv) == 4 and sys.argv[1] == "extend-confirm":
+        extend_confirm(sys.argv[2], json.loads(sys.argv[3]))
+    elif len(sys.argv) == 3 and sys.argv[1] == "extend-confirm-table":
+        extend_confirm_table(sys.argv[2])
     elif sys.argv[1:] == ["confirm"]:
         confirm()
     elif sys.argv[1:] == ["confirm-table"]:
