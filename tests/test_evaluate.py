@@ -272,6 +272,8 @@ def test_a_search_goes_on_from_the_stored_grid_results(folder, run, tmp_path):
         assert record["params"]["iterations"] not in (1, 3) or record["E_a"] == before["E_a"]
     _, rows = read_csv(run_dir / "tables" / "grid_edges.csv")
     assert int(rows[f"laplacian{ORACLE_MARK}"]["tuned cases"]) == len(grid)
+    assert "Searched (tune=search)" in (run_dir / "tables" / "table2.md").read_text(encoding="utf-8")
+    assert "Searched (tune=search)" not in (run[0] / "tables" / "table2.md").read_text(encoding="utf-8")
 
 
 def test_a_search_with_other_bounds_reuses_the_settings_an_earlier_search_ran(folder, run, tmp_path, monkeypatch):

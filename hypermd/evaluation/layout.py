@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .methods import ORACLE_NOTE, Method
+from .methods import ORACLE_NOTE, SEARCH_NOTE, Method
 from .testsets import KINDS
 
 #: E_v multipliers of the paper's Table 2, per kind.
@@ -83,7 +83,8 @@ def level_average(records: Sequence[Mapping], metric: str, levels: Sequence[floa
 
 
 def _notes(methods: Sequence[Method], extra: Sequence[str] = ()) -> list[str]:
-    return list(extra) + ([ORACLE_NOTE] if any(m.oracle for m in methods) else [])
+    oracle = [ORACLE_NOTE] if any(m.oracle for m in methods) else []
+    return list(extra) + oracle + ([SEARCH_NOTE] if any(m.bounds is not None for m in methods) else [])
 
 
 def _kinds(records: Sequence[Mapping]) -> list[str]:

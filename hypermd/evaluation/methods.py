@@ -44,6 +44,10 @@ ORACLE_NOTE = (
     f"{ORACLE_MARK} oracle-tuned: parameters picked per mesh and noise level from the method's grid by the lowest E_a "
     "against the ground truth (the paper's 'fine-tuned parameters on each mesh'); not possible without the clean mesh."
 )
+SEARCH_NOTE = (
+    "Searched (tune=search): each baseline's grid, then each parameter whose grid end was chosen carried on past it "
+    "while E_a fell, within the baseline's bounds (hypermd/evaluation/oracle.py)."
+)
 #: Stems of ``fit``'s output files, too generic to label a row.
 _GENERIC_STEMS = ("model", "final", "last")
 
