@@ -292,6 +292,8 @@ def test_a_search_with_other_bounds_reuses_the_settings_an_earlier_search_ran(fo
         assert [t["params"] for t in record["tuning"]] == [t["params"] for t in before["tuning"]]  # no new setting: the cap was not reached
         assert all(t["reused"] for t in record["tuning"]) and record["E_a"] == before["E_a"]
     assert len(runs) == len(first)  # only each chosen setting, run again for its mesh
+    other = evaluate(eval_cfg(folder, run_dir, *overrides, "grids={laplacian:{iterations:[1,2]}}"))
+    assert not any(t.get("reused") for r in other["records"] for t in r["tuning"])  # another grid: nothing of it is stored
 
 
 def test_results_without_their_meshes_keep_their_pictures_or_are_left_out(folder, run, tmp_path, caplog):
