@@ -1,7 +1,7 @@
 """The learned model against the oracle-tuned classical filters on the held-out *training* cases.
 
 Run: ``python benchmarks/heldout_filters.py [--model hyper_md.wide_mid_copies3_cascade] [--filters bnf gnf taubin
-laplacian] [--meshes NAME ...] [--out runs/heldout_filters/NAME.json]``; ``--analyse FILE [--model NAME]`` prints
+laplacian] [--meshes NAME ...] [--tune grid|search] [--out runs/heldout_filters/NAME.json]``; ``--analyse FILE [--model NAME]`` prints
 the table of a saved run again (for another model of the same split: the cases are the same).
 
 Issue #12 asks the default model to beat the best oracle-tuned filter on each published test pair. The test set only
@@ -11,6 +11,8 @@ held-out cases of the model's schedule search (its data split's held-out trainin
 search record (``zoo/searches/NAME.json``, the chosen schedule's row): the model is not run again. Every filter runs
 its whole evaluation grid on every case and keeps its best setting by the E_a against the clean mesh (``tune=grid``,
 :func:`hypermd.evaluation.methods.run_method`): an oracle no user has, as the test tables mark with a dagger.
+``--tune search`` carries each grid axis past the end its best sat at (``evaluate tune=search``,
+``docs/oracle_search.md``), into ``NAME_search.json``.
 
 The record is written after every filter of every case and a run resumes it (what it holds is skipped), so a long run may
 be stopped and started again. Meshes are called simple (CAD-like, crisp creases) or complex by
@@ -101,13 +103,21 @@ def run_filters(
     filters: Sequence[str],
     out: Path,
     seed: int = 1234,
+    tune: str = "grid",
 ) -> dict[str, Any]:
-    """Every filter's oracle-tuned E_a on every case (resuming ``out`` if it exists), written after every case."""
-    record: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {"seed": seed, "cases": []}
+    """Every filter's oracle-tuned E_a on every case (resuming ``out`` if it exists), written after every case.
+
+    ``tune``: ``grid`` (each filter's grid) or ``search`` (the grid, then the coordinate search past its ends of
+    ``evaluate tune=search``, :mod:`hypermd.evaluation.oracle`). A record holds one of them (its ``tune``; a record
+    without one is a grid's) and, from 2026-12-25 on, each filter's tuning trace.
+    """
+    record: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {"seed": seed, "tune": tune, "cases": []}
     if record["seed"] != seed:
         raise SystemExit(f"{out}: recorded with noise seed {record['seed']}, not {seed}")
+    if record.get("tune", "grid") != tune:
+        raise SystemExit(f"{out}: recorded with tune={record.get('tune', 'grid')}, not {tune}")
     done = {(_key(c["mesh"], c["kind"], c["level"]), f) for c in record["cases"] for f in c["filters"]}
-    methods = resolve_methods(list(filters), "grid", None, None, None)
+    methods = resolve_methods(list(filters), tune, None, None, None)
     for name, vertices, faces in meshes:
         kind = None
         for case in noisy_cases([(name, vertices, faces)], noise, seed):
@@ -126,8 +136,8 @@ def run_filters(
                 outcome = run_method(method, case["noisy"], case["faces"], case["clean"])
                 e_a = angular_error(outcome.vertices, case["faces"], case["clean"])
                 row["filters"][method.spec] = {"E_a": round(e_a, 4), "params": outcome.params,
-                                               "seconds": round(time.perf_counter() - start, 1)}
-                print(f"{name} {case['kind']} {case['level']}: {method.spec}+grid {e_a:.3f}", flush=True)
+                                               "seconds": round(time.perf_counter() - start, 1), "tuning": outcome.tuning}
+                print(f"{name} {case['kind']} {case['level']}: {method.key} {e_a:.3f}", flush=True)
                 out.parent.mkdir(parents=True, exist_ok=True)
                 atomic_write(out, json.dumps(record, indent=1) + "\n")
     return record
@@ -185,6 +195,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--meshes", nargs="+", default=None, help="only these held-out meshes")
     parser.add_argument("--out", type=Path, default=None, help="record (default runs/heldout_filters/MODEL.json)")
     parser.add_argument("--analyse", type=Path, default=None, help="print the table of a saved record; runs nothing")
+    parser.add_argument("--tune", choices=("grid", "search"), default="grid",
+                        help="the filters' grids, or the search past their ends (record MODEL_search.json)")
     args = parser.parse_args(argv)
     name = args.model or zoo.default_name()
     entry = zoo.entries()[name]
@@ -200,8 +212,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         if [m[0] for m in held_out] != list(search["meshes"]):
             raise SystemExit(f"{name}: its split's held-out meshes differ from its search record's {search['meshes']}")
         meshes = [m for m in held_out if args.meshes is None or m[0] in args.meshes]
-        out = args.out or Path("runs/heldout_filters") / f"{name}.json"
-        record = run_filters(meshes, [tuple(n) for n in search["noise"]], args.filters, out)
+        out = args.out or Path("runs/heldout_filters") / f"{name}{'_search' if args.tune == 'search' else ''}.json"
+        record = run_filters(meshes, [tuple(n) for n in search["noise"]], args.filters, out, tune=args.tune)
     else:
         record = json.loads(args.analyse.read_text())
     print(table(compare(model, record), name))

@@ -84,6 +84,18 @@ def test_filters_keep_their_best_grid_setting_and_a_run_resumes(hf, sphere, tmp_
         hf.run_filters([("s", vertices, faces)], noise, ["laplacian"], out, seed=7)
 
 
+def test_a_searched_record_goes_past_the_grid_and_keeps_to_its_tune(hf, sphere, tmp_path):
+    vertices, faces = sphere
+    noise = [("gaussian", 0.3)]
+    grid = hf.run_filters([("s", vertices, faces)], noise, ["laplacian"], tmp_path / "grid.json")
+    searched = hf.run_filters([("s", vertices, faces)], noise, ["laplacian"], tmp_path / "search.json", tune="search")
+    (g,), (s,) = grid["cases"], searched["cases"]
+    assert searched["tune"] == "search" and s["filters"]["laplacian"]["E_a"] <= g["filters"]["laplacian"]["E_a"]
+    assert len(s["filters"]["laplacian"]["tuning"]) > len(g["filters"]["laplacian"]["tuning"]) == len(create_baseline("laplacian").grid())
+    with pytest.raises(SystemExit, match="tune=search, not grid"):
+        hf.run_filters([("s", vertices, faces)], noise, ["laplacian"], tmp_path / "search.json")
+
+
 def test_compare_counts_cases_where_the_model_is_ahead(hf):
     model = {("a", "gaussian", 0.1): 1.0, ("a", "gaussian", 0.3): 2.0, ("b", "gaussian", 0.1): 5.0}
     record = {"cases": [
