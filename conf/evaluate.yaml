@@ -21,7 +21,8 @@ noise_direction: normal
 seed: 0
 # none | grid | search: oracle-tune baselines per case against the ground truth (marked with a dagger in every
 # table): grid keeps the best of each baseline's grid; search goes on from it along each axis whose end it picked,
-# within the baseline's bounds (hypermd/evaluation/oracle.py), reusing a stored grid result of the same case.
+# within the baseline's bounds (hypermd/evaluation/oracle.py), reusing the settings a stored grid result or an
+# earlier search of the same case already ran.
 tune: none
 # Baselines to tune when tune=grid or search (null: every baseline among the methods).
 tuned_methods: null
