@@ -209,6 +209,13 @@ def confirm() -> None:
     (OUT / "confirm.json").write_text(json.dumps(result, indent=1) + "\n")
 
 
+def _paired(a: np.ndarray, b: np.ndarray) -> tuple[bool, str]:
+    """Whether ``b`` is lower than ``a`` by both the mean and the geometric mean of the per-case ratios, and the line saying so."""
+    geo = float(np.exp(np.mean(np.log(b / a))))
+    return bool(b.mean() < a.mean() and geo < 1.0), (
+        f"geometric mean of ratios {geo:.4f}; lower on {int((b < a).sum())}, higher on {int((b > a).sum())}")
+
+
 def confirm_table() -> None:
     result = json.loads((OUT / "confirm.json").read_text())
     below = check_below(zoo.entries()[ROUTE].route["below"])
@@ -218,14 +225,12 @@ def confirm_table() -> None:
     high = [i for i, e in enumerate(result["estimates"]) if e >= below]
     a = np.array([rows[stored.iterations]["per_case"][i] for i in high])
     b = np.array([rows[4]["per_case"][i] for i in high])
-    geo = float(np.exp(np.mean(np.log(b / a))))
-    holds = b.mean() < a.mean() and geo < 1.0
+    holds, summary = _paired(a, b)
     lines = [
         f"Second rule (RULE.md): {result['model']} at {stored.iterations} (stored) and 4 iterations on procedural shapes 0-7"
         f" and creased shapes 0-5 of seed {CONFIRM_SEED}; {len(high)} of {len(names)} cases routed high (rms estimate >= {below:g});"
         f" {result['cpu_seconds'] / 60:.1f} CPU-minutes",
-        f"  mean E_a: stored {a.mean():.4f}, 4 iterations {b.mean():.4f}; geometric mean of ratios {geo:.4f};"
-        f" lower on {int((b < a).sum())}, higher on {int((b > a).sum())}",
+        f"  mean E_a: stored {a.mean():.4f}, 4 iterations {b.mean():.4f}; {summary}",
         f"  conditions (1) and (2): {'hold' if holds else 'do not hold'} (condition (3), speed, by bench_denoise)",
         "",
         "case                                         rms   stored  4 iterations",
@@ -281,14 +286,12 @@ def extend_confirm_table(side: str) -> None:
     names = [(m, k, l) for m in result["meshes"] for k, l in result["noise"]]
     routed = [i for i, e in enumerate(result["estimates"]) if (e < below) == (side == "low")]
     a, b = np.array(row(now))[routed], np.array(row({**now, **change}))[routed]
-    geo = float(np.exp(np.mean(np.log(b / a))))
-    holds = b.mean() < a.mean() and geo < 1.0
+    holds, summary = _paired(a, b)
     lines = [
         f"Third rule (RULE.md), {side} side {result['model']}: current schedule against {change} on procedural shapes 0-7 and"
         f" creased shapes 0-5 of seed {EXTEND_CONFIRM_SEED}; {len(routed)} of {len(names)} cases routed {side}; "
         f"{result['cpu_seconds'] / 60:.1f} CPU-minutes",
-        f"  mean E_a: current {a.mean():.4f}, changed {b.mean():.4f}; geometric mean of ratios {geo:.4f};"
-        f" lower on {int((b < a).sum())}, higher on {int((b > a).sum())}",
+        f"  mean E_a: current {a.mean():.4f}, changed {b.mean():.4f}; {summary}",
         f"  mean and geometric mean both lower: {'yes' if holds else 'no'} (speed by bench_denoise)",
         "",
         "case                                         rms   current  changed",
