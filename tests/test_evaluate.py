@@ -322,6 +322,23 @@ def test_results_without_their_meshes_keep_their_pictures_or_are_left_out(folder
     assert len([m for m in caplog.messages if "pictures drawn without bnf" in m]) == len(drawn)
 
 
+def test_restoring_an_oracle_tuned_mesh_runs_its_chosen_setting_alone(folder, run, tmp_path, monkeypatch):
+    run_dir = tmp_path / "copy"
+    shutil.copytree(run[0], run_dir)
+    tuned = [r for r in run[1]["records"] if r["method"] == "laplacian+grid" and (r["testset"] == "published" or r["level"] == LEVELS[1])]
+    saved = {r["mesh_file"]: load_mesh(run_dir / r["mesh_file"])[0] for r in tuned}
+    for name in saved:
+        (run_dir / name).unlink()
+    runs = []
+    real = create_baseline("laplacian").__class__.__call__
+    monkeypatch.setattr("hypermd.baselines.registry.Baseline.__call__", lambda self, v, f: runs.append(self.params) or real(self, v, f))
+    summary = evaluate(eval_cfg(folder, run_dir, "restore_meshes=true", "picture_methods=[noisy,laplacian]"))
+    assert summary["computed"] == 0 and summary["restored_meshes"] == len(tuned) == 4
+    assert sorted(map(str, runs)) == sorted(str(r["params"]) for r in tuned)  # one run each, of the chosen setting (not the grid)
+    for name, vertices in saved.items():
+        np.testing.assert_allclose(load_mesh(run_dir / name)[0], vertices, atol=1e-6)
+
+
 def test_restore_meshes_recomputes_lost_meshes_for_the_pictures_and_keeps_the_records(folder, run, tmp_path, caplog):
     """restore_meshes=true: the reused results of pictured cases get their denoised meshes back (the same mesh, so
     the same E_a as the record), the pictures are redrawn with every method, and the records stay as measured."""

@@ -159,4 +159,4 @@ def test_a_setting_that_breaks_the_filter_is_skipped_with_a_warning(noisy_box, c
     assert set(tried) >= {1, 2, 4} and out.params["steps"] <= 4 and np.isfinite(out.vertices).all()
     broken = [t for t in out.tuning if t.get("error")]
     assert broken and all(t["E_a"] is None and t["params"]["steps"] > 4 for t in broken)
-    assert "oracle search of _test_fragile" in caplog.text and "non-finite" in caplog.text
+    assert "oracle tuning of _test_fragile" in caplog.text and "non-finite" in caplog.text

@@ -258,20 +258,12 @@ def run_method(
     if method.grid is None or clean is None:
         out, report = zoo.resolve(method.runner).run(vertices, faces)
         return Outcome(out, report.seconds, report.iterations, report.device, params=dict(method.runner.params))
-    if method.bounds is not None:
-        return _search(method, vertices, faces, clean, prior or ())
-    best, best_e_a, trace = None, np.inf, []
-    for setting in method.grid:
-        out, report = zoo.resolve(create_baseline(method.spec, **setting)).run(vertices, faces)
-        e_a = angular_error(out, faces, clean)
-        trace.append({"params": setting, "E_a": e_a, "seconds": report.seconds})
-        if e_a < best_e_a:
-            best, best_e_a = Outcome(out, report.seconds, report.iterations, report.device, params=dict(setting)), e_a
-    best.tuning = trace
-    return best
+    return _tune(method, vertices, faces, clean, prior or ())
 
 
-def _search(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.ndarray, prior: Sequence[Mapping[str, Any]]) -> Outcome:
+def _tune(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.ndarray, prior: Sequence[Mapping[str, Any]]) -> Outcome:
+    """The oracle: the grid (``tune=grid``: a search with no bounds, which scores the grid alone and keeps its first
+    best), or the grid and the search past it (``tune=search``); the chosen setting's outcome with the whole trace."""
     known = {setting_key(t["params"]): t for t in prior}
     trace: list[dict[str, Any]] = []
     kept: dict[str, Any] = {"e_a": np.inf, "outcome": None, "key": None}
@@ -288,8 +280,8 @@ def _search(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.n
         start = time.perf_counter()
         try:
             outcome, e_a = run(setting)
-        except FloatingPointError as exc:  # a setting past the grid that breaks the filter: a bug to report, not a stop
-            log.warning("oracle search of %s: %s; the setting is skipped", method.spec, exc)
+        except FloatingPointError as exc:  # a setting that breaks the filter (past the grid, say): a bug to report, not a stop
+            log.warning("oracle tuning of %s: %s; the setting is skipped", method.spec, exc)
             trace.append({"params": setting, "E_a": None, "seconds": time.perf_counter() - start, "error": str(exc)})
             return float("inf")
         trace.append({"params": setting, "E_a": e_a, "seconds": outcome.seconds})
@@ -297,7 +289,8 @@ def _search(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.n
             kept.update(e_a=e_a, outcome=outcome, key=key)
         return e_a
 
-    best, _, _ = coordinate_search(method.grid, method.bounds, score, max_extra=method.identity["search"]["max_extra"])
+    extra = method.identity["search"]["max_extra"] if method.bounds is not None else 0
+    best, _, _ = coordinate_search(method.grid, method.bounds or {}, score, max_extra=extra)
     outcome = kept["outcome"] if kept["key"] == setting_key(best) else run(best)[0]
     outcome.tuning = trace
     return outcome

@@ -33,8 +33,10 @@ from .testsets import Case
 MESH_SUFFIX = ".ply"  # binary, compact; coordinates are stored as float32 (records score the stored mesh)
 
 
-def result_path(run_dir: Path, case: Case, method: Method) -> Path:
-    return run_dir / "results" / case.testset / case.name / f"{method.key}.json"
+def result_path(run_dir: Path, case: Case, method: Method | str) -> Path:
+    """Where the record of ``method`` (or of a method key, e.g. a searched baseline's ``NAME+grid``) on ``case`` is."""
+    key = method if isinstance(method, str) else method.key
+    return run_dir / "results" / case.testset / case.name / f"{key}.json"
 
 
 def mesh_path(run_dir: Path, case: Case, method: Method) -> Path:
@@ -54,15 +56,21 @@ def _plain(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not JSON serializable")
 
 
-def load_result(path: Path, identity: dict[str, Any]) -> dict[str, Any] | None:
-    """The stored record at ``path`` if it was made with ``identity``; None when missing, unreadable or stale."""
+def read_record(path: Path) -> dict[str, Any] | None:
+    """The stored record at ``path``, whatever its identity; None when missing or unreadable."""
     if not path.is_file():
         return None
     try:
         record = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError):
         return None
-    return record if record.get("identity") == canonical(identity) else None
+    return record if isinstance(record, dict) else None
+
+
+def load_result(path: Path, identity: dict[str, Any]) -> dict[str, Any] | None:
+    """The stored record at ``path`` if it was made with ``identity``; None when missing, unreadable or stale."""
+    record = read_record(path)
+    return record if record is not None and record.get("identity") == canonical(identity) else None
 
 
 def save_result(path: Path, record: dict[str, Any]) -> None:

@@ -17,18 +17,19 @@ worker process of ``jobs=N`` (:mod:`hypermd.evaluation.jobs`).
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from .. import zoo
 from .._cli import BAD_INPUT, describe
+from ..baselines import create_baseline
 from ..geometry import facet_angles, load_mesh, save_mesh
 from ..metrics import angular_error, face_angle_errors, mesh_errors
 from .methods import Method, run_method
 from .pictures import crop, render_panels
-from .results import canonical, category_errors, load_result, mesh_path, result_path, save_result
+from .results import canonical, category_errors, load_result, mesh_path, read_record, result_path, save_result
 from .testsets import Case
 
 log = logging.getLogger("hypermd.evaluate")
@@ -118,35 +119,25 @@ def grid_prior(case: Case, method: Method, run_dir: Path, surface: bool) -> list
     result of the same grid and the searched one of an earlier search (other bounds or cap, same grid); [] if none.
 
     A setting's E_a depends only on the baseline, the setting and the input, so the scores are reused (settings that
-    broke the filter are not); the two records are read before the search overwrites the second.
+    broke the filter, whose E_a is None, are not); the two records are read before the search overwrites the second.
     """
     grid_identity = method.grid_identity()
     if grid_identity is None:
         return []
-    folder = run_dir / "results" / case.testset / case.name
-    wanted = canonical({"input": case.identity, "surface": surface})
-    grid = load_result(folder / f"{method.spec}+grid.json", {"method": grid_identity, **wanted})
-    earlier = _earlier_search(folder / f"{method.key}.json", canonical(grid_identity), wanted)
+    same = canonical({"method": grid_identity, "input": case.identity, "surface": surface})
+    grid = load_result(result_path(run_dir, case, f"{method.spec}+grid"), same)
+    earlier = read_record(result_path(run_dir, case, method))
+    if earlier is not None:  # the same grid, input and surface; another search (bounds, cap) or none
+        identity = dict(earlier.get("identity") or {})
+        identity["method"] = {k: v for k, v in (identity.get("method") or {}).items() if k != "search"}
+        earlier = earlier if identity == same else None
     trials = [t for record in (grid, earlier) if record for t in record.get("tuning", [])]
-    return [t for t in trials if isinstance(t.get("E_a"), (int, float)) and not t.get("error")]
-
-
-def _earlier_search(path: Path, grid_identity: dict, wanted: dict) -> dict[str, Any] | None:
-    try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-        identity = record["identity"]
-        same = {k: v for k, v in identity["method"].items() if k != "search"} == grid_identity
-        return record if same and all(identity.get(k) == v for k, v in wanted.items()) else None
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return None
-
-
-def _outcome(case: Case, method: Method, run_dir: Path, surface: bool, device: str | None) -> Any:
-    return run_method(method, case.vertices, case.faces, case.clean, device, prior=grid_prior(case, method, run_dir, surface))
+    return [t for t in trials if isinstance(t.get("E_a"), (int, float))]
 
 
 def _run(case: Case, method: Method, run_dir: Path, identity: dict, category: Any, surface: bool, device: str | None) -> dict[str, Any]:
-    outcome = _outcome(case, method, run_dir, surface, device)
+    prior = grid_prior(case, method, run_dir, surface)
+    outcome = run_method(method, case.vertices, case.faces, case.clean, device, prior=prior)
     target = mesh_path(run_dir, case, method)
     stored = _store_mesh(target, outcome.vertices, case.faces)
     record: dict[str, Any] = {
@@ -192,7 +183,8 @@ def restore_meshes(
     A run folder whose records were committed without their meshes (a fresh
     clone of ``runs/evaluate/wide``) can reuse every result for the tables but
     not draw a case's pictures. This runs each such method on the case again
-    and saves the mesh where the record says; the record itself (its seconds,
+    (an oracle-tuned baseline at its record's chosen setting only, not its
+    grid or search again) and saves the mesh where the record says; the record itself (its seconds,
     metrics and tuning) is kept, as measured. The restored mesh is scored: an
     E_a more than :data:`RESTORE_TOLERANCE` degrees from the record's is
     reported with a warning naming the case and method (the pictures then
@@ -209,8 +201,12 @@ def restore_meshes(
         method = by_key[record["method"]]
         where = unit_name(case.testset, case.name, method.label)
         try:
-            surface = bool(record.get("identity", {}).get("surface", False))
-            stored = _store_mesh(target, _outcome(case, method, run_dir, surface, device).vertices, case.faces)
+            if method.oracle and record.get("tuning"):  # the record's chosen setting alone, not its grid or search again
+                chosen = zoo.resolve(create_baseline(method.spec, **record["params"]))
+                vertices = chosen.run(case.vertices, case.faces)[0]
+            else:
+                vertices = run_method(method, case.vertices, case.faces, case.clean, device).vertices
+            stored = _store_mesh(target, vertices, case.faces)
         except Exception as exc:
             raise failure(where, exc) from exc
         if case.clean is not None:

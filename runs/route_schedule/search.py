@@ -119,12 +119,12 @@ def table(route_name: str = ROUTE, name: str = "{side}.json", out: str = "table.
     """Rule 1 (or, with ``extend-table``, rule 3): each side's leave-one-mesh-out choice against the route's current side
     schedule (a side's stored schedule with the route's own schedule for that side on top)."""
     entries = zoo.entries()
-    route = entries[route_name].route
-    below, spread = check_below(route["below"]), route.get("spread", "robust")
-    assert (route["low"], route["high"]) == (SIDES["low"]["model"], SIDES["high"]["model"]), route
+    route = zoo.check_route(entries[route_name].route, entries, route_name)
+    below, spread = route.below, route.spread
+    assert (route.low, route.high) == (SIDES["low"]["model"], SIDES["high"]["model"]), route
     searches = {side: json.loads((OUT / name.format(side=side)).read_text()) for side in SIDES}
-    current = route.get("schedules", {})
-    meshes = validation_meshes(entries[route["high"]].config)
+    current = route.schedules
+    meshes = validation_meshes(entries[route.high].config)
     names = [m[0] for m in meshes]
     lines = [f"Route-aware side schedules of {route_name} (runs/route_schedule/RULE.md); E_a in degrees, held-out training meshes", ""]
     # every scored case, its estimate by the route's spread and the side it goes to
@@ -251,9 +251,7 @@ EXTEND_CONFIRM_SEED = 13
 def _current(side: str) -> dict:
     """The route's current schedule of a side: its stored schedule with the route's own for that side on top."""
     entries = zoo.entries()
-    route = entries[EXTEND_ROUTE].route
-    model = route[side]
-    return Schedule.from_mapping({**entries[model].denoise, **route.get("schedules", {}).get(side, {})}).asdict()
+    return Schedule.from_mapping(zoo.check_route(entries[EXTEND_ROUTE].route, entries, EXTEND_ROUTE).side_defaults(side, entries)).asdict()
 
 
 def extend_confirm(side: str, change: dict) -> None:
