@@ -267,7 +267,7 @@ def test_a_search_goes_on_from_the_stored_grid_results(folder, run, tmp_path):
         assert [t["E_a"] for t in head] == [t["E_a"] for t in before["tuning"]]
         assert record["E_a"] <= before["E_a"] + 1e-9 and record["label"] == f"laplacian{ORACLE_MARK}"
         tried = {t["params"]["iterations"] for t in record["tuning"]}
-        assert tried == ({1, 3} if before["params"]["iterations"] == 1 else tried | {9})  # past the grid [1, 3] only from its top
+        assert {1, 3} <= tried and (9 in tried) == (before["params"]["iterations"] == 3)  # past the grid [1, 3] only from its top
         assert record["identity"]["method"]["search"]["bounds"]["iterations"] == [1, 300]
         assert record["params"]["iterations"] not in (1, 3) or record["E_a"] == before["E_a"]
     _, rows = read_csv(run_dir / "tables" / "grid_edges.csv")

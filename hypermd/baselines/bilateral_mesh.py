@@ -21,7 +21,7 @@ import scipy.sparse as sp
 from hypermd.geometry import mean_edge_length, unique_edges, vertex_normals
 
 from .neighbourhood import grow_within_radius, rows_of
-from .registry import register_baseline
+from .registry import Observer, register_baseline
 
 #: Floor of sigma_s, relative to the mean edge length: a flat neighbourhood has
 #: zero offset spread and would otherwise divide 0 by 0.
@@ -69,9 +69,14 @@ def bilateral_offsets(
 
 
 @register_baseline(
-    "bmf", grid={"sigma_c": (0.75, 1.0, 1.25, 1.5), "iterations": (3, 5, 10)}, bounds={"sigma_c": (0.25, 4.0), "iterations": (1, 40)}
+    "bmf",
+    grid={"sigma_c": (0.75, 1.0, 1.25, 1.5), "iterations": (3, 5, 10)},
+    bounds={"sigma_c": (0.25, 4.0), "iterations": (1, 40)},
+    steps="iterations",
 )
-def bilateral_mesh_filtering(vertices: np.ndarray, faces: np.ndarray, *, sigma_c: float = 1.0, iterations: int = 5) -> np.ndarray:
+def bilateral_mesh_filtering(
+    vertices: np.ndarray, faces: np.ndarray, *, sigma_c: float = 1.0, iterations: int = 5, observe: Observer | None = None
+) -> np.ndarray:
     """Bilateral mesh denoising.
 
     Parameters
@@ -88,6 +93,8 @@ def bilateral_mesh_filtering(vertices: np.ndarray, faces: np.ndarray, *, sigma_c
         github.com/bldeng/GuidedDenoising, which instead takes sigma_c per
         vertex as its shortest edge; a global sigma_c as in the paper did as
         well on the published noisy block).
+    observe
+        ``observe(k, vertices)`` after pass k; True stops there (:data:`~.registry.OBSERVE`).
 
     Returns
     -------
@@ -99,8 +106,10 @@ def bilateral_mesh_filtering(vertices: np.ndarray, faces: np.ndarray, *, sigma_c
         return v
     adjacency = vertex_adjacency(faces, len(v))
     spatial = sigma_c * scale
-    for _ in range(iterations):
+    for step in range(1, iterations + 1):
         normals = vertex_normals(v, faces)
         neighbourhood = grow_within_radius(v, adjacency, 2.0 * spatial)
         v = v + normals * bilateral_offsets(v, normals, neighbourhood, spatial, SIGMA_S_FLOOR * scale)[:, None]
+        if observe is not None and observe(step, v):
+            break
     return v

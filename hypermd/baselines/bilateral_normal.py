@@ -28,7 +28,7 @@ from hypermd.geometry import (
 )
 
 from .neighbourhood import mean_adjacent_centroid_distance, rows_of, squared_distances
-from .registry import register_baseline
+from .registry import Observer, register_baseline
 
 
 def joint_bilateral_normals(
@@ -163,7 +163,8 @@ def first_order_joint_bilateral_normals(
 @register_baseline(
     "bnf",
     grid={"sigma_r": (0.25, 0.35, 0.5), "outer_iterations": (5, 10, 20, 40)},
-    bounds={"sigma_r": (0.05, 1.5), "outer_iterations": (1, 640)},
+    bounds={"sigma_r": (0.05, 1.5), "outer_iterations": (1, 2000)},
+    steps="outer_iterations",
 )
 def bilateral_normal_filtering(
     vertices: np.ndarray,
@@ -174,6 +175,7 @@ def bilateral_normal_filtering(
     outer_iterations: int = 20,
     normal_iterations: int = 1,
     vertex_iterations: int = 10,
+    observe: Observer | None = None,
 ) -> np.ndarray:
     """Bilateral normal filtering (local scheme) followed by vertex updating.
 
@@ -202,6 +204,9 @@ def bilateral_normal_filtering(
         against 2.7 degrees mean normal error on a 20k-face CAD part), and so
         do we on the published noisy block (5.7 against 7.1).
         ``outer_iterations=1, normal_iterations=20`` gives the usual one.
+    observe
+        ``observe(k, vertices)`` after outer iteration k; True stops there
+        (:data:`~.registry.OBSERVE`: an oracle scores every count from one run).
 
     Notes
     -----
@@ -220,11 +225,13 @@ def bilateral_normal_filtering(
     neighbours.sort_indices()
     edge_adjacency = face_edge_adjacency(faces)
     updater = VertexUpdater(faces, len(v))
-    for _ in range(outer_iterations):
+    for step in range(1, outer_iterations + 1):
         n = face_normals(v, faces)
         c, a = face_centroids(v, faces), face_areas(v, faces)
         spatial = sigma_s * mean_adjacent_centroid_distance(v, faces, edge_adjacency)
         for _ in range(normal_iterations):
             n = joint_bilateral_normals(n, n, c, a, neighbours, spatial, sigma_r)
         v = updater(v, n, vertex_iterations)
+        if observe is not None and observe(step, v):
+            break
     return v

@@ -41,7 +41,7 @@ from hypermd.geometry import (
 
 from .bilateral_normal import first_order_joint_bilateral_normals, joint_bilateral_normals
 from .neighbourhood import grow_within_radius, mean_adjacent_centroid_distance, rows_of
-from .registry import register_baseline
+from .registry import Observer, register_baseline
 
 #: The epsilon of R(P), as in the paper.
 CONSISTENCY_EPS = 1e-9
@@ -130,7 +130,8 @@ def guidance_normals(
 @register_baseline(
     "gnf",
     grid={"sigma_r": (0.25, 0.35, 0.5), "iterations": (10, 20, 40, 60)},
-    bounds={"sigma_r": (0.05, 1.5), "iterations": (1, 960)},
+    bounds={"sigma_r": (0.05, 1.5), "iterations": (1, 2000)},
+    steps="iterations",
 )
 def guided_normal_filtering(
     vertices: np.ndarray,
@@ -141,6 +142,7 @@ def guided_normal_filtering(
     sigma_r: float = 0.35,
     iterations: int = 20,
     vertex_iterations: int = 10,
+    observe: Observer | None = None,
 ) -> np.ndarray:
     """Guided mesh normal filtering (local scheme), with the defaults of the authors' release.
 
@@ -163,6 +165,9 @@ def guided_normal_filtering(
     iterations
         Outer iterations, each one guidance + filtering step then
         ``vertex_iterations`` eq. 5 steps (20 and 10 in the authors' code).
+    observe
+        ``observe(k, vertices)`` after iteration k; True stops there
+        (:data:`~.registry.OBSERVE`: an oracle scores every count from one run).
 
     Returns
     -------
@@ -177,7 +182,7 @@ def guided_normal_filtering(
         return guidance_normals(n, face_areas(v, faces), patches, inner, pairs)
 
     filtering = GuidedFiltering(faces, len(v), radius=radius, sigma_s=sigma_s, patches=patches)
-    return filtering(v, consistent_patches, sigma_r, iterations, vertex_iterations)
+    return filtering(v, consistent_patches, sigma_r, iterations, vertex_iterations, callback=observe)
 
 
 Guidance = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -237,7 +242,7 @@ class GuidedFiltering:
         iterations: int,
         vertex_iterations: int,
         strength: np.ndarray | None = None,
-        callback: Callable[[int, np.ndarray], None] | None = None,
+        callback: Callable[[int, np.ndarray], bool | None] | None = None,
         trend_sigma: float = 0.0,
     ) -> np.ndarray:
         """Filtered vertices (V, 3) float64 after ``iterations`` guided steps.
@@ -247,7 +252,7 @@ class GuidedFiltering:
         before the vertices follow (0 keeps a facet's normal; None, the
         default, is the plain filter). ``callback(step, vertices)`` follows
         every step (1-based; the array is not reused by later steps, so it
-        may be kept). ``trend_sigma`` > 0 compares each guidance normal with
+        may be kept); a callback that returns True stops the filter after that step. ``trend_sigma`` > 0 compares each guidance normal with
         the guidance's local linear trend instead of with the facet's own
         (:func:`~.bilateral_normal.first_order_joint_bilateral_normals`, that
         width for the trend fit); 0, the default, is the plain range kernel.
@@ -269,6 +274,6 @@ class GuidedFiltering:
             if strength is not None:
                 filtered = normalize_rows(strength[:, None] * filtered + (1.0 - strength[:, None]) * n, fallback=filtered)
             v = self.updater(v, filtered, vertex_iterations)
-            if callback is not None:
-                callback(step, v)
+            if callback is not None and callback(step, v):
+                break
         return v

@@ -35,7 +35,7 @@ from ..data.sources import resolve_path
 from ..export import read_model_file
 from ..inference import NoiseRoute, Schedule
 from ..metrics import angular_error
-from .oracle import MAX_EXTRA, coordinate_search, setting_key
+from .oracle import MAX_EXTRA, REFINE, STEP_PATIENCE, STEP_SHARE, STEP_TOLERANCE, StepWatch, coordinate_search, profiles, setting_key
 
 log = logging.getLogger(__name__)
 
@@ -217,7 +217,11 @@ def resolve_methods(
             bounds = None
             if oracle and tune == "search":
                 bounds = runner.bounds()
-                identity["search"] = {"bounds": {k: list(v) for k, v in bounds.items()}, "max_extra": MAX_EXTRA}  # as JSON stores it
+                identity["search"] = {"bounds": {k: list(v) for k, v in bounds.items()}, "max_extra": MAX_EXTRA, "refine": REFINE}  # as JSON stores it
+                if runner.steps() is not None and runner.steps() in bounds:
+                    identity["search"]["steps"] = {
+                        "axis": runner.steps(), "tolerance": STEP_TOLERANCE, "patience": STEP_PATIENCE, "share": STEP_SHARE
+                    }
             key = spec + (f"+{tune}" if oracle else "")
             methods.append(Method(spec, label, key, "baseline", None, identity, runner, grid, bounds))
         else:
@@ -263,14 +267,28 @@ def run_method(
 
 def _tune(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.ndarray, prior: Sequence[Mapping[str, Any]]) -> Outcome:
     """The oracle: the grid (``tune=grid``: a search with no bounds, which scores the grid alone and keeps its first
-    best), or the grid and the search past it (``tune=search``); the chosen setting's outcome with the whole trace."""
+    best), or the grid and the search past it (``tune=search``); the chosen setting's outcome with the whole trace.
+
+    A searched baseline with a steps axis scores the settings of its other parameters, each by one run to the axis's
+    bound that keeps its best count (:class:`~hypermd.evaluation.oracle.StepWatch`; its trace entry holds the count
+    chosen, the run's length, why it stopped and E_a after every iteration); ``prior`` scores are not reused there
+    (a stored setting scored one count, not the run).
+    """
     known = {setting_key(t["params"]): t for t in prior}
     trace: list[dict[str, Any]] = []
     kept: dict[str, Any] = {"e_a": np.inf, "outcome": None, "key": None}
+    search = method.identity.get("search") if method.bounds is not None else None
+    steps = (search or {}).get("steps")
+    axis = steps["axis"] if steps else None
+    counts: dict[tuple, int] = {}  # a steps axis: the best count of each setting of the other parameters
 
     def run(setting: dict[str, Any]) -> tuple[Outcome, float]:
         out, report = zoo.resolve(create_baseline(method.spec, **setting)).run(vertices, faces)
         return Outcome(out, report.seconds, report.iterations, report.device, params=dict(setting)), angular_error(out, faces, clean)
+
+    def keep(e_a: float, outcome: Outcome) -> None:
+        if e_a < kept["e_a"]:  # only the best mesh run so far is kept
+            kept.update(e_a=e_a, outcome=outcome, key=setting_key(outcome.params))
 
     def score(setting: dict[str, Any]) -> float:
         key = setting_key(setting)
@@ -285,12 +303,56 @@ def _tune(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.nda
             trace.append({"params": setting, "E_a": None, "seconds": time.perf_counter() - start, "error": str(exc)})
             return float("inf")
         trace.append({"params": setting, "E_a": e_a, "seconds": outcome.seconds})
-        if e_a < kept["e_a"]:  # only the best mesh run so far is kept
-            kept.update(e_a=e_a, outcome=outcome, key=key)
+        keep(e_a, outcome)
         return e_a
 
-    extra = method.identity["search"]["max_extra"] if method.bounds is not None else 0
-    best, _, _ = coordinate_search(method.grid, method.bounds or {}, score, max_extra=extra)
+    def score_run(setting: dict[str, Any]) -> float:
+        low, high = (int(b) for b in method.bounds[axis])
+        baseline = create_baseline(method.spec, **setting, **{axis: high})
+        clock = {"filter": 0.0, "since": time.perf_counter(), "best": 0.0}
+        best: dict[str, Any] = {}
+
+        def copy(step: int, v: np.ndarray) -> None:
+            best.update(vertices=np.array(v, dtype=np.float64), seconds=clock["filter"])
+
+        least = max(s[axis] for s in method.grid)
+        watch = StepWatch(lambda v: angular_error(v, faces, clean) if np.isfinite(v).all() else np.inf, low, least, copy)
+
+        def observe(step: int, v: np.ndarray) -> bool:
+            clock["filter"] += time.perf_counter() - clock["since"]  # the filter's time, not the scoring's
+            stop = watch(step, v)
+            clock["since"] = time.perf_counter()
+            return stop
+
+        try:
+            baseline(vertices, faces, observe=observe)
+        except FloatingPointError:  # its last iteration broke it; the watch saw that and stopped, the counts before stand
+            pass
+        run_length = len(watch.trajectory)
+        stopped = "broken" if watch.broken else ("bound" if run_length >= high else "patience")
+        entry = {
+            "params": {**setting, axis: watch.step or None},
+            "E_a": watch.best if watch.step else None,
+            "seconds": clock["filter"],
+            "steps": {"axis": axis, "bounds": [low, high], "run": run_length, "stopped": stopped,
+                      "trajectory": [round(e, 4) if np.isfinite(e) else None for e in watch.trajectory]},
+        }
+        trace.append(entry)
+        if not watch.step:
+            log.warning("oracle tuning of %s: %s broke at its first iteration; the setting is skipped", method.spec, setting)
+            return float("inf")
+        counts[setting_key(setting)] = watch.step
+        keep(watch.best, Outcome(best["vertices"], best["seconds"], 1, "cpu", params=dict(entry["params"])))
+        return watch.best
+
+    grid = method.grid if axis is None else profiles(method.grid, axis)
+    bounds = {k: v for k, v in (method.bounds or {}).items() if k != axis}
+    extra = search["max_extra"] if search else 0
+    best, _, _ = coordinate_search(grid, bounds, score if axis is None else score_run, max_extra=extra, refine=(search or {}).get("refine", 0))
+    if axis is not None:
+        if setting_key(best) not in counts:
+            raise FloatingPointError(f"oracle tuning of {method.spec}: every setting broke the filter at its first iteration")
+        best = {**best, axis: counts[setting_key(best)]}
     outcome = kept["outcome"] if kept["key"] == setting_key(best) else run(best)[0]
     outcome.tuning = trace
     return outcome

@@ -16,6 +16,27 @@ grid have run. The result is a local minimum of E_a on the ladder of values,
 so a choice left at the end of what was tried sits at a bound or at the cap
 (the grid-edge table of the report lists them).
 
+Two refinements (2026-12-25, second session). An iteration count whose runs
+are prefixes of one another (``register_baseline(..., steps=...)``: BNF's outer
+iterations, GNF's, BMF's passes) is not searched on a ladder: for each setting
+of the other parameters one run goes on to the axis's bound and every count on
+the way is scored (:class:`StepWatch`). It runs at least to the grid's largest
+count (so it never scores a count of the grid worse than the grid did) and
+stops early once E_a has not fallen by :data:`STEP_TOLERANCE` for
+max(:data:`STEP_PATIENCE`, :data:`STEP_SHARE` x the best count so far)
+iterations: a run of a filter that is still improving costs at most 4x its
+best count, where the ladder 5, 10, 20, 40, 80, ... ran about 2x the largest
+count it tried, for a best count only within a factor of 2. E_a along the
+iterations is not always unimodal: on CAD parts at a small range sigma it
+dips after tens of iterations, rises and falls again over hundreds (the
+published twelve at BNF ``sigma_r`` 0.18: 5.25 at 88, 5.15 at 160, 4.92 at
+320, 4.51 at 640), which a patience of half the best count missed; three
+times it does not there. And once the coordinate moves stop, ``refine``
+rounds try the midpoints between the best value and its neighbours on each
+axis (geometric for positive values; integers rounded, when one lies
+strictly between), moving where lower: each round halves the ladder's step
+(BNF's ``sigma_r`` 0.35 -> 0.5 becomes 0.42, then 0.38 or 0.46).
+
 Choices (the paper is silent beyond "fine-tuned parameters on each mesh"):
 coordinate moves rather than a denser product, because a product grows with
 the power of the axes while the best setting of these filters moves along one
@@ -36,6 +57,13 @@ from typing import Any
 MAX_EXTRA = 24
 #: Significant digits of an extended float value (0.1786, not 0.17857142857142858).
 DIGITS = 4
+#: Midpoint rounds after the coordinate moves (``tune=search``).
+REFINE = 2
+#: A steps run stops once E_a has not fallen by STEP_TOLERANCE degrees for max(STEP_PATIENCE, STEP_SHARE x the best
+#: step) iterations (module docstring), and not before the grid's largest count.
+STEP_TOLERANCE = 1e-4
+STEP_PATIENCE = 10
+STEP_SHARE = 3.0
 
 
 def setting_key(setting: Mapping[str, Any]) -> tuple:
@@ -74,11 +102,26 @@ def extend(ladder: Sequence[float], bounds: tuple[float, float], up: bool) -> fl
     return value
 
 
+def between(a: float, b: float) -> float | None:
+    """The midpoint of two values of an axis (geometric when both are positive), or None when none lies strictly between.
+
+    Integers give an integer; floats are rounded to :data:`DIGITS` significant digits.
+    """
+    lo, hi = min(a, b), max(a, b)
+    value = math.sqrt(lo * hi) if lo > 0 else (lo + hi) / 2
+    if isinstance(a, int) and isinstance(b, int):
+        value = round(value)
+    else:
+        value = float(f"{value:.{DIGITS}g}")
+    return value if lo < value < hi else None
+
+
 def coordinate_search(
     grid: Sequence[Mapping[str, Any]],
     bounds: Mapping[str, tuple[float, float]],
     score: Callable[[dict[str, Any]], float],
     max_extra: int = MAX_EXTRA,
+    refine: int = 0,
 ) -> tuple[dict[str, Any], float, int]:
     """The best setting found from ``grid`` by coordinate moves on the ``bounds`` axes (module docstring).
 
@@ -91,7 +134,10 @@ def coordinate_search(
     score
         E_a of a setting (lower is better); called once per distinct setting.
     max_extra
-        Most settings scored beyond the grid.
+        Most settings scored beyond the grid by the coordinate moves.
+    refine
+        Midpoint rounds after the moves (module docstring): at most two
+        settings per axis and round, beyond ``max_extra``.
 
     Returns
     -------
@@ -139,4 +185,66 @@ def coordinate_search(
                     break  # re-read the ladder around the new best
             if moved:
                 break
+    for _ in range(refine):
+        for axis in axes:
+            ladder = ladders[axis]
+            at = ladder.index(best[axis])
+            candidates = [ladder[j] for j in (at - 1, at + 1) if 0 <= j < len(ladder)]
+            for value in [v for v in (between(best[axis], c) for c in candidates) if v is not None]:
+                candidate = {**best, axis: value}
+                if setting_key(candidate) not in scores:
+                    extra += 1
+                    bisect.insort(ladder, value)
+                if scored(candidate) < scored(best):
+                    best = candidate
+                    break
     return best, scores[setting_key(best)], extra
+
+
+def profiles(grid: Sequence[Mapping[str, Any]], axis: str) -> list[dict[str, Any]]:
+    """The settings of ``grid`` without ``axis``, each once, in the grid's order (a steps run covers the axis)."""
+    out: dict[tuple, dict[str, Any]] = {}
+    for setting in grid:
+        rest = {k: v for k, v in setting.items() if k != axis}
+        out.setdefault(setting_key(rest), rest)
+    return list(out.values())
+
+
+class StepWatch:
+    """The best iteration count of one run along a steps axis, scored as it goes (module docstring).
+
+    Pass as the run's ``observe``: each call scores the vertices after one
+    more iteration and says whether to stop. A non-finite score (a filter
+    that broke) stops the run; the counts before it stand.
+
+    Parameters
+    ----------
+    score
+        E_a of the vertices after an iteration.
+    low
+        The least count that may be chosen (the axis's lower bound).
+    least
+        The run goes on at least this far (the grid's largest count).
+    keep
+        Called as ``keep(step, vertices)`` when ``step`` becomes the best count (to copy the mesh).
+    """
+
+    def __init__(
+        self, score: Callable[[Any], float], low: int = 1, least: int = 0, keep: Callable[[int, Any], None] | None = None
+    ) -> None:
+        self.score, self.low, self.least, self.keep = score, int(low), int(least), keep
+        self.best, self.step, self.broken = math.inf, 0, False
+        self.trajectory: list[float] = []
+
+    def __call__(self, step: int, vertices: Any) -> bool:
+        value = float(self.score(vertices))
+        self.trajectory.append(value)
+        if not math.isfinite(value):
+            self.broken = True
+            return True
+        if step >= self.low and value < self.best - STEP_TOLERANCE:
+            self.best, self.step = value, step
+            if self.keep is not None:
+                self.keep(step, vertices)
+        patience = max(STEP_PATIENCE, math.ceil(STEP_SHARE * self.step))
+        return self.step > 0 and step >= self.least and step - self.step >= patience

@@ -176,12 +176,14 @@ def side_by_side(records: Sequence[Mapping]) -> list[str]:
 def grid_edges(record: Mapping) -> list[tuple[str, Any, str]]:
     """``(parameter, chosen value, "lowest"|"highest")`` of every grid axis whose extreme the oracle picked.
 
-    Read from the record's tuning trace: axes with one value, or non-numeric values, are never edges.
+    Read from the record's tuning trace: axes with one value, or non-numeric values, are never edges. A steps axis
+    (an entry with ``steps``: every count up to its bound scored in one run) spans its bounds: its edges are those.
     """
     trace, chosen = record.get("tuning") or [], record.get("params") or {}
     edges = []
+    spans = {t["steps"]["axis"]: t["steps"]["bounds"] for t in trace if t.get("steps")}
     for name in trace[0]["params"] if trace else ():
-        values = sorted({t["params"][name] for t in trace if isinstance(t["params"][name], (int, float))})
+        values = spans.get(name) or sorted({t["params"][name] for t in trace if isinstance(t["params"][name], (int, float))})
         if len(values) > 1 and chosen.get(name) in (values[0], values[-1]):
             edges.append((name, chosen[name], "lowest" if chosen[name] == values[0] else "highest"))
     return edges

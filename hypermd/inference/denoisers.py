@@ -204,6 +204,12 @@ def refine(
     """
     refiner = refiner or GuidedFiltering(faces, len(vertices), radius=schedule.refine_radius)
     strength = flat_share(guidance, refiner.patches, schedule.refine_flat_angle) if schedule.refine_flat_angle else None
+
+    def follow(step: int, v: np.ndarray) -> bool:  # every step runs, whatever the callback returns (a progress bar's True)
+        if callback is not None:
+            callback(step, v)
+        return False
+
     return refiner(
         vertices,
         lambda n, v: guidance,
@@ -211,7 +217,7 @@ def refine(
         schedule.refine_iterations,
         schedule.refine_vertex_iterations,
         strength,
-        callback,
+        follow,
         schedule.refine_trend_sigma,
     )
 
