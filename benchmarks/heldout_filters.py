@@ -47,6 +47,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from hypermd import zoo  # noqa: E402
 from hypermd.atomic import atomic_write  # noqa: E402
 from hypermd.evaluation.methods import resolve_methods, run_method  # noqa: E402
+from hypermd.evaluation.results import canonical  # noqa: E402
 from hypermd.evaluation.testsets import sharp_crease_kind  # noqa: E402
 from hypermd.inference import Schedule  # noqa: E402
 from hypermd.metrics import angular_error  # noqa: E402
@@ -109,15 +110,26 @@ def run_filters(
 
     ``tune``: ``grid`` (each filter's grid) or ``search`` (the grid, then the coordinate search past its ends of
     ``evaluate tune=search``, :mod:`hypermd.evaluation.oracle`). A record holds one of them (its ``tune``; a record
-    without one is a grid's) and, from 2026-12-25 on, each filter's tuning trace.
+    without one is a grid's) and, from 2026-12-25 on, each filter's tuning trace and its method identity (grid,
+    bounds, search rules): a run resumes a record only where a filter's identity is the recorded one, so results of
+    two versions of the search never mix (a record of the ladder search, before exact iteration counts, has none; a
+    grid record without one is taken as it is, the grid oracle being the one it has always been).
     """
     record: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {"seed": seed, "tune": tune, "cases": []}
     if record["seed"] != seed:
         raise SystemExit(f"{out}: recorded with noise seed {record['seed']}, not {seed}")
     if record.get("tune", "grid") != tune:
         raise SystemExit(f"{out}: recorded with tune={record.get('tune', 'grid')}, not {tune}")
-    done = {(_key(c["mesh"], c["kind"], c["level"]), f) for c in record["cases"] for f in c["filters"]}
     methods = resolve_methods(list(filters), tune, None, None, None)
+    identities = record.setdefault("identities", {})
+    recorded = {f for c in record["cases"] for f in c["filters"]}
+    for method in methods:
+        stored = identities.get(method.spec)
+        if method.spec in recorded and canonical(stored) != canonical(method.identity) and (stored is not None or tune != "grid"):
+            what = "no method identity (an earlier version of the oracle)" if stored is None else "another method identity"
+            raise SystemExit(f"{out}: {method.spec} was recorded with {what}; write this run to a new --out")
+        identities[method.spec] = canonical(method.identity)
+    done = {(_key(c["mesh"], c["kind"], c["level"]), f) for c in record["cases"] for f in c["filters"]}
     for name, vertices, faces in meshes:
         kind = None
         for case in noisy_cases([(name, vertices, faces)], noise, seed):

@@ -21,8 +21,9 @@ noise_direction: normal
 seed: 0
 # none | grid | search: oracle-tune baselines per case against the ground truth (marked with a dagger in every
 # table): grid keeps the best of each baseline's grid; search goes on from it along each axis whose end it picked,
-# within the baseline's bounds (hypermd/evaluation/oracle.py), reusing the settings a stored grid result or an
-# earlier search of the same case already ran.
+# within the baseline's bounds, then tries midpoints around the best (hypermd/evaluation/oracle.py); BNF, GNF and BMF
+# iteration counts are scored at every count up to the bound from one run per setting. It reuses the settings a
+# stored grid result or an earlier search of the same case already ran (not along those iteration counts).
 tune: none
 # Baselines to tune when tune=grid or search (null: every baseline among the methods).
 tuned_methods: null

@@ -94,6 +94,20 @@ def test_a_searched_record_goes_past_the_grid_and_keeps_to_its_tune(hf, sphere, 
     assert len(s["filters"]["laplacian"]["tuning"]) > len(g["filters"]["laplacian"]["tuning"]) == len(create_baseline("laplacian").grid())
     with pytest.raises(SystemExit, match="tune=search, not grid"):
         hf.run_filters([("s", vertices, faces)], noise, ["laplacian"], tmp_path / "search.json")
+    assert searched["identities"]["laplacian"]["search"]["refine"] == 2
+    stale = json.loads((tmp_path / "search.json").read_text())
+    del stale["identities"]  # a record of the search before its identity was stored: never resumed into
+    (tmp_path / "stale.json").write_text(json.dumps(stale))
+    with pytest.raises(SystemExit, match="laplacian was recorded with no method identity"):
+        hf.run_filters([("s", vertices, faces)], noise, ["laplacian"], tmp_path / "stale.json", tune="search")
+    stale["identities"] = {"laplacian": {**searched["identities"]["laplacian"], "search": {}}}
+    (tmp_path / "stale.json").write_text(json.dumps(stale))
+    with pytest.raises(SystemExit, match="another method identity"):
+        hf.run_filters([("s", vertices, faces)], noise, ["laplacian"], tmp_path / "stale.json", tune="search")
+    bare = json.loads((tmp_path / "grid.json").read_text())
+    del bare["identities"]  # a grid record from before: resumed as it is
+    (tmp_path / "bare.json").write_text(json.dumps(bare))
+    assert hf.run_filters([("s", vertices, faces)], noise, ["laplacian"], tmp_path / "bare.json")["cases"] == grid["cases"]
 
 
 def test_compare_counts_cases_where_the_model_is_ahead(hf):

@@ -14,7 +14,8 @@ past its end while the best setting sits there, within the baseline's
 registered bounds (:mod:`hypermd.evaluation.oracle`); its results are stored
 under ``NAME+search`` and reuse the scores of the settings the case's stored
 ``NAME+grid`` result and an earlier search of the same grid already ran
-(:func:`hypermd.evaluation.runner.grid_prior`).
+(:func:`hypermd.evaluation.runner.grid_prior`), except along a steps axis
+(BNF, GNF, BMF iterations), whose every count one run per setting scores.
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ ORACLE_NOTE = (
 )
 SEARCH_NOTE = (
     "Searched (tune=search): each baseline's grid, then each parameter whose grid end was chosen carried on past it "
-    "while E_a fell, within the baseline's bounds (hypermd/evaluation/oracle.py)."
+    "while E_a fell, within the baseline's bounds, and midpoints tried between the best value and its neighbours; "
+    "BNF, GNF and BMF iteration counts scored at every count up to their bound (hypermd/evaluation/oracle.py)."
 )
 #: Stems of ``fit``'s output files, too generic to label a row.
 _GENERIC_STEMS = ("model", "final", "last")
@@ -309,7 +311,7 @@ def _tune(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.nda
     def score_run(setting: dict[str, Any]) -> float:
         low, high = (int(b) for b in method.bounds[axis])
         baseline = create_baseline(method.spec, **setting, **{axis: high})
-        clock = {"filter": 0.0, "since": time.perf_counter(), "best": 0.0}
+        clock = {"filter": 0.0, "since": time.perf_counter()}
         best: dict[str, Any] = {}
 
         def copy(step: int, v: np.ndarray) -> None:
