@@ -42,6 +42,19 @@ def box() -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
 
 
+@pytest.fixture(scope="module")
+def noisy_box() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 1 x 0.8 x 0.6 box of 768 faces with Gaussian noise 0.3 of its mean edge length: noisy, clean vertices, faces."""
+    m = trimesh.creation.box(extents=(1.0, 0.8, 0.6))
+    v, f = m.vertices, m.faces
+    for _ in range(3):
+        v, f = trimesh.remesh.subdivide(v, f)
+    v, f = np.asarray(v, float), np.asarray(f)
+    from hypermd.geometry import add_gaussian_noise
+
+    return add_gaussian_noise(v, f, 0.3, seed=3), v, f
+
+
 @pytest.fixture
 def odd_mesh() -> tuple[np.ndarray, np.ndarray]:
     """An open grid (boundary), a non-manifold fin on one of its edges, a separate triangle, an isolated vertex."""

@@ -6,13 +6,11 @@ import itertools
 
 import numpy as np
 import pytest
-import trimesh
 
 from hypermd.baselines import create_baseline, list_baselines, register_baseline
 from hypermd.baselines import registry as registry_module
 from hypermd.evaluation import resolve_methods, run_method
 from hypermd.evaluation.oracle import MAX_EXTRA, coordinate_search, extend, setting_key
-from hypermd.geometry import add_gaussian_noise
 from hypermd.metrics import angular_error
 
 
@@ -103,16 +101,6 @@ def test_every_bound_holds_its_grid_and_keeps_the_method_running(name):
     for key, (lo, hi) in b.bounds().items():
         values = sorted({s[key] for s in b.grid()})
         assert lo <= values[0] and values[-1] <= hi and lo > 0
-
-
-@pytest.fixture(scope="module")
-def noisy_box():
-    box = trimesh.creation.box(extents=(1.0, 0.8, 0.6))
-    v, f = box.vertices, box.faces
-    for _ in range(3):
-        v, f = trimesh.remesh.subdivide(v, f)
-    v, f = np.asarray(v, float), np.asarray(f)
-    return add_gaussian_noise(v, f, 0.3, seed=3), v, f
 
 
 def test_a_searched_baseline_goes_on_from_its_grid_and_reuses_a_stored_grid(noisy_box):

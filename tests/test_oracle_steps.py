@@ -14,21 +14,10 @@ from hypermd.baselines import registry as registry_module
 from hypermd.evaluation import resolve_methods, run_method
 from hypermd.evaluation.oracle import STEP_PATIENCE, STEP_SHARE, STEP_TOLERANCE, StepWatch, between, coordinate_search, profiles
 from hypermd.evaluation.tables import grid_edges
-from hypermd.geometry import add_gaussian_noise
 from hypermd.inference import Schedule, refine
 from hypermd.metrics import angular_error
 
 STEPPED = [name for name in list_baselines() if create_baseline(name).steps()]
-
-
-@pytest.fixture(scope="module")
-def noisy_box():
-    box = trimesh.creation.box(extents=(1.0, 0.8, 0.6))
-    v, f = box.vertices, box.faces
-    for _ in range(3):
-        v, f = trimesh.remesh.subdivide(v, f)
-    v, f = np.asarray(v, float), np.asarray(f)
-    return add_gaussian_noise(v, f, 0.3, seed=5), v, f
 
 
 def test_the_iterative_filters_declare_their_steps():
