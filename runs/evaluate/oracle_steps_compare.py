@@ -19,12 +19,12 @@ import subprocess
 from collections import defaultdict
 from pathlib import Path
 
+from oracle_search_compare import sets_of, summary  # the same sets and summary as the grid-against-search table
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 RUN = HERE / "wide" / "results"
 LADDER = "6fec2b0"
-SETS = {"synthetic simple": ("synthetic", "simple"), "synthetic complex": ("synthetic", "complex"),
-        "published pairs": ("published", None), "high noise": (("high_gaussian", "high_impulsive"), None)}
 
 
 def main() -> None:
@@ -41,20 +41,15 @@ def main() -> None:
         if shown.returncode:
             continue  # a case the ladder never ran
         ladder = json.loads(shown.stdout)
-        for name, (testsets, kind) in SETS.items():
-            testsets = (testsets,) if isinstance(testsets, str) else testsets
-            if exact["testset"] in testsets and kind in (None, exact["kind"]):
-                rows[(exact["method"].split("+")[0], name)].append(
-                    (ladder["E_a"], exact["E_a"], ladder["tuning_seconds"], exact["tuning_seconds"], exact["mesh"], exact["level"])
-                )
+        for name in sets_of(exact):
+            rows[(exact["method"].split("+")[0], name)].append(
+                (ladder["E_a"], exact["E_a"], exact["mesh"], exact["level"], ladder["tuning_seconds"], exact["tuning_seconds"])
+            )
     print(f"{'baseline':10} {'set':18} {'cases':>5} {'ladder':>6} {'exact':>6} {'drop':>5}  largest drop (case)          ladder s  exact s")
     for (baseline, name), cases in sorted(rows.items()):
-        lad = sum(c[0] for c in cases) / len(cases)
-        ex = sum(c[1] for c in cases) / len(cases)
-        top = max(cases, key=lambda c: c[0] - c[1])
-        where = f"{top[4]}" + ("" if top[5] is None else f" {top[5]:g}")
-        print(f"{baseline:10} {name:18} {len(cases):5d} {lad:6.2f} {ex:6.2f} {lad - ex:5.2f}  {top[0] - top[1]:5.2f} ({where:20}) "
-              f"{sum(c[2] for c in cases):8.0f} {sum(c[3] for c in cases):8.0f}")
+        lad, ex, drop, where = summary(cases)
+        print(f"{baseline:10} {name:18} {len(cases):5d} {lad:6.2f} {ex:6.2f} {lad - ex:5.2f}  {drop:5.2f} ({where:20}) "
+              f"{sum(c[4] for c in cases):8.0f} {sum(c[5] for c in cases):8.0f}")
     print(f"searched records not yet rerun: {pending}")
 
 
