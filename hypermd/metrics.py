@@ -22,6 +22,7 @@ patches (mean angle between predicted and target normals, per category too).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -43,6 +44,21 @@ def face_angle_errors(vertices: np.ndarray, faces: np.ndarray, gt_vertices: np.n
 def angular_error(vertices: np.ndarray, faces: np.ndarray, gt_vertices: np.ndarray) -> float:
     """E_a (eq. 6) in degrees."""
     return float(face_angle_errors(vertices, faces, gt_vertices).mean())
+
+
+def angular_error_to(faces: np.ndarray, gt_vertices: np.ndarray) -> Callable[[np.ndarray], float]:
+    """:func:`angular_error` against one ground truth, as ``e_a(vertices) -> float``, its face normals computed once.
+
+    For scoring many meshes against the same clean one (an oracle scoring every iteration of a filter): the clean
+    normals are about 40 % of a single :func:`angular_error`.
+    """
+    faces = np.asarray(faces)
+    gt_normals = face_normals(gt_vertices, faces)
+
+    def e_a(vertices: np.ndarray) -> float:
+        return float(normal_angles(face_normals(vertices, faces), gt_normals).mean())
+
+    return e_a
 
 
 def _gt_diagonal(gt_vertices: np.ndarray) -> float:

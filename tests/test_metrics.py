@@ -12,6 +12,7 @@ from hypermd.metrics import (
     NormalAngleError,
     normal_angle_degrees,
     angular_error,
+    angular_error_to,
     check_pair,
     mesh_errors,
     surface_error,
@@ -32,6 +33,16 @@ def test_ea_matches_independent_computation(sphere):
     noisy = add_gaussian_noise(v, f, 0.3, seed=1)
     assert math.isclose(angular_error(noisy, f, v), independent_ea(noisy, f, v), rel_tol=1e-9)
     assert angular_error(v, f, v) == 0.0
+
+
+def test_ea_against_one_ground_truth_is_angular_error(sphere):
+    v, f = sphere
+    e_a = angular_error_to(f, v)
+    for seed in (1, 2):
+        noisy = add_gaussian_noise(v, f, 0.2 * seed, seed=seed)
+        assert math.isclose(e_a(noisy), independent_ea(noisy, f, v), rel_tol=1e-9)
+        assert e_a(noisy) == angular_error(noisy, f, v)
+    assert e_a(v) == 0.0
 
 
 def test_ev_is_nearest_vertex_over_gt_diagonal(sphere):

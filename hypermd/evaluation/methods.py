@@ -35,7 +35,7 @@ from ..baselines import core_baselines, create_baseline, list_baselines
 from ..data.sources import resolve_path
 from ..export import read_model_file
 from ..inference import NoiseRoute, Schedule
-from ..metrics import angular_error
+from ..metrics import angular_error, angular_error_to
 from .oracle import MAX_EXTRA, REFINE, STEP_PATIENCE, STEP_SHARE, STEP_TOLERANCE, StepWatch, coordinate_search, profiles, setting_key
 
 log = logging.getLogger(__name__)
@@ -220,7 +220,7 @@ def resolve_methods(
             if oracle and tune == "search":
                 bounds = runner.bounds()
                 identity["search"] = {"bounds": {k: list(v) for k, v in bounds.items()}, "max_extra": MAX_EXTRA, "refine": REFINE}  # as JSON stores it
-                if runner.steps() is not None and runner.steps() in bounds:
+                if runner.steps() is not None:  # registered steps axes are bounded (register_baseline checks)
                     identity["search"]["steps"] = {
                         "axis": runner.steps(), "tolerance": STEP_TOLERANCE, "patience": STEP_PATIENCE, "share": STEP_SHARE
                     }
@@ -308,8 +308,12 @@ def _tune(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.nda
         keep(e_a, outcome)
         return e_a
 
-    def score_run(setting: dict[str, Any]) -> float:
+    if axis is not None:  # what every run along the steps axis shares
         low, high = (int(b) for b in method.bounds[axis])
+        least = max(s[axis] for s in method.grid)
+        e_a = angular_error_to(faces, clean)
+
+    def score_run(setting: dict[str, Any]) -> float:
         baseline = create_baseline(method.spec, **setting, **{axis: high})
         clock = {"filter": 0.0, "since": time.perf_counter()}
         best: dict[str, Any] = {}
@@ -317,8 +321,7 @@ def _tune(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.nda
         def copy(step: int, v: np.ndarray) -> None:
             best.update(vertices=np.array(v, dtype=np.float64), seconds=clock["filter"])
 
-        least = max(s[axis] for s in method.grid)
-        watch = StepWatch(lambda v: angular_error(v, faces, clean) if np.isfinite(v).all() else np.inf, low, least, copy)
+        watch = StepWatch(lambda v: e_a(v) if np.isfinite(v).all() else np.inf, low, least, copy)
 
         def observe(step: int, v: np.ndarray) -> bool:
             clock["filter"] += time.perf_counter() - clock["since"]  # the filter's time, not the scoring's
