@@ -67,8 +67,8 @@ def test_steps_are_checked_when_registered_and_when_observed(noisy_box):
         create_baseline("laplacian")(noisy, f, observe=lambda k, v: False)
 
 
-def _watch(values, low=1, least=0):
-    watch = StepWatch(lambda e: e, low=low, least=least)
+def _watch(values, low=1, least=0, **rule):
+    watch = StepWatch(lambda e: e, low=low, least=least, **rule)
     for step, value in enumerate(values, 1):
         if watch(step, value):
             break
@@ -85,6 +85,10 @@ def test_the_step_watch_keeps_the_best_count_and_stops_after_its_patience():
     assert _watch([1.0, 2.0, 0.5, 3.0], low=2).step == 3  # counts below the axis's bound are never chosen
     broken = _watch([3.0, 2.0, float("nan"), 1.0])
     assert broken.broken and broken.step == 2 and len(broken.trajectory) == 3
+    falling = [10.0 - k for k in range(8)] + [3.0] * 40  # best count 8, then a plateau
+    assert len(_watch(falling, patience=4, share=2.0).trajectory) == 8 + 16  # another rule: max(4, 2 x 8)
+    assert len(_watch(falling, patience=20, share=1.0).trajectory) == 8 + 20  # max(20, 1 x 8)
+    assert len(_watch(falling).trajectory) == 8 + max(STEP_PATIENCE, math.ceil(STEP_SHARE * 8))
 
 
 def test_between_gives_the_midpoint_or_none():

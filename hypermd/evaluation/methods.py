@@ -35,7 +35,7 @@ from ..baselines import core_baselines, create_baseline, list_baselines
 from ..data.sources import resolve_path
 from ..export import read_model_file
 from ..inference import NoiseRoute, Schedule
-from ..metrics import angular_error, angular_error_to
+from ..metrics import angular_error_to
 from .oracle import MAX_EXTRA, REFINE, STEP_PATIENCE, STEP_SHARE, STEP_TOLERANCE, StepWatch, coordinate_search, profiles, setting_key
 
 log = logging.getLogger(__name__)
@@ -283,10 +283,11 @@ def _tune(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.nda
     steps = (search or {}).get("steps")
     axis = steps["axis"] if steps else None
     counts: dict[tuple, int] = {}  # a steps axis: the best count of each setting of the other parameters
+    e_a_of = angular_error_to(faces, clean)  # every setting, and every count of a steps run, against one clean mesh
 
     def run(setting: dict[str, Any]) -> tuple[Outcome, float]:
         out, report = zoo.resolve(create_baseline(method.spec, **setting)).run(vertices, faces)
-        return Outcome(out, report.seconds, report.iterations, report.device, params=dict(setting)), angular_error(out, faces, clean)
+        return Outcome(out, report.seconds, report.iterations, report.device, params=dict(setting)), e_a_of(out)
 
     def keep(e_a: float, outcome: Outcome) -> None:
         if e_a < kept["e_a"]:  # only the best mesh run so far is kept
@@ -311,7 +312,6 @@ def _tune(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.nda
     if axis is not None:  # what every run along the steps axis shares
         low, high = (int(b) for b in method.bounds[axis])
         least = max(s[axis] for s in method.grid)
-        e_a = angular_error_to(faces, clean)
 
     def score_run(setting: dict[str, Any]) -> float:
         baseline = create_baseline(method.spec, **setting, **{axis: high})
@@ -321,7 +321,7 @@ def _tune(method: Method, vertices: np.ndarray, faces: np.ndarray, clean: np.nda
         def copy(step: int, v: np.ndarray) -> None:
             best.update(vertices=np.array(v, dtype=np.float64), seconds=clock["filter"])
 
-        watch = StepWatch(lambda v: e_a(v) if np.isfinite(v).all() else np.inf, low, least, copy)
+        watch = StepWatch(lambda v: e_a_of(v) if np.isfinite(v).all() else np.inf, low, least, copy)
 
         def observe(step: int, v: np.ndarray) -> bool:
             clock["filter"] += time.perf_counter() - clock["since"]  # the filter's time, not the scoring's

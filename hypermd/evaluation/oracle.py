@@ -227,12 +227,18 @@ class StepWatch:
         The run goes on at least this far (the grid's largest count).
     keep
         Called as ``keep(step, vertices)`` when ``step`` becomes the best count (to copy the mesh).
+    patience, share
+        The run stops after max(``patience``, ``share`` x the best count) iterations without a fall
+        (default :data:`STEP_PATIENCE`, :data:`STEP_SHARE`; other values replay a recorded trajectory under
+        another rule, ``runs/steps_rule/simulate.py``).
     """
 
     def __init__(
-        self, score: Callable[[Any], float], low: int = 1, least: int = 0, keep: Callable[[int, Any], None] | None = None
+        self, score: Callable[[Any], float], low: int = 1, least: int = 0, keep: Callable[[int, Any], None] | None = None,
+        patience: int = STEP_PATIENCE, share: float = STEP_SHARE,
     ) -> None:
         self.score, self.low, self.least, self.keep = score, int(low), int(least), keep
+        self.patience, self.share = int(patience), float(share)
         self.best, self.step, self.broken = math.inf, 0, False
         self.trajectory: list[float] = []
 
@@ -246,5 +252,5 @@ class StepWatch:
             self.best, self.step = value, step
             if self.keep is not None:
                 self.keep(step, vertices)
-        patience = max(STEP_PATIENCE, math.ceil(STEP_SHARE * self.step))
+        patience = max(self.patience, math.ceil(self.share * self.step))
         return self.step > 0 and step >= self.least and step - self.step >= patience

@@ -1,5 +1,5 @@
 """The default route's held-out view of a new low side: each of the 24 held-out training cases goes where the route
-sends it (rms noise estimate below 0.26: the low side, else the high side at 4 passes), and the route's mean E_a is
+sends it (``NoiseRoute.pick``: rms noise estimate below 0.26 to the low side, else the high side at 4 passes), and the route's mean E_a is
 taken with the old and with the new low side (per-case E_a from the measure.py records; nothing is denoised here).
 
 Run: python runs/cascade_data/route_cases.py OLD_LOW.json NEW_LOW.json HIGH.json
@@ -10,11 +10,10 @@ import sys
 import numpy as np
 
 from hypermd import zoo
-from hypermd.geometry import estimate_noise
 from hypermd.publish import validation_meshes
 from hypermd.tune import TUNING_NOISE, noisy_cases
 
-ROUTE = zoo.entries()["hyper_md.route_rms_high4_cascade"].route
+ROUTE = zoo.resolve("hyper_md.route_rms_high4_cascade")  # its NoiseRoute: the route's own pick decides each case
 rows = []
 for path in sys.argv[1:4]:
     rec = json.load(open(path))
@@ -23,8 +22,8 @@ old_low, new_low, high = rows
 entry = zoo.entries()["hyper_md.paper_mid_cascade"]
 low_cases = []
 for i, case in enumerate(noisy_cases(validation_meshes(entry.config), TUNING_NOISE)):
-    noise = estimate_noise(case["noisy"], case["faces"], spread=ROUTE["spread"])
-    low = noise < ROUTE["below"]
+    side, noise = ROUTE.pick(case["noisy"], case["faces"])
+    low = side is ROUTE.low
     low_cases.append(low)
     print(f"{case['mesh']:24s} {case['kind']:9s} {case['level']:.1f} estimate {noise:.3f} -> {'low ' if low else 'high'}"
           f" old low {old_low[i]:.3f} new low {new_low[i]:.3f} high {high[i]:.3f}")
